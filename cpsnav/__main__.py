@@ -1,0 +1,5 @@
+import sys
+
+from cpsnav.cli import main
+
+sys.exit(main())

@@ -1,0 +1,95 @@
+"""The `cpsnav` command line. The only place that wires the packages together by name.
+
+Each sub-command lives in its own module ``cpsnav/cli/<name>.py`` exposing
+``register(subparsers)``; that function adds its parser and sets ``func`` to a callable taking
+the parsed args and returning an exit code. Heavy imports happen inside ``func``, so
+``cpsnav --help`` stays fast and a missing optional library only hurts the command that needs it.
+
+Exit codes: 0 ok, 1 runtime failure (device, link, data), 2 bad usage or bad input,
+130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+__all__ = ["main", "COMMAND_MODULES", "CliError"]
+
+# Module names under cpsnav.cli; a module that is not there yet is skipped.
+COMMAND_MODULES = [
+    "emulate", "status", "drive", "dump",          # driver + emulator
+    "analyze", "guide", "calibrate",               # paper guidance/control
+    "frames", "record",                            # depth sources
+    "run", "sim", "replay",                        # closed loop
+]
+
+
+class CliError(Exception):
+    """A usage error found after parsing: printed as one line, exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2, like every other error
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="cpsnav", description=__doc__.splitlines()[0])
+    from cpsnav import __version__
+
+    parser.add_argument("--version", action="version", version=f"cpsnav {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in COMMAND_MODULES:
+        try:
+            mod = importlib.import_module(f"cpsnav.cli.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"cpsnav.cli.{name}":
+                continue
+            raise
+        mod.register(sub)
+    return parser
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return text[0] if text else type(exc).__name__
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help(sys.stderr)
+        return 2
+    # Import lazily: error classes from packages the command may not need.
+    from cpsnav.errors import ConfigError, CpsnavError
+
+    try:
+        from p2os.errors import P2OSError
+    except ImportError:  # pragma: no cover - p2os always ships with cpsnav
+        P2OSError = ()  # type: ignore[assignment]
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        print("cpsnav: interrupted", file=sys.stderr)
+        return 130
+    except CliError as exc:
+        print(f"cpsnav {args.command}: error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except ConfigError as exc:
+        print(f"cpsnav {args.command}: error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except (CpsnavError, P2OSError) as exc:  # type: ignore[misc]
+        print(f"cpsnav {args.command}: error: {_one_line(exc)}", file=sys.stderr)
+        return 1
+    except BrokenPipeError:  # pragma: no cover - `cpsnav dump | head`
+        return 0
+    except (OSError, ValueError) as exc:
+        print(f"cpsnav {args.command}: error: {_one_line(exc)}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

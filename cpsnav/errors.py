@@ -1,0 +1,29 @@
+"""The cpsnav exception tree: everything cpsnav raises on bad input derives from CpsnavError."""
+
+from __future__ import annotations
+
+__all__ = ["CpsnavError", "ConfigError", "SourceError", "SourceUnavailable", "BagError", "RecordError"]
+
+
+class CpsnavError(Exception):
+    """Root of every error cpsnav raises deliberately. The CLI prints it as one line."""
+
+
+class ConfigError(CpsnavError):
+    """A configuration file, world file or parameter is wrong (names the key and the problem)."""
+
+
+class SourceError(CpsnavError):
+    """A depth source failed: bad URL, missing device, unreadable file."""
+
+
+class SourceUnavailable(SourceError):
+    """A depth source's optional library or device is not present on this machine."""
+
+
+class BagError(SourceError):
+    """A bag is corrupt, truncated, of an unknown format or lacks the wanted topic."""
+
+
+class RecordError(CpsnavError):
+    """Recording failed (refused to overwrite, unwritable path, ...)."""

@@ -1,0 +1,1 @@
+"""Depth-source backends, one module per URL scheme (see cpsnav.depth.SCHEMES)."""

@@ -1,0 +1,1 @@
+"""hil: hardware-free operation — emulated ARCOS controller, worlds, synthetic depth, lockstep runs."""
