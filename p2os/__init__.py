@@ -1,1 +1,19 @@
-"""p2os: a native P2OS/ARCOS driver for the Pioneer 3-DX (usable on its own)."""
+"""p2os: a native P2OS/ARCOS driver for the Pioneer 3-DX (usable on its own).
+
+Layers: :mod:`p2os.tables` (protocol data), :mod:`p2os.codec` (pure encode/decode),
+:mod:`p2os.parser` (incremental frame parser), :mod:`p2os.models` (robot models from YAML),
+then the sans-I/O connection core and the threaded wrapper.
+"""
+
+from p2os.errors import (
+    ConnectionLost, ConnectTimeout, DecodeError, EncodeError, EStopActive, MotorsNotEnabled,
+    P2OSError, PortError, ProtocolError, UnknownRobot,
+)
+from p2os.models import RobotModel, load_model
+from p2os.parser import FrameParser
+
+__all__ = [
+    "P2OSError", "ProtocolError", "DecodeError", "EncodeError", "ConnectTimeout", "ConnectionLost",
+    "MotorsNotEnabled", "EStopActive", "UnknownRobot", "PortError",
+    "RobotModel", "load_model", "FrameParser",
+]
