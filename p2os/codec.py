@@ -85,12 +85,18 @@ def _command_number(command: int | str) -> int:
     return command
 
 
-def encode_command(command: int | str, arg: int | str | bytes | None = None, *, nul: bool = False) -> bytes:
+def encode_command(command: int | str, arg: int | str | bytes | None = None, *, nul: bool = False,
+                   unsigned: bool = False) -> bytes:
     """Encode a client command frame. ``arg`` None = bare, int = 0x3B/0x1B, str/bytes = 0x2B.
-    ``nul`` appends an uncounted NUL after a string argument (as ARIA's comStr does)."""
+    ``nul`` appends an uncounted NUL after a string argument (as ARIA's comStr does).
+    ``unsigned`` sends an int 0..65535 as 0x3B + raw u16 (Player's two-byte commands)."""
     number = _command_number(command)
     if arg is None:
         return frame(bytes((number,)))
+    if isinstance(arg, int) and unsigned:
+        if isinstance(arg, bool) or not 0 <= arg <= 0xFFFF:
+            raise EncodeError(f"unsigned argument {arg!r} outside 0..65535")
+        return frame(bytes((number, ARG_POS, arg & 0xFF, arg >> 8)))
     if isinstance(arg, int):
         return frame(bytes((number,)) + encode_int(arg))
     data = arg.encode("latin-1") if isinstance(arg, str) else bytes(arg)
@@ -102,13 +108,12 @@ def encode_command(command: int | str, arg: int | str | bytes | None = None, *, 
 def encode_vel2_arg(left_mmps: float, right_mmps: float, divisor: float = 20.0, style: str = "aria") -> int:
     """The integer argument of VEL2: wheel bytes = s8 round(mm/s / divisor), clamped to +-127.
     ``style="aria"`` packs them as a signed short (negative left -> 0x1B form);
-    ``style="player"`` returns the raw unsigned 16-bit value (always 0x3B)."""
+    ``style="player"`` returns the raw unsigned 16-bit value, to send with
+    ``encode_command("VEL2", v, unsigned=True)`` (always 0x3B)."""
     lb = max(-127, min(127, int(round(left_mmps / divisor))))
     rb = max(-127, min(127, int(round(right_mmps / divisor))))
     raw = ((lb & 0xFF) << 8) | (rb & 0xFF)
     if style == "player":
-        if raw > INT_MAX:
-            raise EncodeError("player-style VEL2 cannot carry a negative left wheel in 0x3B")
         return raw
     if style != "aria":
         raise EncodeError(f"unknown VEL2 style {style!r}")
