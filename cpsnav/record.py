@@ -1,0 +1,320 @@
+"""Record depth, camera info, odometry, commands and guidance diagnostics to a ROS bag, and
+read such a recording back.
+
+Formats (chosen by ``fmt`` or by the file name):
+
+====================  ============  =================================================
+``fmt``               file name     on disk
+====================  ============  =================================================
+``"ros1"``            ``*.bag``     one ROS1 bag file (Noetic message definitions)
+``"mcap"``            ``*.mcap``    ROS2 bag directory ``NAME/`` holding ``NAME.mcap``
+``"sqlite3"``         ``*.db3``     ROS2 bag directory ``NAME/`` holding ``NAME.db3``
+====================  ============  =================================================
+
+A path without one of these suffixes is a ROS2 bag directory in ``fmt`` (default MCAP). ROS2
+bags use the Humble message definitions, so ``ros2 bag``, rosbags and Foxglove open them.
+
+Topics (REP 118 depth conventions; override with ``topics=``):
+
+- ``/camera/depth/image`` ``sensor_msgs/Image`` 32FC1 metres, NaN = no data (default), or
+  ``/camera/depth/image_raw`` 16UC1 millimetres, 0 = no data (``depth_encoding="16UC1"``)
+- ``/camera/depth/camera_info`` ``sensor_msgs/CameraInfo`` with every depth frame
+- ``/odom`` ``nav_msgs/Odometry`` (frame ``odom``, child ``base_link``)
+- ``/cmd_vel`` ``geometry_msgs/Twist`` (any other topic via ``write_command(topic=...)``;
+  the loop uses ``/cpsnav/cmd_desired`` for guidance's (v_d, w_d))
+- ``/cpsnav/diagnostics`` ``std_msgs/String`` holding one JSON object per message
+
+Every message's bag (log) time is the stamp handed to ``write_*``; depth and odometry also carry
+it in ``header.stamp``. The recorder never overwrites, and :meth:`Recorder.close` (also run by the
+context manager on exceptions) always finishes the bag so that every message handed to it is
+readable. For SIGINT, install a handler that stops your loop (as ``cpsnav record`` does) rather
+than letting KeyboardInterrupt fire inside a write.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+from cpsnav.depth import DepthFrame, Intrinsics
+from cpsnav.errors import RecordError
+from cpsnav.sources import rosmsg
+
+__all__ = [
+    "Recorder", "DEFAULT_TOPICS", "FORMATS", "format_for_path",
+    "OdometrySample", "CommandSample", "DiagnosticsSample", "Recording",
+    "read_recording", "iter_recording",
+]
+
+FORMATS = ("ros1", "mcap", "sqlite3")
+_SUFFIX_FORMAT = {".bag": "ros1", ".mcap": "mcap", ".db3": "sqlite3"}
+
+DEFAULT_TOPICS = {
+    "depth": "/camera/depth/image",
+    "depth_raw": "/camera/depth/image_raw",
+    "camera_info": "/camera/depth/camera_info",
+    "odometry": "/odom",
+    "command": "/cmd_vel",
+    "diagnostics": "/cpsnav/diagnostics",
+}
+
+
+def format_for_path(path: str | Path, fmt: str | None = None) -> str:
+    """The recorder format for ``path``; ``fmt`` wins, but must not contradict the suffix."""
+    p = Path(path)
+    by_suffix = _SUFFIX_FORMAT.get(p.suffix.lower())
+    if fmt is not None:
+        if fmt not in FORMATS:
+            raise RecordError(f"unknown bag format {fmt!r} (use {', '.join(FORMATS)})")
+        if by_suffix and by_suffix != fmt:
+            raise RecordError(f"{p}: file name says {by_suffix} but format {fmt!r} was asked for")
+        return fmt
+    return by_suffix or "mcap"
+
+
+class Recorder:
+    """Write one recording. Use as a context manager::
+
+        with Recorder("run.mcap") as rec:
+            rec.write_depth(frame)
+            rec.write_odometry(t, x, y, th, v, w)
+            rec.write_command(t, v, w)
+            rec.write_diagnostics(t, {"mode": "open", "xc_n": 0.1})
+    """
+
+    def __init__(self, path: str | Path, fmt: str | None = None, *, depth_encoding: str = "32FC1",
+                 compress: bool = False, topics: dict[str, str] | None = None) -> None:
+        if depth_encoding not in ("32FC1", "16UC1"):
+            raise RecordError(f"depth encoding {depth_encoding!r}: use 32FC1 or 16UC1")
+        self.fmt = format_for_path(path, fmt)
+        p = Path(path).expanduser()
+        self.ros1 = self.fmt == "ros1"
+        if self.ros1:
+            self.path = p
+            self.storage_file = p
+        else:
+            self.path = p.with_suffix("") if p.suffix.lower() in (".mcap", ".db3") else p
+            self.storage_file = self.path / f"{self.path.name}.{'mcap' if self.fmt == 'mcap' else 'db3'}"
+        for q in {p, self.path}:
+            if q.exists() or q.is_symlink():
+                raise RecordError(f"{q} exists already; not overwriting")
+        if not self.path.parent.is_dir():
+            raise RecordError(f"{self.path.parent}: output directory does not exist")
+        self.depth_encoding = depth_encoding
+        self.topics = dict(DEFAULT_TOPICS, **(topics or {}))
+        self.ts = rosmsg.typestore_for(self.ros1)
+        self._serialize = self.ts.serialize_ros1 if self.ros1 else self.ts.serialize_cdr
+        self._conns: dict[str, object] = {}
+        self._seq: dict[str, int] = {}
+        self.counts: dict[str, int] = {}
+        self._closed = False
+        try:
+            if self.ros1:
+                from rosbags.rosbag1 import Writer
+
+                self._writer = Writer(self.path)
+                if compress:
+                    self._writer.set_compression(Writer.CompressionFormat.LZ4)
+            else:
+                from rosbags.rosbag2 import StoragePlugin, Writer
+
+                plugin = StoragePlugin.MCAP if self.fmt == "mcap" else StoragePlugin.SQLITE3
+                self._writer = Writer(self.path, version=9, storage_plugin=plugin)
+                if compress:
+                    mode = Writer.CompressionMode.STORAGE if self.fmt == "mcap" else Writer.CompressionMode.MESSAGE
+                    self._writer.set_compression(mode, Writer.CompressionFormat.ZSTD)
+            self._writer.open()
+        except Exception as exc:  # rosbags' WriterError, OSError: one line naming the path
+            self._closed = True
+            raise RecordError(f"{self.path}: cannot create bag: {exc}") from exc
+
+    # ------------------------------------------------------------------------------- writing
+    def _conn(self, topic: str, msgtype: str):
+        c = self._conns.get(topic)
+        if c is None:
+            c = self._writer.add_connection(topic, msgtype, typestore=self.ts)
+            self._conns[topic] = c
+            self._seq[topic] = 0
+            self.counts[topic] = 0
+        elif c.msgtype != msgtype:
+            raise RecordError(f"topic {topic} already carries {c.msgtype}, not {msgtype}")
+        return c
+
+    def _write(self, topic: str, msgtype: str, ns: int, msg) -> None:
+        if self._closed:
+            raise RecordError(f"{self.path}: write after close")
+        conn = self._conn(topic, msgtype)
+        self._writer.write(conn, ns, self._serialize(msg, msgtype))
+        self._seq[topic] += 1
+        self.counts[topic] += 1
+
+    def _next_seq(self, topic: str) -> int:
+        return self._seq.get(topic, 0)
+
+    def write_depth(self, frame: DepthFrame, *, camera_info: bool = True) -> None:
+        """Write one depth frame (and its CameraInfo) at ``frame.stamp_s``."""
+        ns = rosmsg.stamp_to_ns(frame.stamp_s)
+        topic = self.topics["depth" if self.depth_encoding == "32FC1" else "depth_raw"]
+        msg = rosmsg.encode_depth(self.ts, frame.depth_m, ns, encoding=self.depth_encoding,
+                                  seq=frame.seq)
+        self._write(topic, rosmsg.IMAGE, ns, msg)
+        if camera_info:
+            self.write_camera_info(frame.stamp_s, frame.intrinsics, seq=frame.seq)
+
+    def write_camera_info(self, stamp_s: float, intrinsics: Intrinsics, *, seq: int | None = None) -> None:
+        ns = rosmsg.stamp_to_ns(stamp_s)
+        topic = self.topics["camera_info"]
+        msg = rosmsg.encode_camera_info(self.ts, intrinsics, ns,
+                                        seq=self._next_seq(topic) if seq is None else seq)
+        self._write(topic, rosmsg.CAMERA_INFO, ns, msg)
+
+    def write_odometry(self, stamp_s: float, x_m: float, y_m: float, theta_rad: float,
+                       v_mps: float, omega_radps: float, *, topic: str | None = None) -> None:
+        ns = rosmsg.stamp_to_ns(stamp_s)
+        topic = topic or self.topics["odometry"]
+        msg = rosmsg.encode_odometry(self.ts, ns, x_m, y_m, theta_rad, v_mps, omega_radps,
+                                     seq=self._next_seq(topic))
+        self._write(topic, rosmsg.ODOMETRY, ns, msg)
+
+    def write_command(self, stamp_s: float, v_mps: float, omega_radps: float, *,
+                      topic: str | None = None) -> None:
+        """A (v, omega) command as geometry_msgs/Twist (no header: the bag time is its stamp)."""
+        ns = rosmsg.stamp_to_ns(stamp_s)
+        self._write(topic or self.topics["command"], rosmsg.TWIST, ns,
+                    rosmsg.encode_twist(self.ts, v_mps, omega_radps))
+
+    def write_diagnostics(self, stamp_s: float, values: dict, *, topic: str | None = None) -> None:
+        """A flat diagnostics record as JSON in std_msgs/String; ``stamp_s`` is added to it."""
+        ns = rosmsg.stamp_to_ns(stamp_s)
+        try:
+            text = json.dumps({"stamp_s": stamp_s, **values}, default=_json_default, sort_keys=True)
+        except (TypeError, ValueError) as exc:
+            raise RecordError(f"diagnostics not JSON-serialisable: {exc}") from None
+        self._write(topic or self.topics["diagnostics"], rosmsg.STRING, ns,
+                    rosmsg.encode_string(self.ts, text))
+
+    # ------------------------------------------------------------------------------- closing
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def close(self) -> None:
+        """Finish the bag (index / metadata). Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        self._writer.close()
+
+    def __enter__(self) -> "Recorder":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:
+            pass
+
+
+def _json_default(obj):
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if hasattr(obj, "__dataclass_fields__"):
+        return {k: getattr(obj, k) for k in obj.__dataclass_fields__}
+    if hasattr(obj, "name") and hasattr(obj, "value"):  # enums
+        return obj.name
+    raise TypeError(f"cannot serialise {type(obj).__name__}")
+
+
+# ------------------------------------------------------------------------------------ reading
+
+@dataclass(frozen=True)
+class OdometrySample:
+    stamp_s: float
+    x_m: float
+    y_m: float
+    theta_rad: float
+    v_mps: float
+    omega_radps: float
+
+
+@dataclass(frozen=True)
+class CommandSample:
+    stamp_s: float
+    v_mps: float
+    omega_radps: float
+    topic: str
+
+
+@dataclass(frozen=True)
+class DiagnosticsSample:
+    stamp_s: float
+    values: dict
+
+
+@dataclass
+class Recording:
+    """Everything in a recording, each list in bag-time order."""
+
+    depth: list[DepthFrame] = field(default_factory=list)
+    odometry: list[OdometrySample] = field(default_factory=list)
+    commands: dict[str, list[CommandSample]] = field(default_factory=dict)
+    diagnostics: list[DiagnosticsSample] = field(default_factory=list)
+
+
+def iter_recording(path: str | Path, *, depth_topic: str | None = None
+                   ) -> Iterator[tuple[float, DepthFrame | OdometrySample | CommandSample | DiagnosticsSample]]:
+    """Yield ``(bag_time_s, item)`` in bag-time order for every depth frame, odometry sample,
+    command (any Twist topic) and diagnostics record (any String topic holding a JSON object).
+    Depth frames carry the intrinsics of the latest CameraInfo before them (or, failing that,
+    the first one in the bag)."""
+    from cpsnav.sources.bag import BagReader
+
+    with BagReader(path, depth_topic=depth_topic, require_depth=False) as br:
+        want = list(br.depth_connections) + [c for c in br.connections
+                                            if c.msgtype in (rosmsg.ODOMETRY, rosmsg.TWIST, rosmsg.STRING)]
+        seq = 0
+        for conn, t_ns, raw in br.messages(want):
+            t_s = rosmsg.ns_to_s(t_ns)
+            if conn in br.depth_connections:
+                yield t_s, br.frame_from(conn, raw, seq, t_ns)
+                seq += 1
+                continue
+            msg = br.deserialize(raw, conn)
+            if conn.msgtype == rosmsg.ODOMETRY:
+                x, y, th, v, w = rosmsg.decode_odometry(msg)
+                yield t_s, OdometrySample(rosmsg.ns_to_s(rosmsg.header_ns(msg.header)), x, y, th, v, w)
+            elif conn.msgtype == rosmsg.TWIST:
+                yield t_s, CommandSample(t_s, float(msg.linear.x), float(msg.angular.z), conn.topic)
+            else:
+                try:
+                    values = json.loads(msg.data)
+                except ValueError:
+                    continue
+                if isinstance(values, dict):
+                    stamp = values.pop("stamp_s", t_s)
+                    yield t_s, DiagnosticsSample(float(stamp) if isinstance(stamp, (int, float)) else t_s, values)
+
+
+def read_recording(path: str | Path, *, depth_topic: str | None = None) -> Recording:
+    """Read a whole recording into memory (see :func:`iter_recording`)."""
+    rec = Recording()
+    for _, item in iter_recording(path, depth_topic=depth_topic):
+        if isinstance(item, DepthFrame):
+            rec.depth.append(item)
+        elif isinstance(item, OdometrySample):
+            rec.odometry.append(item)
+        elif isinstance(item, CommandSample):
+            rec.commands.setdefault(item.topic, []).append(item)
+        else:
+            rec.diagnostics.append(item)
+    return rec
+

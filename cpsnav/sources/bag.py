@@ -1,0 +1,276 @@
+"""``bag:`` depth source: replay depth from ROS1 ``.bag``, ROS2 sqlite3 or MCAP bags (rosbags).
+
+URL: ``bag:PATH[?topic=/camera/depth/image_raw&start=S&stop=S&rate=realtime|max]``
+
+- ``PATH``: a ``.bag`` file, a ROS2 bag directory, or its ``.db3`` / ``.mcap`` file.
+- ``topic``: the depth topic. Without it, the bag's only ``sensor_msgs/Image`` /
+  ``CompressedImage`` topic is used; among several, the only one whose name contains "depth".
+- ``start`` / ``stop``: seconds from the start of the bag (start inclusive, stop exclusive).
+- ``rate``: ``max`` (default, as fast as it decodes) or ``realtime`` (paced by bag time).
+
+Encodings: ``16UC1`` (mm, 0 = no data), ``32FC1`` (m, NaN/Inf = no data) and image_transport's
+``compressedDepth``. Intrinsics come from the ``camera_info`` topic next to the depth topic (or
+the bag's only CameraInfo topic; its first message is used for the whole replay), else the
+Kinect v1 defaults rescaled to the image size. ``DepthFrame.stamp_s`` is the
+sensor time from ``header.stamp``; ``host_stamp_s`` is the bag (log) time used for pacing.
+
+A bag damaged part-way yields the frames before the damage and then raises :class:`BagError`.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from cpsnav.depth import DepthFrame, Intrinsics
+from cpsnav.errors import BagError
+from cpsnav.sources import rosmsg
+from cpsnav.sources._common import BaseSource, parse_source_url, scaled_intrinsics
+
+__all__ = ["BagReader", "BagSource", "open_url"]
+
+_DEPTH_TYPES = (rosmsg.IMAGE, rosmsg.COMPRESSED)
+
+
+def _reader_errors() -> tuple[type[BaseException], ...]:
+    errs: list[type[BaseException]] = [OSError, EOFError, ValueError, KeyError, IndexError, AssertionError]
+    try:
+        from rosbags.highlevel import AnyReaderError
+
+        errs.append(AnyReaderError)
+    except ImportError:  # pragma: no cover
+        pass
+    for mod, name in (("rosbags.rosbag1", "ReaderError"), ("rosbags.rosbag2", "ReaderError"),
+                      ("rosbags.serde", "SerdeError")):
+        try:
+            errs.append(getattr(__import__(mod, fromlist=[name]), name))
+        except (ImportError, AttributeError):  # pragma: no cover
+            pass
+    try:
+        import apsw
+
+        errs.append(apsw.Error)
+    except ImportError:  # pragma: no cover
+        pass
+    try:
+        import struct
+
+        errs.append(struct.error)
+    except ImportError:  # pragma: no cover
+        pass
+    return tuple(errs)
+
+
+def _norm_topic(t: str) -> str:
+    return "/" + t.strip("/")
+
+
+class BagReader:
+    """An open bag with its depth topic chosen, CameraInfo located and decode helpers.
+
+    Shared by :class:`BagSource` and :func:`cpsnav.record.iter_recording`.
+    """
+
+    def __init__(self, path: str | Path, *, depth_topic: str | None = None, require_depth: bool = True) -> None:
+        from rosbags.highlevel import AnyReader
+
+        self.path = rosmsg.resolve_bag_path(path)
+        self._errors = _reader_errors()
+        p = self.path
+        if p.is_file() and p.suffix.lower() not in (".bag", ".db3", ".mcap"):
+            raise BagError(f"{p}: not a bag (expected a .bag file, a ROS2 bag directory, .db3 or .mcap)")
+        if p.is_dir() and not (p / "metadata.yaml").exists() and not any(p.glob("*.db3")) and not any(p.glob("*.mcap")):
+            raise BagError(f"{p}: directory is not a ROS2 bag (no metadata.yaml, .db3 or .mcap)")
+        self._reader = AnyReader([p], default_typestore=rosmsg.typestore_for(False))
+        try:
+            self._reader.open()
+        except self._errors as exc:
+            raise BagError(f"{p}: cannot read bag: {_one_line(exc)}") from None
+        self.connections = list(self._reader.connections)
+        self.ros1 = self.path.suffix.lower() == ".bag" and self.path.is_file()
+        try:
+            self._choose(depth_topic, require_depth)
+        except BaseException:
+            self.close()
+            raise
+
+    # ---------------------------------------------------------------------------- topics
+    def _choose(self, depth_topic: str | None, require_depth: bool) -> None:
+        images = [c for c in self.connections if c.msgtype in _DEPTH_TYPES]
+        topics = sorted({c.topic for c in images})
+        if depth_topic is not None:
+            want = _norm_topic(depth_topic)
+            chosen = [t for t in topics if _norm_topic(t) == want]
+            if not chosen:
+                others = [c.topic for c in self.connections if _norm_topic(c.topic) == want]
+                if others:
+                    raise BagError(f"{self.path}: topic {depth_topic} is {self._type_of(others[0])}, not a depth image")
+                raise BagError(f"{self.path}: no topic {depth_topic} (image topics: {', '.join(topics) or 'none'})")
+        else:
+            chosen = topics
+            if len(chosen) > 1:
+                depthish = [t for t in chosen if "depth" in t.lower()]
+                chosen = depthish or chosen
+            if len(chosen) > 1:
+                raise BagError(f"{self.path}: {len(chosen)} candidate depth topics ({', '.join(chosen)}); "
+                               f"choose one with ?topic=")
+            if not chosen and require_depth:
+                raise BagError(f"{self.path}: no depth topic (sensor_msgs/Image or CompressedImage) in bag")
+        self.depth_topic = chosen[0] if chosen else None
+        self.depth_connections = [c for c in images if c.topic == self.depth_topic]
+        self.compressed = bool(self.depth_connections) and self.depth_connections[0].msgtype == rosmsg.COMPRESSED
+        # CameraInfo: next to the depth topic (.../camera_info), else the bag's only one.
+        infos = [c for c in self.connections if c.msgtype == rosmsg.CAMERA_INFO]
+        info_topics = sorted({c.topic for c in infos})
+        pick = None
+        if self.depth_topic is not None:
+            base = self.depth_topic.rstrip("/").rsplit("/", 1)[0]
+            if self.compressed and base.endswith("/image_raw"):  # .../image_raw/compressedDepth
+                base = base.rsplit("/", 1)[0]
+            near = f"{base}/camera_info"
+            pick = near if near in info_topics else None
+        if pick is None and len(info_topics) == 1:
+            pick = info_topics[0]
+        self.info_connections = [c for c in infos if c.topic == pick]
+        self.intrinsics: Intrinsics | None = None
+        if self.info_connections:  # the first CameraInfo covers frames recorded before it
+            try:
+                for conn, _, raw in self._reader.messages(connections=self.info_connections):
+                    self.intrinsics = rosmsg.intrinsics_from_camera_info(self.deserialize(raw, conn))
+                    if self.intrinsics is not None:
+                        break
+            except self._errors:
+                pass
+
+    def _type_of(self, topic: str) -> str:
+        return next(c.msgtype for c in self.connections if c.topic == topic)
+
+    # ---------------------------------------------------------------------------- messages
+    @property
+    def start_ns(self) -> int:
+        return int(self._reader.start_time)
+
+    @property
+    def end_ns(self) -> int:
+        return int(self._reader.end_time)
+
+    def deserialize(self, raw, conn):
+        try:
+            return self._reader.deserialize(raw, conn.msgtype)
+        except self._errors as exc:
+            raise BagError(f"{self.path}: cannot decode {conn.topic} message: {_one_line(exc)}") from None
+
+    def messages(self, connections, start_ns: int | None = None, stop_ns: int | None = None):
+        """(conn, t_ns, raw) in time order; damage -> BagError after the good part."""
+        gen = self._reader.messages(connections=list(connections), start=start_ns, stop=stop_ns)
+        count = 0
+        while True:
+            try:
+                item = next(gen)
+            except StopIteration:
+                return
+            except self._errors as exc:
+                raise BagError(f"{self.path}: bag damaged after {count} messages: {_one_line(exc)}") from None
+            count += 1
+            yield item
+
+    def frame_from(self, conn, raw, seq: int, t_ns: int) -> DepthFrame:
+        msg = None
+        if conn.msgtype == rosmsg.IMAGE:
+            msg = rosmsg.parse_image(raw, self.ros1)
+        if msg is None:
+            msg = self.deserialize(raw, conn)
+            stamp_ns = rosmsg.header_ns(msg.header)
+        else:
+            stamp_ns = msg.stamp_ns
+        if conn.msgtype == rosmsg.COMPRESSED:
+            depth = rosmsg.decode_compressed_depth(msg, conn.topic)
+        else:
+            depth = rosmsg.decode_image(msg, conn.topic)
+        h, w = depth.shape
+        intr = self.intrinsics
+        if intr is None or (intr.width, intr.height) != (w, h):
+            intr = scaled_intrinsics(intr or Intrinsics.kinect_v1(), w, h)
+        return DepthFrame(stamp_s=rosmsg.ns_to_s(stamp_ns), depth_m=depth,
+                          intrinsics=intr, seq=seq, host_stamp_s=rosmsg.ns_to_s(t_ns))
+
+    def close(self) -> None:
+        r, self._reader = getattr(self, "_reader", None), None
+        if r is not None:
+            try:
+                r.close()
+            except Exception:  # closing a damaged bag must not mask the real error
+                pass
+
+    def __enter__(self) -> "BagReader":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _one_line(exc: BaseException) -> str:
+    lines = str(exc).strip().splitlines()
+    return lines[0] if lines else type(exc).__name__
+
+
+class BagSource(BaseSource):
+    """Depth frames replayed from a bag (see module doc for the URL)."""
+
+    name = "bag source"
+
+    def __init__(self, path: str | Path, *, topic: str | None = None, start_s: float | None = None,
+                 stop_s: float | None = None, rate: str = "max") -> None:
+        super().__init__()
+        if rate not in ("max", "realtime"):
+            raise BagError(f"rate {rate!r}: use realtime or max")
+        for name, v in (("start", start_s), ("stop", stop_s)):
+            if v is not None and v < 0:
+                raise BagError(f"{name}={v}: must be >= 0 seconds from the start of the bag")
+        if start_s is not None and stop_s is not None and stop_s <= start_s:
+            raise BagError(f"stop={stop_s} must be after start={start_s}")
+        self._br = BagReader(path, depth_topic=topic)
+        self.path = self._br.path
+        self.topic = self._br.depth_topic
+        t0 = self._br.start_ns
+        self._gen = self._br.messages(
+            self._br.depth_connections,
+            None if start_s is None else t0 + int(round(start_s * 1e9)),
+            None if stop_s is None else t0 + int(round(stop_s * 1e9)),
+        )
+        self.realtime = rate == "realtime"
+        self._pace0: tuple[float, int] | None = None
+
+    @property
+    def intrinsics(self) -> Intrinsics | None:
+        return self._br.intrinsics
+
+    def _read(self) -> DepthFrame | None:
+        try:
+            conn, t_ns, raw = next(self._gen)
+        except StopIteration:
+            return None
+        if self.realtime:
+            now = time.monotonic()
+            if self._pace0 is None:
+                self._pace0 = (now, t_ns)
+            else:
+                due = self._pace0[0] + (t_ns - self._pace0[1]) / 1e9
+                if due > now:
+                    time.sleep(due - now)
+        return self._br.frame_from(conn, raw, self._next_seq(), t_ns)
+
+    def _close(self) -> None:
+        self._br.close()
+
+
+def open_url(url: str) -> BagSource:
+    u = parse_source_url(url, "bag")
+    if not u.body:
+        raise BagError(f"{url!r}: no bag path given (bag:PATH?topic=...)")
+    topic = u.take("topic")
+    start = u.take("start", float)
+    stop = u.take("stop", float)
+    rate = u.take("rate", str, "max", choices=("realtime", "max"))
+    u.finish()
+    return BagSource(u.body, topic=topic, start_s=start, stop_s=stop, rate=rate)
