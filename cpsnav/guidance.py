@@ -1,0 +1,438 @@
+"""The paper's vision guidance (Sec. III), as printed and corrected (paper.md §3.2, §5.2, §5.3).
+
+Per depth frame (float32 metres, NaN = no data):
+
+1. ground subtraction: ΔD = D_g − D with a ground model D_g recorded on empty floor
+   (:class:`GroundModel`); without a ground model every valid pixel within range is a candidate;
+2. threshold segmentation: obstacle if ΔD > τ (``threshold_m``) and 0 < D <= R_max (``max_range_m``);
+   pixels invalid in either map are background;
+3. ROI: rows [roi_top_frac·H, roi_bottom_frac·H) and a centred band of W_roi = roi_width_frac·W
+   columns ("the centre portion of the lower half");
+4. centroid, eqs. (11)/(12) with the double sum in the denominator, image x measured from the
+   ROI's centre column and **positive to the left**; normalised ``xc_n = xc_px / (W_roi/2)``;
+5. centre test on a small patch at the ROI (or image) centre: obstacle -> *facing*, law (2);
+   open -> passage-width check (pinhole, from the intrinsics) against robot width + margin:
+   wide -> law (3), narrow -> law (2);
+6. laws (2) ω_d = κ1·(sign(xc_n) − tanh(xc_n)) and (3) ω_d = κ2·tanh(xc_n), with an optional
+   turn-direction latch in facing mode (paper.md §5.2);
+7. fuzzy linear velocity (:mod:`cpsnav.fuzzy`) of the centre depth: the segmented centre if it
+   is an obstacle, else the raw depth there, else ``fuzzy.open_space_depth_m``.
+
+Two modes, never mixed silently: ``paper`` (depth weights, turns towards the centroid, as
+printed) and ``robust`` (proximity weights 1/Z or R_max − Z, steers away, and stops (v_d = 0,
+keeps turning) when an obstacle in the ROI is nearer than ``stop_depth_m``).
+
+Guarantees: ``Guidance.step`` never returns NaN or inf; a frame with too few valid ROI pixels
+(``min_valid_frac``) yields the safe output v_d = ω_d = 0 with ``regime == "invalid"``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable
+
+import numpy as np
+
+from cpsnav.depth import DepthFrame, Intrinsics
+from cpsnav.errors import ConfigError
+from cpsnav.fuzzy import fuzzy_speed
+from cpsnav.params import GuidanceParams
+
+__all__ = [
+    "Guidance",
+    "GuidanceOutput",
+    "GroundModel",
+    "law_facing",
+    "law_open",
+    "centroid_px",
+    "column_x_px",
+    "roi_bounds",
+    "segment",
+]
+
+_GROUND_FORMAT = "cpsnav-ground-1"
+
+
+# --------------------------------------------------------------------------- pure laws
+
+
+def law_facing(xc_n: float, kappa1: float) -> float:
+    """Eq. (2): ω_d = κ1·(sign(xc) − tanh(xc)), sign(0) = 0 as printed. Odd in xc."""
+    if xc_n > 0:
+        s = 1.0
+    elif xc_n < 0:
+        s = -1.0
+    else:
+        s = 0.0
+    return kappa1 * (s - math.tanh(xc_n))
+
+
+def law_open(xc_n: float, kappa2: float) -> float:
+    """Eq. (3): ω_d = κ2·tanh(xc)."""
+    return kappa2 * math.tanh(xc_n)
+
+
+def column_x_px(n_cols: int) -> np.ndarray:
+    """Image x of column centres, from the band's centre, positive to the left:
+    x_j = n/2 − j − 0.5 (630 columns: 314.5 … −314.5)."""
+    return (n_cols / 2.0 - 0.5 - np.arange(n_cols, dtype=np.float64))
+
+
+def centroid_px(col_weights: np.ndarray, x_px: np.ndarray | None = None) -> float:
+    """Eqs. (11)/(12): Σ x·w / Σ w over columns (w = per-column sums of De); 0 if Σ w = 0."""
+    w = np.asarray(col_weights, dtype=np.float64)
+    x = column_x_px(w.shape[0]) if x_px is None else x_px
+    tot = float(w.sum())
+    if not (tot > 0.0) or not math.isfinite(tot):
+        return 0.0
+    val = float(np.dot(w, x)) / tot
+    return val if math.isfinite(val) else 0.0
+
+
+def roi_bounds(height: int, width: int, params: GuidanceParams) -> tuple[int, int, int, int]:
+    """(row0, row1, col0, col1) of the ROI, half-open, never empty."""
+    r0 = min(height - 1, int(round(params.roi_top_frac * height)))
+    r1 = max(r0 + 1, min(height, int(round(params.roi_bottom_frac * height))))
+    w_roi = max(1, min(width, int(round(params.roi_width_frac * width))))
+    c0 = (width - w_roi) // 2
+    return r0, r1, c0, c0 + w_roi
+
+
+# --------------------------------------------------------------------------- ground model
+
+
+class GroundModel:
+    """Depth map of the empty floor (paper Sec. III-A), float32 metres, NaN = no data.
+
+    Built from N frames by the per-pixel median of the valid samples (robust to speckle); a pixel
+    valid in fewer than ``min_valid_frac`` of the frames is NaN (it then counts as background).
+    Stored as ``.npz`` (``save``/``load``).
+    """
+
+    def __init__(self, depth_m: np.ndarray, n_frames: int = 1):
+        d = np.asarray(depth_m, dtype=np.float32)
+        if d.ndim != 2 or d.size == 0:
+            raise ConfigError(f"ground model: expected a 2-D depth map, got shape {d.shape}")
+        d = d.copy()
+        d[~(d > 0) | ~np.isfinite(d)] = np.nan
+        self.depth_m = d
+        self.n_frames = int(n_frames)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.depth_m.shape  # type: ignore[return-value]
+
+    @classmethod
+    def from_frames(cls, frames: Iterable[np.ndarray | DepthFrame], min_valid_frac: float = 0.5) -> "GroundModel":
+        stack = []
+        for f in frames:
+            d = f.depth_m if isinstance(f, DepthFrame) else np.asarray(f, dtype=np.float32)
+            if stack and d.shape != stack[0].shape:
+                raise ConfigError(f"ground model: frame {len(stack)} is {d.shape}, the first was {stack[0].shape}")
+            d = d.astype(np.float32, copy=True)
+            d[~(d > 0) | ~np.isfinite(d)] = np.nan
+            stack.append(d)
+        if not stack:
+            raise ConfigError("ground model: no frames")
+        a = np.stack(stack)
+        valid = np.isfinite(a)
+        nvalid = valid.sum(axis=0)
+        with np.errstate(all="ignore"):
+            import warnings
+
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN pixels
+                med = np.nanmedian(a, axis=0).astype(np.float32)
+        med[nvalid < max(1, math.ceil(min_valid_frac * len(stack)))] = np.nan
+        return cls(med, len(stack))
+
+    def save(self, path: str | Path) -> Path:
+        p = Path(path)
+        with open(p, "wb") as fh:  # np.savez would append ".npz" to other names
+            np.savez_compressed(fh, depth_m=self.depth_m, n_frames=np.int64(self.n_frames),
+                                format=np.array(_GROUND_FORMAT))
+        return p
+
+    @classmethod
+    def load(cls, path: str | Path) -> "GroundModel":
+        p = Path(path)
+        try:
+            with np.load(p, allow_pickle=False) as z:
+                if "format" not in z or str(z["format"]) != _GROUND_FORMAT or "depth_m" not in z:
+                    raise ConfigError(f"{p}: not a cpsnav ground model (expected {_GROUND_FORMAT})")
+                return cls(z["depth_m"], int(z["n_frames"]))
+        except (OSError, ValueError, EOFError) as exc:
+            if isinstance(exc, FileNotFoundError):
+                raise ConfigError(f"{p}: ground model not found") from exc
+            raise ConfigError(f"{p}: not a cpsnav ground model ({exc})") from exc
+
+    def limit(self, threshold_m: float, max_range_m: float) -> np.ndarray:
+        """min(D_g − τ, R_max): a pixel is obstacle iff 0 < D < this (NaN ground -> never)."""
+        return np.minimum(self.depth_m - np.float32(threshold_m), np.float32(max_range_m))
+
+
+def segment(depth_m: np.ndarray, ground: GroundModel | None, params: GuidanceParams) -> np.ndarray:
+    """Full-frame obstacle mask (Sec. III-B): ΔD = D_g − D > τ and 0 < D <= R_max."""
+    d = np.asarray(depth_m, dtype=np.float32)
+    with np.errstate(invalid="ignore"):
+        ok = (d > 0) & (d <= params.max_range_m)
+        if ground is not None:
+            _check_shape(ground, d.shape)
+            ok &= (ground.depth_m - d) > params.threshold_m
+    return ok
+
+
+def _check_shape(ground: GroundModel, shape) -> None:
+    if ground.shape != tuple(shape):
+        raise ConfigError(f"ground model is {ground.shape[1]}x{ground.shape[0]} but the frame is {shape[1]}x{shape[0]}")
+
+
+# --------------------------------------------------------------------------- output
+
+
+@dataclass(frozen=True)
+class GuidanceOutput:
+    """One guidance decision. Every float is finite; ``None`` means "not applicable"."""
+
+    v_d_mps: float
+    omega_d_radps: float
+    mode: str                   # "paper" | "robust"
+    regime: str                 # "facing" | "open" | "narrow" | "invalid"
+    facing: bool                # centre patch is obstacle
+    xc_px: float                # centroid, px from the ROI centre, + = left
+    xc_n: float                 # xc_px / (W_roi/2), in [-1, 1]
+    center_depth_m: float       # the fuzzy input after clamping
+    obstacle_fraction: float    # share of ROI pixels that are obstacle
+    valid_fraction: float       # share of ROI pixels with valid depth
+    passage_width_m: float | None  # None = not bounded on either side (or not evaluated)
+    min_obstacle_depth_m: float | None
+    stopped: bool               # robust minimum-depth stop fired
+    latch: int                  # latched centroid side (+1 left, -1 right, 0 none)
+    seq: int = -1
+    stamp_s: float = 0.0
+
+    def to_dict(self) -> dict:
+        from dataclasses import asdict
+
+        return asdict(self)
+
+
+# --------------------------------------------------------------------------- guidance
+
+
+class Guidance:
+    """Stateful guidance block: ``step(frame) -> GuidanceOutput`` once per depth frame.
+
+    ``intrinsics`` overrides the frame's (used only for the passage width); ``ground`` is an
+    optional :class:`GroundModel` of the frame's size. The only state is the turn latch;
+    ``reset()`` clears it.
+    """
+
+    def __init__(self, params: GuidanceParams | None = None, intrinsics: Intrinsics | None = None,
+                 ground: GroundModel | None = None):
+        self.params = params or GuidanceParams()
+        self.intrinsics = intrinsics
+        self.ground = ground
+        self._geom_key: tuple | None = None
+        self.reset()
+
+    def reset(self) -> None:
+        self._latch = 0
+        self._last_side = 0
+        self._outside = 0
+
+    # geometry/limit cache per frame shape
+    def _prepare(self, shape: tuple[int, int]) -> None:
+        key = (shape, id(self.ground))
+        if key == self._geom_key:
+            return
+        p = self.params
+        h, w = shape
+        r0, r1, c0, c1 = roi_bounds(h, w, p)
+        self._roi = (r0, r1, c0, c1)
+        n = c1 - c0
+        self._x = column_x_px(n)
+        if self.ground is not None:
+            _check_shape(self.ground, shape)
+            lim = np.ascontiguousarray(self.ground.limit(p.threshold_m, p.max_range_m)[r0:r1, c0:c1])
+            lim[~(lim > 0)] = 0  # NaN ground or ground nearer than tau: never obstacle
+            bits = lim.view(np.uint32)
+        else:
+            lim = np.nextafter(np.float32(p.max_range_m), np.float32(np.inf))  # D <= R_max
+            bits = np.array(lim, dtype=np.float32).view(np.uint32)
+        # bits(L) - 1, with L <= 0 (bits 0) mapped to 0 so that nothing is below it
+        self._limit_m1 = (np.maximum(bits, np.uint32(1)) - np.uint32(1)).astype(np.uint32)
+        if self._limit_m1.ndim == 0:
+            self._limit_m1 = self._limit_m1[()]
+        if p.center_region == "roi":
+            cr = (r0 + r1) // 2
+        else:
+            cr = h // 2
+        cc = w // 2
+        hp = p.center_patch_px // 2
+        self._patch = (max(0, cr - hp), min(h, cr + hp + 1), max(0, cc - hp), min(w, cc + hp + 1))
+        self._center_col_roi = min(max(cc - c0, 0), n - 1)
+        self._min_block = max(1, int(math.ceil(p.column_blocked_frac * (r1 - r0))))
+        self._geom_key = key
+
+    def _patch_mask(self, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        pr0, pr1, pc0, pc1 = self._patch
+        d = depth[pr0:pr1, pc0:pc1]
+        p = self.params
+        with np.errstate(invalid="ignore"):
+            m = (d > 0) & (d <= p.max_range_m)
+            if self.ground is not None:
+                m &= (self.ground.depth_m[pr0:pr1, pc0:pc1] - d) > p.threshold_m
+        return d, m
+
+    def step(self, frame: DepthFrame) -> GuidanceOutput:
+        p = self.params
+        depth = frame.depth_m
+        if depth.ndim != 2:
+            raise ConfigError(f"guidance: expected a 2-D depth image, got shape {depth.shape}")
+        if depth.dtype != np.float32:
+            depth = depth.astype(np.float32)
+        self._prepare(depth.shape)
+        r0, r1, c0, c1 = self._roi
+        # Work on a contiguous copy and on the float32 bit patterns as int32: for IEEE floats,
+        # 0 < D < L (L > 0) is exactly 0 < bits(D) < bits(L), and NaN/-x/+inf fall outside without
+        # any NaN handling, which keeps every pass a plain SIMD integer loop.
+        D = np.ascontiguousarray(depth[r0:r1, c0:c1])
+        Di = D.view(np.int32)
+        n_pix = D.size
+        # as uint32, b - 1 wraps 0 and negatives (sign bit) above every positive float's bits:
+        # valid (0 < D < inf) <=> b - 1 < bits(inf) - 1; obstacle (0 < D < L) <=> b - 1 < bits(L) - 1
+        b1 = D.view(np.uint32) - np.uint32(1)
+        mask = b1 < self._limit_m1
+        n_valid = int(np.count_nonzero(b1 < np.uint32(0x7F7FFFFF)))
+        valid_frac = n_valid / n_pix
+        if n_valid == 0 or valid_frac < p.min_valid_frac:
+            return self._safe(frame, valid_frac)
+        wi = Di * mask                       # obstacle depth, exactly 0.0 elsewhere
+        wd = wi.view(np.float32)
+        if p.mode == "paper":
+            wgt = wd
+        elif p.robust_weight == "inverse":
+            with np.errstate(divide="ignore"):
+                inv = np.float32(1) / wd     # inf where not obstacle ...
+            wgt = (inv.view(np.int32) * mask).view(np.float32)  # ... zeroed by the mask
+        else:
+            wgt = ((np.float32(p.max_range_m) - wd).view(np.int32) * mask).view(np.float32)
+        colw = wgt.sum(axis=0)
+        counts = np.add.reduce(mask.view(np.uint8), axis=0, dtype=np.uint16)
+        n_obst = int(np.count_nonzero(mask))
+        # smallest obstacle depth: zeros wrap to the largest uint32 when 1 is subtracted
+        min_bits = int((wi.view(np.uint32) - np.uint32(1)).min()) + 1 if n_obst else 0
+        xc_px = centroid_px(colw, self._x)
+        half = (c1 - c0) / 2.0
+        xc_n = max(-1.0, min(1.0, xc_px / half))
+
+        # centre test and fuzzy input
+        pd, pm = self._patch_mask(depth)
+        facing = bool(pm.size and np.count_nonzero(pm) * 2 >= pm.size)
+        if facing:
+            center = float(np.median(pd[pm]))
+        else:
+            vals = pd[(pd > 0) & np.isfinite(pd)]
+            center = float(np.median(vals)) if vals.size else p.fuzzy.open_space_depth_m
+        if not math.isfinite(center):
+            center = p.fuzzy.open_space_depth_m
+        center = min(max(center, 0.0), p.fuzzy.max_input_m)
+
+        width = None
+        if facing:
+            regime = "facing"
+        else:
+            width = self._passage_width(D, mask, counts, frame)
+            wide = width is None or width >= p.robot_width_m + p.passage_margin_m
+            regime = "open" if wide else "narrow"
+
+        sign_mode = 1.0 if p.mode == "paper" else -1.0  # robust steers away from the centroid
+        if regime == "open":
+            omega = sign_mode * law_open(xc_n, p.kappa2_radps)
+            self._outside += 1
+            if self._outside >= p.latch_release_frames:
+                self._latch = 0
+        elif p.latch:
+            if self._latch == 0:
+                if abs(xc_n) >= p.latch_deadband:
+                    self._latch = 1 if xc_n > 0 else -1
+                elif self._last_side:
+                    self._latch = self._last_side
+                else:  # latch_default is a turn direction; convert to the centroid side
+                    self._latch = int(p.latch_default * sign_mode)
+            self._last_side = self._latch
+            self._outside = 0
+            omega = sign_mode * p.kappa1_radps * self._latch * (1.0 - math.tanh(abs(xc_n)))
+        else:
+            omega = sign_mode * law_facing(xc_n, p.kappa1_radps)
+
+        v = fuzzy_speed(center, p.fuzzy)
+        min_depth = None
+        stopped = False
+        if n_obst:
+            min_depth = float(np.array(min_bits, dtype=np.uint32).view(np.float32))
+            if p.mode == "robust" and min_depth < p.stop_depth_m:
+                v = 0.0
+                stopped = True
+        return GuidanceOutput(
+            v_d_mps=_finite(v), omega_d_radps=_finite(omega), mode=p.mode, regime=regime, facing=facing,
+            xc_px=_finite(xc_px), xc_n=_finite(xc_n), center_depth_m=_finite(center),
+            obstacle_fraction=n_obst / n_pix, valid_fraction=valid_frac,
+            passage_width_m=None if width is None else _finite(width),
+            min_obstacle_depth_m=min_depth, stopped=stopped, latch=self._latch,
+            seq=int(frame.seq), stamp_s=_finite(frame.stamp_s),
+        )
+
+    def _safe(self, frame: DepthFrame, valid_frac: float) -> GuidanceOutput:
+        self._outside += 1
+        if self._outside >= self.params.latch_release_frames:
+            self._latch = 0
+        return GuidanceOutput(
+            v_d_mps=0.0, omega_d_radps=0.0, mode=self.params.mode, regime="invalid", facing=False,
+            xc_px=0.0, xc_n=0.0, center_depth_m=0.0, obstacle_fraction=0.0, valid_fraction=float(valid_frac),
+            passage_width_m=None, min_obstacle_depth_m=None, stopped=True, latch=self._latch,
+            seq=int(frame.seq), stamp_s=_finite(frame.stamp_s),
+        )
+
+    def _passage_width(self, D: np.ndarray, mask: np.ndarray, counts: np.ndarray, frame: DepthFrame) -> float | None:
+        """Lateral gap [m] between the obstacles bounding the run of free ROI columns through the
+        centre: x = (u − cx)·Z/fx at each bounding obstacle's inner edge, Z its median depth. A side
+        without an obstacle uses the ROI edge at the other side's depth (a lower bound); None if
+        neither side is bounded."""
+        blocked = counts >= self._min_block
+        jc = self._center_col_roi
+        if blocked[jc]:
+            return 0.0
+        idx = np.flatnonzero(blocked)
+        if idx.size == 0:
+            return None
+        k = int(np.searchsorted(idx, jc))
+        left = int(idx[k - 1]) if k > 0 else None      # left in the array = image left (x > 0)
+        right = int(idx[k]) if k < idx.size else None
+        intr = self.intrinsics or frame.intrinsics
+        fx, cx = float(intr.fx), float(intr.cx)
+        c0 = self._roi[2]
+        n = D.shape[1]
+
+        def zcol(j: int) -> float:
+            col = D[:, j][mask[:, j]]
+            return float(np.median(col))
+
+        zl = zcol(left) if left is not None else None
+        zr = zcol(right) if right is not None else None
+        if zl is None:
+            zl = zr
+        if zr is None:
+            zr = zl
+        ul = c0 + (left + 1 if left is not None else 0)
+        ur = c0 + (right if right is not None else n)
+        w = ((ur - cx) * zr - (ul - cx) * zl) / fx
+        return max(0.0, w)
+
+
+def _finite(x: float) -> float:
+    x = float(x)
+    return x if math.isfinite(x) else 0.0
