@@ -9,7 +9,8 @@ URL forms (a bare path without a scheme routes here too)::
 Options: ``scale=MM_PER_UNIT`` (default 1: values are millimetres, 0 = no data),
 ``tum=1`` (TUM RGB-D: 5000 units per metre, i.e. scale=0.2), ``fps=HZ`` (stamps are
 ``seq / fps``; default 30), ``fx= fy= cx= cy=`` (pixels; default the Kinect v1 intrinsics of
-:meth:`Intrinsics.kinect_v1`, rescaled to the image size), ``loop=1`` (restart at the end).
+:meth:`Intrinsics.kinect_v1`, rescaled to the image size), ``loop=1`` (restart at the end, for
+ever), ``rate=realtime`` (deliver at ``fps`` like a camera; default ``max``).
 
 The unit cannot be guessed reliably from the pixel values, so it is never guessed: a TUM PNG read
 without ``tum=1`` comes out 5x too far.
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 import glob
 import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -78,7 +80,7 @@ class FileSource(BaseSource):
     name = "file source"
 
     def __init__(self, paths: list[Path], *, mm_per_unit: float = 1.0, fps: float = 30.0,
-                 intrinsics: Intrinsics | None = None, loop: bool = False) -> None:
+                 intrinsics: Intrinsics | None = None, loop: bool = False, realtime: bool = False) -> None:
         super().__init__()
         if mm_per_unit <= 0:
             raise SourceError(f"file source: scale must be > 0 (got {mm_per_unit})")
@@ -91,6 +93,8 @@ class FileSource(BaseSource):
         self._base = intrinsics or Intrinsics.kinect_v1()
         self._fixed = intrinsics is not None
         self._i = 0
+        self.realtime = realtime
+        self._t0: float | None = None
 
     def _convert(self, raw: np.ndarray) -> np.ndarray:
         if self.mm_per_unit == 1.0:
@@ -109,6 +113,13 @@ class FileSource(BaseSource):
         intr = self._base if self._fixed and (self._base.width, self._base.height) == (w, h) \
             else scaled_intrinsics(self._base, w, h)
         seq = self._next_seq()
+        if self.realtime:
+            now = time.monotonic()
+            if self._t0 is None:
+                self._t0 = now
+            due = self._t0 + seq / self.fps
+            if due > now:
+                time.sleep(due - now)
         # whole nanoseconds, so a bag round trip (ns stamps) returns the identical float
         return DepthFrame(stamp_s=round(seq * 1e9 / self.fps) / 1e9, depth_m=self._convert(raw), intrinsics=intr, seq=seq)
 
@@ -127,6 +138,7 @@ def open_url(url: str) -> FileSource:
     mm_per_unit = 0.2 if tum == "1" else (1.0 if scale is None else scale)
     fps = u.take("fps", float, 30.0)
     loop = u.take("loop", str, "0", choices=("0", "1")) == "1"
+    realtime = u.take("rate", str, "max", choices=("max", "realtime")) == "realtime"
     paths = _expand(u.body)
     # Intrinsics: defaults rescaled to the first image's size, then fx/fy/cx/cy overrides.
     first = read_depth_image(paths[0])
@@ -134,4 +146,4 @@ def open_url(url: str) -> FileSource:
     base = scaled_intrinsics(Intrinsics.kinect_v1(), w, h)
     intr = intrinsics_overrides(u, base)
     u.finish()
-    return FileSource(paths, mm_per_unit=mm_per_unit, fps=fps, intrinsics=intr, loop=loop)
+    return FileSource(paths, mm_per_unit=mm_per_unit, fps=fps, intrinsics=intr, loop=loop, realtime=realtime)

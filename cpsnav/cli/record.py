@@ -1,0 +1,95 @@
+"""``cpsnav record --depth URL --out PATH``: record a depth source to a ROS bag."""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from pathlib import Path
+
+__all__ = ["register", "run"]
+
+
+def register(sub) -> None:
+    p = sub.add_parser("record", help="record a depth source to a ROS1 .bag, ROS2 sqlite3 or MCAP bag",
+                       description="Record depth frames and CameraInfo from a depth source URL. The format "
+                                   "follows --out (.bag = ROS1, .mcap = ROS2 MCAP, .db3 = ROS2 sqlite3, "
+                                   "anything else = ROS2 bag directory in --format). Never overwrites. "
+                                   "Ctrl-C stops cleanly and leaves a complete bag.")
+    p.add_argument("--depth", required=True, metavar="URL", help="depth source URL")
+    p.add_argument("--out", required=True, type=Path, metavar="PATH", help="output bag")
+    stop = p.add_mutually_exclusive_group()
+    stop.add_argument("--seconds", type=float, default=None, metavar="S", help="stop after S seconds")
+    stop.add_argument("--frames", type=int, default=None, metavar="N", help="stop after N frames")
+    p.add_argument("--format", choices=("ros1", "mcap", "sqlite3"), default=None,
+                   help="bag format (default: from the --out suffix, else mcap)")
+    p.add_argument("--encoding", choices=("32FC1", "16UC1"), default="32FC1",
+                   help="depth encoding: 32FC1 metres on /camera/depth/image (default, exact) or "
+                        "16UC1 millimetres on /camera/depth/image_raw")
+    p.add_argument("--compress", action="store_true", help="compress (ROS1: lz4 chunks; ROS2: zstd)")
+    p.set_defaults(func=run)
+
+
+class _Stop:
+    """SIGINT/SIGTERM -> stop the loop after the current frame; a second SIGINT interrupts."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._old = {}
+
+    def __enter__(self):
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._old[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum, _frame) -> None:
+        if self.requested and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def __exit__(self, *exc) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+
+def run(args) -> int:
+    from cpsnav.cli import CliError
+
+    if args.frames is not None and args.frames < 1:
+        raise CliError("--frames must be >= 1")
+    if args.seconds is not None and not args.seconds > 0:
+        raise CliError("--seconds must be > 0")
+    from cpsnav.depth import open_source
+    from cpsnav.record import Recorder
+
+    tty = sys.stderr.isatty()
+    n = 0
+    t0 = time.monotonic()
+    last = -1.0
+    with _Stop() as stop:
+        with open_source(args.depth) as src, \
+                Recorder(args.out, args.format, depth_encoding=args.encoding, compress=args.compress) as rec:
+            try:
+                while not stop.requested:
+                    if args.seconds is not None and time.monotonic() - t0 >= args.seconds:
+                        break
+                    frame = src.read()
+                    if frame is None:
+                        break
+                    rec.write_depth(frame)
+                    n += 1
+                    now = time.monotonic()
+                    if now - last >= 0.5 or n == 1:
+                        last = now
+                        line = f"recording {rec.path}: {n} frames, {now - t0:.1f} s"
+                        print(("\r" + line) if tty else line, end="" if tty else "\n", file=sys.stderr, flush=True)
+                    if args.frames is not None and n >= args.frames:
+                        break
+            except BaseException:
+                rec.close()
+                print(("\n" if tty else "") + f"cpsnav record: stopped after {n} frames; {rec.path} closed",
+                      file=sys.stderr, flush=True)
+                raise
+    print(("\n" if tty else "") + f"cpsnav record: wrote {n} frames to {rec.path}"
+          + (" (interrupted)" if stop.requested else ""), file=sys.stderr, flush=True)
+    return 0
