@@ -50,6 +50,7 @@ __all__ = [
     "column_x_px",
     "roi_bounds",
     "segment",
+    "debug_image",
 ]
 
 _GROUND_FORMAT = "cpsnav-ground-1"
@@ -166,7 +167,7 @@ class GroundModel:
         except (OSError, ValueError, EOFError) as exc:
             if isinstance(exc, FileNotFoundError):
                 raise ConfigError(f"{p}: ground model not found") from exc
-            raise ConfigError(f"{p}: not a cpsnav ground model ({exc})") from exc
+            raise ConfigError(f"{p}: not a cpsnav ground model (not a readable .npz file)") from exc
 
     def limit(self, threshold_m: float, max_range_m: float) -> np.ndarray:
         """min(D_g − τ, R_max): a pixel is obstacle iff 0 < D < this (NaN ground -> never)."""
@@ -436,3 +437,43 @@ class Guidance:
 def _finite(x: float) -> float:
     x = float(x)
     return x if math.isfinite(x) else 0.0
+
+
+def debug_image(frame: DepthFrame, out: GuidanceOutput, params: GuidanceParams | None = None,
+                ground: GroundModel | None = None) -> np.ndarray:
+    """BGR uint8 picture of what guidance saw: depth in grey (near = bright, no data = dark blue),
+    obstacle pixels in red, the ROI in green, the centre patch in yellow, the centroid as a cyan
+    line, and the decision as text. Needs OpenCV (a core dependency) for the drawing."""
+    import cv2
+
+    p = params or GuidanceParams()
+    d = np.asarray(frame.depth_m, dtype=np.float32)
+    h, w = d.shape
+    with np.errstate(invalid="ignore"):
+        ok = (d > 0) & np.isfinite(d)
+        g = np.zeros((h, w), np.float32)
+        g[ok] = 1.0 - np.clip(d[ok] / max(p.max_range_m, 1e-6), 0.0, 1.0)
+    grey = (40 + 200 * g).astype(np.uint8)
+    img = np.dstack([grey, grey, grey])
+    img[~ok] = (60, 20, 20)
+    mask = segment(d, ground, p)
+    r0, r1, c0, c1 = roi_bounds(h, w, p)
+    roi = np.zeros_like(mask)
+    roi[r0:r1, c0:c1] = True
+    red = np.array([40, 40, 255], np.float32)
+    for sel, alpha in ((mask & roi, 0.65), (mask & ~roi, 0.3)):
+        img[sel] = ((1 - alpha) * img[sel] + alpha * red).astype(np.uint8)
+    cv2.rectangle(img, (c0, r0), (c1 - 1, r1 - 1), (0, 220, 0), 2)
+    cr = (r0 + r1) // 2 if p.center_region == "roi" else h // 2
+    hp = max(2, p.center_patch_px // 2)
+    cv2.rectangle(img, (w // 2 - hp, cr - hp), (w // 2 + hp, cr + hp), (0, 230, 255), 2)
+    xcol = int(round(c0 + (c1 - c0) / 2.0 - out.xc_px))
+    cv2.line(img, (xcol, r0), (xcol, r1 - 1), (255, 255, 0), 2)
+    lines = [f"{out.mode} / {out.regime}  xc_n {out.xc_n:+.3f}",
+             f"omega_d {out.omega_d_radps:+.4f} rad/s  v_d {out.v_d_mps:.3f} m/s",
+             f"centre {out.center_depth_m:.2f} m  obstacles {100 * out.obstacle_fraction:.0f}% of ROI"]
+    for i, t in enumerate(lines):
+        y = 18 + 18 * i
+        cv2.putText(img, t, (6, y), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
+        cv2.putText(img, t, (6, y), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+    return img
