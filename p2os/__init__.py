@@ -11,9 +11,13 @@ from p2os.errors import (
 )
 from p2os.models import RobotModel, load_model
 from p2os.parser import FrameParser
+from p2os.odometry import Odometry
+from p2os.connection import Connection, ConnectionConfig, State
+from p2os.robot import Robot, connect
 
 __all__ = [
     "P2OSError", "ProtocolError", "DecodeError", "EncodeError", "ConnectTimeout", "ConnectionLost",
     "MotorsNotEnabled", "EStopActive", "UnknownRobot", "PortError",
     "RobotModel", "load_model", "FrameParser",
+    "Odometry", "Connection", "ConnectionConfig", "State", "Robot", "connect",
 ]

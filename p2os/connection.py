@@ -701,6 +701,12 @@ class Connection:
             if od is not None and od.raw_lvel == 0 and od.raw_rvel == 0:
                 self._cmd("PULSE", None, now)
 
+    def transport_lost(self, reason: str, now: float) -> None:
+        """The transport itself failed (device unplugged, socket closed): lose the link now
+        instead of waiting ``lost_link_s`` for the silence."""
+        if self.state is State.READY:
+            self._lose(f"transport failed: {reason}", now)
+
     def _lose(self, reason: str, now: float) -> None:
         if self._lease is not None:
             self._lease = None

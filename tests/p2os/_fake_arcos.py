@@ -180,3 +180,91 @@ def run_lockstep(conn, robot, t0: float, t1: float, dt: float = 0.01, on_tick=No
         conn.feed(robot.step(t), t)
         t = round(t + dt, 9)
     return t
+
+
+class FakeArcosServer:
+    """Serve one FakeArcos over TCP on 127.0.0.1 (ephemeral port) from a thread. The robot
+    outlives client connections (so a new client meets a stale OPEN robot). ``unplug()``
+    drops the client and stops listening; ``replug()`` listens again on the same port."""
+
+    def __init__(self, robot: FakeArcos) -> None:
+        import socket
+        import threading
+        import time
+        self._socket, self._threading, self._time = socket, threading, time
+        self.robot = robot
+        self.lock = threading.Lock()
+        self._stop = threading.Event()
+        self._listener = self._listen(0)
+        self.port = self._listener.getsockname()[1]
+        self._client = None
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    @property
+    def url(self) -> str:
+        return f"socket://127.0.0.1:{self.port}"
+
+    def _listen(self, port: int):
+        s = self._socket.socket()
+        s.setsockopt(self._socket.SOL_SOCKET, self._socket.SO_REUSEADDR, 1)
+        s.bind(("127.0.0.1", port))
+        s.listen(1)
+        s.setblocking(False)
+        return s
+
+    def unplug(self) -> None:
+        with self.lock:
+            for s in (self._client, self._listener):
+                if s is not None:
+                    s.close()
+            self._client = self._listener = None
+
+    def replug(self) -> None:
+        with self.lock:
+            self._listener = self._listen(self.port)
+
+    def _run(self) -> None:
+        import select
+        while not self._stop.is_set():
+            with self.lock:
+                socks = [s for s in (self._listener, self._client) if s is not None]
+            if not socks:
+                self._stop.wait(0.01)
+                continue
+            try:
+                ready, _, _ = select.select(socks, [], [], 0.01)
+            except (OSError, ValueError):
+                continue
+            now = self._time.monotonic()
+            with self.lock:
+                for s in ready:
+                    if s is self._listener and s is not None:
+                        try:
+                            c, _ = s.accept()
+                        except OSError:
+                            continue
+                        if self._client is not None:
+                            self._client.close()
+                        self._client = c
+                    elif s is self._client and s is not None:
+                        try:
+                            data = s.recv(4096)
+                        except OSError:
+                            data = b""
+                        if not data:
+                            s.close()
+                            self._client = None
+                        else:
+                            self.robot.feed(data, now)
+                out = self.robot.step(now)
+                if out and self._client is not None:
+                    try:
+                        self._client.sendall(out)
+                    except OSError:
+                        pass
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(2.0)
+        self.unplug()
