@@ -1,0 +1,1 @@
+"""pyserial URL handlers provided by hil (``emu://``); registered by ``import hil``."""
