@@ -47,13 +47,15 @@ def raw_from_metres(z_m: np.ndarray) -> np.ndarray:
 
 @pytest.fixture
 def fakenect_dump(tmp_path, real_frames):
-    """A fakenect dump directory (INDEX.txt + native-endian P5 depth files) from the real frames.
-    Returns (dir, list of raw uint16 arrays in order)."""
+    """A fakenect dump directory (INDEX.txt + native-endian P5 depth files) cycling through the
+    three ch5 frames 8 times. Returns (dir, list of the raw uint16 arrays in order). Debian's
+    fakenect 0.5.3 does not loop and its sync thread may crash at the end of the index, so tests
+    read fewer frames than the dump holds."""
     d = tmp_path / "dump"
     d.mkdir()
     names, raws = [], []
-    for i, f in enumerate(real_frames[:3]):
-        raw = raw_from_metres(f.depth_m.astype(np.float64))
+    for i in range(8):
+        raw = raw_from_metres(real_frames[i % 3].depth_m.astype(np.float64))
         name = f"d-{1000.0 + i / 30:f}-{(i + 1) * 2000000}.pgm"
         (d / name).write_bytes(b"P5 640 480 65535\n" + raw.astype("<u2").tobytes())
         names.append(name)
