@@ -1,0 +1,532 @@
+"""Lockstep closed-loop simulation on one simulated clock, through the real byte protocol.
+
+Per loop tick (the depth rate, 30 Hz by default) at time t_k:
+
+1. the **byte pump** advances the emulated ARCOS core (:class:`hil.emulator.ArcosEmulator`) and
+   the driver connection core (:class:`p2os.connection.Connection`) to t_k, moving every byte
+   between them at the emulator's own deadlines (SIPs every 100 ms, handshake replies), with an
+   optional fixed one-way latency; every byte is encoded and parsed by p2os.codec/parser on both
+   sides, nothing is shared but bytes;
+2. the synthetic camera (:class:`hil.depthcam.SimDepthCamera`) renders a frame at the
+   emulator's **true** pose;
+3. the loop (:class:`cpsnav.loop.Loop`) ticks on that frame and on the driver's **odometry**
+   (decoded from the SIPs), and its decision goes into the connection core as a command lease;
+4. the world's clearance at the true pose is checked for collisions.
+
+The run is deterministic for a given config, world and seed (the emulator's time grid, the
+camera's noise bank and the channels are all seeded). Any exception (including
+KeyboardInterrupt) first stops the emulated robot through the protocol (STOP, then the bytes
+are pumped until the emulator reports zero velocity), then propagates.
+
+Public API: :func:`simulate` (one call) or :class:`Lockstep` (``run()``), returning a
+:class:`SimResult` with a JSON-able :class:`SimSummary` and a :class:`Trace` of arrays.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from cpsnav.config import CpsnavConfig
+from cpsnav.errors import ConfigError, CpsnavError
+
+__all__ = [
+    "Lockstep", "SimResult", "SimSummary", "Trace", "simulate", "BytePump", "default_world",
+    "resolve_world", "SimFault", "build_loop", "make_ground",
+]
+
+
+class SimFault(CpsnavError):
+    """The simulated robot link failed (connect failed, link lost) during a lockstep run."""
+
+
+# ------------------------------------------------------------------------------- worlds
+def default_world():
+    """A built-in world resembling the paper's two-obstacle experiment (used when
+    ``config/worlds/two_boxes.yaml`` is not there): the robot starts at the origin heading +x
+    in a 10 m x 5 m walled hall; two 0.5 m boxes stand 2.5 m and 5 m ahead, offset to
+    opposite sides of the straight path; the goal is 8.5 m ahead."""
+    from hil.world import World
+
+    return World.from_mapping({
+        "name": "two_boxes_builtin",
+        "description": "built-in default: two boxes on either side of the straight path (paper Sec. VIII)",
+        "robot": {"x_m": 0.0, "y_m": 0.0, "theta_deg": 0.0},
+        "goal": {"x_m": 8.5, "y_m": 0.0, "radius_m": 0.5},
+        "bounds": {"x_min_m": -1.0, "x_max_m": 9.5, "y_min_m": -2.5, "y_max_m": 2.5, "walled": True},
+        "time_limit_s": 60.0,
+        "obstacles": [
+            {"box": {"x_m": 2.5, "y_m": 0.15, "length_m": 0.5, "width_m": 0.5, "height_m": 0.8}},
+            {"box": {"x_m": 5.0, "y_m": -0.2, "length_m": 0.5, "width_m": 0.5, "height_m": 0.8}},
+        ],
+    }, name="two_boxes_builtin", source="<built-in>")
+
+
+def resolve_world(spec: Any = None, config: CpsnavConfig | None = None):
+    """A :class:`hil.world.World` from a World, a path, a built-in name, or None (the config's
+    ``sim.world``; the built-in default if that is ``two_boxes`` and the file is missing)."""
+    from hil.world import World
+
+    if isinstance(spec, World):
+        return spec
+    if spec is None:
+        spec = (config or CpsnavConfig()).sim.world
+    s = str(spec)
+    p = Path(s)
+    if p.suffix in (".yaml", ".yml") or "/" in s or p.is_file():
+        return World.load(p)
+    from hil.paths import builtin_world_path
+
+    try:
+        return World.load(builtin_world_path(s))
+    except ConfigError:
+        if s == "two_boxes":
+            return default_world()
+        raise
+
+
+# ------------------------------------------------------------------------------- the byte pump
+class BytePump:
+    """Moves bytes between an emulator core and a connection core on a simulated clock.
+
+    ``advance(t)`` processes every emulator deadline and every in-flight byte chunk up to ``t``
+    (inclusive) in time order, calling ``conn.tick`` at each of those instants and at ``t``.
+    ``latency_s`` delays each direction by a fixed time."""
+
+    def __init__(self, emulator: Any, conn: Any, latency_s: float = 0.0):
+        self.emu = emulator
+        self.conn = conn
+        self.latency_s = float(latency_s)
+        self._up: deque[tuple[float, bytes]] = deque()     # driver -> robot
+        self._down: deque[tuple[float, bytes]] = deque()   # robot -> driver
+        self.bytes_up = 0
+        self.bytes_down = 0
+        self.now = 0.0
+
+    def _to_robot(self, data: bytes, t: float) -> None:
+        if not data:
+            return
+        self.bytes_up += len(data)
+        if self.latency_s > 0:
+            self._up.append((t + self.latency_s, data))
+        else:
+            self.emu.feed(data, t)
+
+    def _to_driver(self, data: bytes, t: float) -> None:
+        if not data:
+            return
+        self.bytes_down += len(data)
+        if self.latency_s > 0:
+            self._down.append((t + self.latency_s, data))
+        else:
+            self.conn.feed(data, t)
+
+    def flush_driver(self, t: float) -> None:
+        """Send whatever the connection core has queued at ``t``."""
+        self._to_robot(self.conn.tick(t), t)
+
+    def advance(self, t: float) -> None:
+        emu = self.emu
+        while True:
+            cands = []
+            d = emu.next_deadline()
+            if d is not None and d <= t:
+                cands.append(d)
+            if self._up and self._up[0][0] <= t:
+                cands.append(self._up[0][0])
+            if self._down and self._down[0][0] <= t:
+                cands.append(self._down[0][0])
+            if not cands:
+                break
+            te = max(min(cands), self.now)
+            while self._up and self._up[0][0] <= te:
+                emu.feed(self._up.popleft()[1], te)
+            self._to_driver(emu.step(te), te)
+            while self._down and self._down[0][0] <= te:
+                self.conn.feed(self._down.popleft()[1], te)
+            self.flush_driver(te)
+            self.now = te
+        self._to_driver(emu.step(t), t)
+        self.flush_driver(t)
+        self.now = max(self.now, t)
+
+
+# ------------------------------------------------------------------------------- results
+@dataclass(frozen=True)
+class SimSummary:
+    world: str
+    guidance_mode: str
+    control_law: str
+    seed: int
+    collided: bool
+    collision_time_s: float | None
+    min_clearance_m: float
+    distance_m: float
+    sim_time_s: float
+    wall_time_s: float
+    mean_abs_omega: float
+    commands_lost: int
+    frames_lost: int
+    reached_goal: bool
+    goal_time_s: float | None
+    end_reason: str
+    ticks: int
+    stale_ticks: int
+    gap_stops: int
+    robot_stopped: bool
+    final_pose: tuple[float, float, float]
+    bytes_to_robot: int
+    bytes_from_robot: int
+    loss_cmd: tuple[float, float] | None = None
+    loss_sensor: tuple[float, float] | None = None
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["final_pose"] = list(self.final_pose)
+        for k in ("loss_cmd", "loss_sensor"):
+            if d[k] is not None:
+                d[k] = list(d[k])
+        return d
+
+
+_TRACE_FIELDS = ("t", "x", "y", "theta", "v_true", "omega_true", "odo_x", "odo_y", "v_cmd", "omega_cmd",
+                 "v_d", "omega_d", "xe", "ye", "theta_e", "clearance", "reason", "command_lost", "frame_lost")
+
+
+@dataclass
+class Trace:
+    """Per-tick arrays (truth pose, odometry, commands, guidance, errors, clearance).
+    ``reason`` holds indices into :data:`cpsnav.loop.REASONS`."""
+
+    t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    x: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    y: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    theta: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    v_true: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    omega_true: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    odo_x: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    odo_y: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    v_cmd: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    omega_cmd: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    v_d: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    omega_d: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    xe: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    ye: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    theta_e: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    clearance: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    reason: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int8))
+    command_lost: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    frame_lost: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+
+    @classmethod
+    def from_rows(cls, rows: dict[str, list]) -> "Trace":
+        kw = {}
+        for k in _TRACE_FIELDS:
+            dt = np.int8 if k == "reason" else (bool if k in ("command_lost", "frame_lost") else np.float64)
+            kw[k] = np.asarray(rows[k], dtype=dt)
+        return cls(**kw)
+
+
+@dataclass
+class SimResult:
+    summary: SimSummary
+    trace: Trace
+    world: Any
+    config: CpsnavConfig
+    loop_stats: dict
+
+
+# ------------------------------------------------------------------------------- building blocks
+def make_ground(camera: Any):
+    """The ground model of a synthetic camera: its analytic floor depth within range."""
+    from cpsnav.guidance import GroundModel
+
+    fd = camera.floor_depth().astype(np.float32)
+    with np.errstate(invalid="ignore"):
+        fd[~((fd >= camera.min_range_m) & (fd <= camera.max_range_m))] = np.nan
+    return GroundModel(fd)
+
+
+def build_loop(config: CpsnavConfig, *, ground: Any = None, intrinsics: Any = None, seed: int | None = None,
+               guidance: Any = None, channels: Any = None):
+    """A :class:`cpsnav.loop.Loop` with the config's guidance, controller and channels."""
+    from cpsnav.control import SlidingModeController
+    from cpsnav.guidance import Guidance
+    from cpsnav.loop import Channels, Loop
+
+    g = guidance if guidance is not None else Guidance(config.guidance, intrinsics=intrinsics, ground=ground)
+    ctl = SlidingModeController(config.control)
+    ch = channels if channels is not None else Channels.from_config(config, seed=seed)
+    return Loop(config, g, ctl, ch)
+
+
+def make_camera(config: CpsnavConfig, world: Any, seed: int):
+    from hil.depthcam import Mount, SimDepthCamera
+
+    c = config.camera
+    return SimDepthCamera(world, c.intrinsics(),
+                          Mount(height_m=c.height_m, forward_m=c.forward_m, tilt_rad=math.radians(c.tilt_deg)),
+                          noise=c.noise, min_range_m=c.min_range_m, max_range_m=c.max_range_m, seed=seed)
+
+
+# ------------------------------------------------------------------------------- the runner
+class Lockstep:
+    """One lockstep run. ``world``: World / path / name / None (config default).
+
+    Hooks for fault-injection tests: ``frame_filter(t, frame) -> frame | None`` (drop or alter
+    frames), ``guidance`` and ``channels`` (replace the config's), ``hang_at_s`` (the loop stops
+    ticking at that time while the driver's I/O keeps running: the deadman case),
+    ``on_tick(t, lockstep, decision)`` (called after every tick; may raise to simulate a fault),
+    ``recorder`` (a :class:`cpsnav.record.Recorder`; everything the loop sees and decides)."""
+
+    def __init__(self, config: CpsnavConfig | None = None, world: Any = None, *, seed: int | None = None,
+                 seconds: float | None = None, frame_filter: Callable | None = None, guidance: Any = None,
+                 channels: Any = None, hang_at_s: float | None = None, on_tick: Callable | None = None,
+                 recorder: Any = None, keep_trace: bool = True, loss_labels: tuple = (None, None)):
+        from hil.emulator import ArcosEmulator
+        from p2os.connection import Connection, ConnectionConfig
+        from p2os.models import load_model
+
+        self.config = config or CpsnavConfig()
+        cfg = self.config
+        self.world = resolve_world(world, cfg)
+        self.seed = cfg.sim.seed if seed is None else int(seed)
+        limit = self.world.time_limit_s
+        self.seconds = float(seconds if seconds is not None else (limit if limit else cfg.sim.seconds))
+        if not (self.seconds > 0 and math.isfinite(self.seconds)):
+            raise ConfigError(f"--seconds: must be a positive number, got {self.seconds!r}")
+        self.model = load_model(cfg.robot_model)
+        self.emu = ArcosEmulator(self.model, seed=self.seed, world=self.world)
+        start = self.world.robot
+        self.start_pose = (start.x_m, start.y_m, start.theta_rad) if start is not None else (0.0, 0.0, 0.0)
+        self.emu.set_truth_pose(*self.start_pose)
+        self.conn = Connection(ConnectionConfig(lease_s=cfg.loop.lease_s), model=None)
+        self.pump = BytePump(self.emu, self.conn, cfg.sim.link_latency_s)
+        self.camera = make_camera(cfg, self.world, self.seed)
+        self.loop = build_loop(cfg, ground=make_ground(self.camera), intrinsics=self.camera.intrinsics,
+                               seed=self.seed, guidance=guidance, channels=channels)
+        self.frame_filter = frame_filter
+        self.hang_at_s = hang_at_s
+        self.on_tick = on_tick
+        self.recorder = recorder
+        self.keep_trace = keep_trace
+        self.loss_labels = loss_labels
+        self.events: list = []
+        self.t = 0.0
+
+    # ------------------------------------------------------------------ pieces
+    def _drain_events(self) -> None:
+        from p2os import connection as pc
+
+        for ev in self.conn.events():
+            self.events.append(ev)
+            if isinstance(ev, (pc.ConnectFailed, pc.ConnectionLost)):
+                raise SimFault(f"emulated robot link: {getattr(ev, 'reason', ev)}")
+
+    def _pump_until(self, cond: Callable[[], bool], t_max: float, step: float = 0.01) -> bool:
+        while self.t < t_max:
+            self.t = round(self.t + step, 9)
+            self.pump.advance(self.t)
+            self._drain_events()
+            if cond():
+                return True
+        return cond()
+
+    def connect(self) -> None:
+        """Handshake, odometry origin at the world start pose, motors enabled."""
+        self.conn.start(self.t)
+        self.pump.flush_driver(self.t)
+        if not self._pump_until(lambda: self.conn.connected, self.t + 6.0):
+            raise SimFault("emulated robot did not connect")
+        self.conn.reset_odometry(*self.start_pose)
+        self.conn.enable(self.t)
+        self.pump.flush_driver(self.t)
+        if not self._pump_until(lambda: self.conn.motors_enabled and self.conn.odometry is not None
+                                and abs(self.conn.odometry.x_m - self.start_pose[0]) < 1e-3
+                                and abs(self.conn.odometry.y_m - self.start_pose[1]) < 1e-3,
+                                self.t + 2.0):
+            raise SimFault("emulated robot did not enable its motors")
+
+    def safe_stop(self, max_wait_s: float = 2.0) -> bool:
+        """STOP through the protocol and pump until the emulator reports zero velocity."""
+        try:
+            self.conn.stop(self.t)
+            self.pump.flush_driver(self.t)
+        except Exception:  # the connection may be in any state after a fault
+            pass
+        stopped = lambda: self.emu.truth.v_mps == 0.0 and self.emu.truth.omega_radps == 0.0  # noqa: E731
+        t_end = self.t + max_wait_s
+        while self.t < t_end and not stopped():
+            self.t = round(self.t + 0.01, 9)
+            self.pump.advance(self.t)
+            self.conn.events()
+        return stopped()
+
+    # ------------------------------------------------------------------ run
+    def run(self) -> SimResult:
+        from cpsnav.loop import REASONS
+
+        cfg = self.config
+        wall0 = time.perf_counter()
+        world = self.world
+        radius = cfg.sim.robot_radius_m
+        reason_idx = {r: i for i, r in enumerate(REASONS)}
+        rows: dict[str, list] = {k: [] for k in _TRACE_FIELDS}
+        keep = self.keep_trace
+        collided = False
+        t_coll = None
+        reached = False
+        t_goal = None
+        min_clear = math.inf
+        dist = 0.0
+        abs_w_sum = 0.0
+        n_ticks = 0
+        end_reason = "time"
+        last_xy = None
+        rec = self.recorder
+        robot_stopped = False
+        try:
+            self.connect()
+            if rec is not None:
+                rec.write_diagnostics(self.t, {"kind": "config", "config": cfg.to_dict(), "seed": self.seed,
+                                               "world": world.name, "start_pose": list(self.start_pose)})
+            period = cfg.loop.period_s
+            t0 = self.t
+            k_end = int(math.floor(self.seconds / period + 1e-9))
+            goal = world.goal
+            bounds = world.bounds
+            last_od_stamp = None
+            t_last = t0
+            for k in range(1, k_end + 1):
+                t = t0 + k * period
+                self.t = t
+                t_last = t
+                self.pump.advance(t)
+                self._drain_events()
+                truth = self.emu.truth
+                x, y = truth.x_m, truth.y_m
+                if self.hang_at_s is not None and t - t0 >= self.hang_at_s:
+                    d = None  # the loop is hung: no tick, no command; the driver runs on
+                else:
+                    frame = self.camera.render((x, y, truth.theta_rad), stamp_s=t, seq=k - 1)
+                    if self.frame_filter is not None:
+                        frame = self.frame_filter(t - t0, frame)
+                    od = self.conn.odometry
+                    d = self.loop.tick(t, frame, od)
+                    from cpsnav.loop import apply_decision
+
+                    apply_decision(self.conn, d, t, cfg.loop.lease_s)
+                    self.pump.flush_driver(t)
+                    if rec is not None:
+                        last_od_stamp = _record_tick(rec, t, frame, od, d, last_od_stamp)
+                n_ticks += 1
+                clear = float(world.clearance(x, y)) - radius
+                if clear < min_clear:
+                    min_clear = clear
+                if last_xy is not None:
+                    dist += math.hypot(x - last_xy[0], y - last_xy[1])
+                last_xy = (x, y)
+                abs_w_sum += abs(truth.omega_radps)
+                if keep:
+                    dg = d.diagnostics if d is not None else {}
+                    rows["t"].append(t - t0)
+                    rows["x"].append(x)
+                    rows["y"].append(y)
+                    rows["theta"].append(truth.theta_rad)
+                    rows["v_true"].append(truth.v_mps)
+                    rows["omega_true"].append(truth.omega_radps)
+                    od = self.conn.odometry
+                    rows["odo_x"].append(od.x_m if od is not None else math.nan)
+                    rows["odo_y"].append(od.y_m if od is not None else math.nan)
+                    rows["v_cmd"].append(d.v_mps if d is not None else math.nan)
+                    rows["omega_cmd"].append(d.omega_radps if d is not None else math.nan)
+                    rows["v_d"].append(dg.get("v_d", math.nan))
+                    rows["omega_d"].append(dg.get("omega_d", math.nan))
+                    rows["xe"].append(dg.get("xe", math.nan))
+                    rows["ye"].append(dg.get("ye", math.nan))
+                    rows["theta_e"].append(dg.get("theta_e", math.nan))
+                    rows["clearance"].append(clear)
+                    rows["reason"].append(reason_idx.get(d.reason, -1) if d is not None else -1)
+                    rows["command_lost"].append(bool(d.command_lost) if d is not None else False)
+                    rows["frame_lost"].append(bool(dg.get("frame_lost", False)))
+                if self.on_tick is not None:
+                    self.on_tick(t - t0, self, d)
+                if clear < 0.0 and not collided:
+                    collided = True
+                    t_coll = t - t0
+                    if cfg.sim.stop_on_collision:
+                        end_reason = "collision"
+                        break
+                if goal is not None and not reached and math.hypot(x - goal.x_m, y - goal.y_m) <= goal.radius_m:
+                    reached = True
+                    t_goal = t - t0
+                    if cfg.sim.stop_at_goal:
+                        end_reason = "goal"
+                        break
+                if bounds is not None and not bool(bounds.contains(x, y)):
+                    end_reason = "left_bounds"
+                    break
+            robot_stopped = self.safe_stop()
+            self.conn.close(self.t)
+            self.pump.flush_driver(self.t)
+            self.pump.advance(self.t + 0.05)
+        except BaseException:
+            self.safe_stop()
+            raise
+        sim_time = (t_last - t0) if n_ticks else 0.0
+        tr = self.emu.truth
+        st = self.loop.stats
+        summary = SimSummary(
+            world=world.name, guidance_mode=cfg.guidance.mode, control_law=cfg.control.law, seed=self.seed,
+            collided=collided, collision_time_s=_r(t_coll), min_clearance_m=_r(min_clear), distance_m=_r(dist),
+            sim_time_s=_r(sim_time), wall_time_s=round(time.perf_counter() - wall0, 3),
+            mean_abs_omega=_r(abs_w_sum / n_ticks if n_ticks else 0.0),
+            commands_lost=st.commands_lost, frames_lost=st.frames_lost, reached_goal=reached,
+            goal_time_s=_r(t_goal), end_reason=end_reason, ticks=n_ticks, stale_ticks=st.stale_ticks,
+            gap_stops=st.gap_stops, robot_stopped=robot_stopped,
+            final_pose=(_r(tr.x_m), _r(tr.y_m), _r(tr.theta_rad)),
+            bytes_to_robot=self.pump.bytes_up, bytes_from_robot=self.pump.bytes_down,
+            loss_cmd=self.loss_labels[0], loss_sensor=self.loss_labels[1],
+        )
+        trace = Trace.from_rows(rows) if keep else Trace()
+        return SimResult(summary, trace, world, cfg, st.to_dict())
+
+
+def _r(v: float | None, nd: int = 6) -> float | None:
+    if v is None:
+        return None
+    if not math.isfinite(v):
+        return v
+    return round(float(v), nd)
+
+
+def _record_tick(rec: Any, t: float, frame: Any, od: Any, d: Any, last_od_stamp: float | None) -> float | None:
+    """Write one tick: depth, new odometry, the command and the diagnostics. The diagnostics
+    carry the exact (unrounded) tick time and odometry so a replay reproduces the run."""
+    if frame is not None:
+        rec.write_depth(frame)
+    od_rec = None
+    if od is not None:
+        od_rec = {"stamp_s": od.stamp_s, "x_m": od.x_m, "y_m": od.y_m, "theta_rad": od.theta_rad,
+                  "v_mps": od.v_mps, "omega_radps": od.omega_radps}
+        if od.stamp_s != last_od_stamp:
+            rec.write_odometry(od.stamp_s, od.x_m, od.y_m, od.theta_rad, od.v_mps, od.omega_radps)
+            last_od_stamp = od.stamp_s
+    rec.write_command(t, d.v_mps, d.omega_radps)
+    dg = d.diagnostics
+    if "v_d" in dg:
+        rec.write_command(t, dg["v_d"], dg["omega_d"], topic="/cpsnav/cmd_desired")
+    rec.write_diagnostics(t, {"kind": "tick", "t_exact": t, "frame_seq": None if frame is None else frame.seq,
+                              "odometry": od_rec, **{k: v for k, v in dg.items() if k != "t"}})
+    return last_od_stamp
+
+
+def simulate(config: CpsnavConfig | None = None, world: Any = None, **kw) -> SimResult:
+    """Run one lockstep simulation (see :class:`Lockstep` for the keyword arguments)."""
+    return Lockstep(config, world, **kw).run()
