@@ -428,8 +428,9 @@ class Guidance:
             zl = zr
         if zr is None:
             zr = zl
-        ul = c0 + (left + 1 if left is not None else 0)
-        ur = c0 + (right if right is not None else n)
+        # inner pixel edges (pixel u spans [u - 0.5, u + 0.5] around its centre)
+        ul = c0 + (left if left is not None else -1) + 0.5
+        ur = c0 + (right if right is not None else n) - 0.5
         w = ((ur - cx) * zr - (ul - cx) * zl) / fx
         return max(0.0, w)
 
