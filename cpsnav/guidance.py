@@ -334,10 +334,10 @@ class Guidance:
         pd, pm = self._patch_mask(depth)
         facing = bool(pm.size and np.count_nonzero(pm) * 2 >= pm.size)
         if facing:
-            center = float(np.median(pd[pm]))
+            center = _median(pd[pm])
         else:
             vals = pd[(pd > 0) & np.isfinite(pd)]
-            center = float(np.median(vals)) if vals.size else p.fuzzy.open_space_depth_m
+            center = _median(vals) if vals.size else p.fuzzy.open_space_depth_m
         if not math.isfinite(center):
             center = p.fuzzy.open_space_depth_m
         center = min(max(center, 0.0), p.fuzzy.max_input_m)
@@ -420,7 +420,7 @@ class Guidance:
 
         def zcol(j: int) -> float:
             col = D[:, j][mask[:, j]]
-            return float(np.median(col))
+            return _median(col)
 
         zl = zcol(left) if left is not None else None
         zr = zcol(right) if right is not None else None
@@ -433,6 +433,16 @@ class Guidance:
         ur = c0 + (right if right is not None else n) - 0.5
         w = ((ur - cx) * zr - (ul - cx) * zl) / fx
         return max(0.0, w)
+
+
+def _median(a: np.ndarray) -> float:
+    """Median of a non-empty 1-D array without np.median's overhead (NaN-free input)."""
+    n = a.size
+    k = n // 2
+    if n % 2:
+        return float(np.partition(a, k)[k])
+    part = np.partition(a, (k - 1, k))
+    return 0.5 * (float(part[k - 1]) + float(part[k]))
 
 
 def _finite(x: float) -> float:
