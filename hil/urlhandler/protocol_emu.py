@@ -55,7 +55,8 @@ class Serial(SerialBase):
     """In-process serial port connected to an emulated ARCOS controller."""
 
     BAUDRATES = HOSTBAUD_RATES
-    clock = staticmethod(time.monotonic)
+    clock = staticmethod(time.monotonic)   # both replaceable per instance (do_not_open=True,
+    sleep = staticmethod(time.sleep)       # set them, then open()) to run on a simulated clock
 
     def __init__(self, *args, **kwargs):
         self.emulator: ArcosEmulator | None = None
@@ -280,7 +281,7 @@ class Serial(SerialBase):
                     wake = min(wake, t_unplug)
             delay = wake - now
             if delay > 0:
-                time.sleep(delay)
+                self.sleep(delay)
             now = self.clock()
 
     def write(self, data) -> int:
