@@ -75,6 +75,7 @@ class Robot:
         self._on_event = on_event
         self._factory = port_factory or (lambda: open_port(url, self._conn.baud, read_timeout_s))
         self._port: serial.SerialBase | None = None
+        self._dead_port: serial.SerialBase | None = None
         self._port_error: str | None = None
         self._next_reopen = 0.0
         self._log: collections.deque[Event] = collections.deque(maxlen=256)
@@ -121,6 +122,8 @@ class Robot:
 
     def _drop_port(self, exc: BaseException) -> None:
         port, self._port = self._port, None
+        if port is not None:
+            self._dead_port = port
         self._port_error = str(exc) or type(exc).__name__
         self._next_reopen = self._clock() + self._reopen_s
         self._conn.transport_lost(self._port_error, self._clock())
@@ -138,8 +141,13 @@ class Robot:
             return
         self._next_reopen = now + self._reopen_s
         try:
-            port = self._factory()
-        except (P2OSError, serial.SerialException, OSError) as exc:
+            port = self._dead_port
+            if port is not None:
+                # reopen the same object: same device path, and an in-process robot survives
+                port.open()
+            else:
+                port = self._factory()
+        except (P2OSError, serial.SerialException, OSError, ValueError) as exc:
             self._port_error = str(exc)
             return
         with self._lock:
@@ -377,6 +385,11 @@ class Robot:
     @property
     def port_open(self) -> bool:
         return self._port is not None
+
+    @property
+    def transport(self) -> serial.SerialBase | None:
+        """The pyserial object currently open (None while the device is absent)."""
+        return self._port
 
     @property
     def recent_events(self) -> list[Event]:
