@@ -125,8 +125,10 @@ class Recorder:
                 plugin = StoragePlugin.MCAP if self.fmt == "mcap" else StoragePlugin.SQLITE3
                 self._writer = Writer(self.path, version=9, storage_plugin=plugin)
                 if compress:
-                    mode = Writer.CompressionMode.STORAGE if self.fmt == "mcap" else Writer.CompressionMode.MESSAGE
-                    self._writer.set_compression(mode, Writer.CompressionFormat.ZSTD)
+                    from rosbags.rosbag2 import CompressionFormat, CompressionMode
+
+                    mode = CompressionMode.STORAGE if self.fmt == "mcap" else CompressionMode.MESSAGE
+                    self._writer.set_compression(mode, CompressionFormat.ZSTD)
             self._writer.open()
         except Exception as exc:  # rosbags' WriterError, OSError: one line naming the path
             self._closed = True
