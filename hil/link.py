@@ -57,7 +57,7 @@ class _EmulatorThread:
     def __init__(self, emulator: ArcosEmulator | Callable[[], ArcosEmulator] | None,
                  clock: Callable[[], float], on_truth: Callable[[Truth], None] | None, name: str) -> None:
         if emulator is None:
-            emulator = ArcosEmulator
+            emulator = ArcosEmulator()  # one robot that persists across connections
         if isinstance(emulator, ArcosEmulator):
             self._factory = None
             self.emulator = emulator
