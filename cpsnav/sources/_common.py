@@ -40,6 +40,12 @@ class SourceURL:
             raise SourceError(f"{self.url!r}: option {name}={text!r} must be finite")
         return value
 
+    def check_only(self, *allowed: str) -> None:
+        """Reject unknown options early (before opening a device), without consuming any."""
+        unknown = set(self._options) - set(allowed)
+        if unknown:
+            raise SourceError(f"{self.url!r}: unknown option(s) {', '.join(sorted(unknown))}")
+
     def finish(self) -> None:
         if self._options:
             raise SourceError(f"{self.url!r}: unknown option(s) {', '.join(sorted(self._options))}")

@@ -195,6 +195,8 @@ class OpenNI2Source(BaseSource):
 
 def open_url(url: str) -> OpenNI2Source:
     u = parse_source_url(url, "openni2")
+    # validate before touching the driver: OpenNI2 cannot be shut down cleanly once initialised
+    u.check_only("lib", "width", "height", "fps", "fx", "fy", "cx", "cy")
     lib = u.take("lib")
     width = u.take("width", int)
     height = u.take("height", int)
