@@ -1,0 +1,53 @@
+"""Shared helpers of the driver sub-commands (status, drive, dump): port URLs and options."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+__all__ = ["add_port_args", "prepare_url", "positive", "finite"]
+
+
+def add_port_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--port", required=True, metavar="URL",
+                   help="robot port: a device (/dev/ttyUSB0), socket://HOST:PORT (MobileSim, "
+                        "cpsnav emulate), emu://?model=p3dx (in-process emulator), or any pyserial URL")
+    p.add_argument("--baud", type=int, default=9600, help="serial baud rate (default 9600)")
+    p.add_argument("--timeout", type=positive, default=5.0, metavar="S",
+                   help="connect timeout in seconds (default 5)")
+    p.add_argument("--robot", metavar="SUBTYPE", default=None,
+                   help="robot model to use instead of the one named by the robot (config/robots/<SUBTYPE>.yaml)")
+
+
+def prepare_url(url: str) -> str:
+    """Register the in-process emulator scheme when asked for (p2os itself never imports hil)."""
+    if url.startswith("emu://"):
+        import hil  # noqa: F401  - registers emu:// with pyserial
+    return url
+
+
+def positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
+    return v
+
+
+def finite(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return v
+
+
+def load_robot_model(name: str | None):
+    if name is None:
+        return None
+    from p2os.models import load_model
+    return load_model(name)

@@ -1,0 +1,48 @@
+"""`cpsnav drive --port URL --v MPS --w RADPS --seconds S`: enable, drive, stop, disable,
+close; print the final odometry as one JSON object."""
+
+from __future__ import annotations
+
+import json
+import time
+
+from cpsnav.cli._robotport import add_port_args, finite, load_robot_model, positive, prepare_url
+
+
+def register(sub) -> None:
+    p = sub.add_parser("drive", help="enable the motors, drive at (v, w) for S seconds, stop, print odometry")
+    add_port_args(p)
+    p.add_argument("--v", type=finite, required=True, metavar="MPS", help="translational velocity, m/s")
+    p.add_argument("--w", type=finite, required=True, metavar="RADPS", help="rotational velocity, rad/s (+ = CCW)")
+    p.add_argument("--seconds", type=positive, required=True, metavar="S", help="how long to drive")
+    p.add_argument("--rate", type=positive, default=10.0, metavar="HZ",
+                   help="command (lease renewal) rate, default 10 Hz")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import p2os
+
+    url = prepare_url(args.port)
+    period = 1.0 / args.rate
+    with p2os.connect(url, baud=args.baud, timeout_s=args.timeout, model=load_robot_model(args.robot)) as robot:
+        robot.enable()
+        t_end = time.monotonic() + args.seconds
+        nxt = time.monotonic()
+        while True:
+            now = time.monotonic()
+            if now >= t_end:
+                break
+            robot.command(args.v, args.w, lease_s=max(0.5, 3 * period))
+            nxt += period
+            robot.wait_for(lambda r: not r.connected, max(0.0, min(nxt, t_end) - time.monotonic()))
+            if not robot.connected:
+                raise p2os.ConnectionLost("link lost while driving")
+        robot.stop()
+        # let the robot come to rest so the printed pose is final
+        robot.wait_for(lambda r: r.odometry is not None and r.odometry.stamp_s > now + 0.05
+                       and r.odometry.raw_lvel == 0 and r.odometry.raw_rvel == 0, 5.0)
+        robot.disable()
+        od = robot.odometry
+    print(json.dumps({"x_m": od.x_m, "y_m": od.y_m, "theta_rad": od.theta_rad}))
+    return 0
