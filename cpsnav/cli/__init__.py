@@ -36,7 +36,9 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="cpsnav", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="cpsnav", description=(
+        "P3-DX + Kinect stack: P2OS driver, emulated ARCOS, depth sources, and the paper's "
+        "vision guidance and sliding-mode controller. Run `cpsnav sim` for the default demo."))
     from cpsnav import __version__
 
     parser.add_argument("--version", action="version", version=f"cpsnav {__version__}")
