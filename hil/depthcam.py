@@ -184,6 +184,7 @@ class SimDepthCamera:
         self._nb = len(boxes)
         self._box_corners = np.array([b.corners() for b in boxes], dtype=float).reshape(-1, 4, 2)
         self._box_h = np.array([b.height_m for b in boxes], dtype=float)
+        self._box_h4 = np.repeat(self._box_h[:, None], 4, axis=1)
         self._box_xy = np.array([(b.x_m, b.y_m) for b in boxes], dtype=float).reshape(-1, 2)
         self._box_yaw = np.array([b.yaw_rad for b in boxes], dtype=float)
         self._box_half = np.array([(b.length_m / 2, b.width_m / 2) for b in boxes], dtype=float).reshape(-1, 2)
@@ -240,7 +241,7 @@ class SimDepthCamera:
         vis = -((BY - AY) * AX - (BX - AX) * AY) > 0.0       # outward side faces the camera
         inside = ~vis.any(axis=1)
         vis[inside] = True                                    # camera inside: show inner walls
-        hb = np.broadcast_to(self._box_h[:, None], vis.shape)
+        hb = self._box_h4
         ax, ay, bx, by, h = AX[vis], AY[vis], BX[vis], BY[vis], hb[vis]
         cr = ax * by - ay * bx
         keep = np.abs(cr) > 1e-12                             # edge-on faces contribute nothing
@@ -289,27 +290,35 @@ class SimDepthCamera:
             A_all, beta_all, xlo, xhi = A_f, beta_f, xlo_f, xhi_f
         if A_all.shape[0] == 0:
             return
-        xc = self._xc64
-        ulo = np.searchsorted(xc, (xlo - 1e-9).ravel(), "left").reshape(xlo.shape)
-        uhi = np.searchsorted(xc, (xhi + 1e-9).ravel(), "right").reshape(xhi.shape)
+        # xc[u] = (u - cx)/fx is increasing: x >= xlo  <=>  u >= ceil(xlo fx + cx)
+        K = self.intrinsics
+        Wd = K.width
+        with np.errstate(invalid="ignore"):
+            ulo = np.clip(np.ceil((xlo - 1e-9) * K.fx + K.cx), 0, Wd)
+            uhi = np.clip(np.floor((xhi + 1e-9) * K.fx + K.cx) + 1.0, 0, Wd)
+        ulo = np.nan_to_num(ulo, nan=Wd).astype(np.int32)
+        uhi = np.nan_to_num(uhi, nan=0).astype(np.int32)
         valid = ulo < uhi
         any_rows = valid.any(axis=1)
+        if not any_rows.any():
+            return
+        Hn = valid.shape[1]
+        v0s = np.argmax(valid, axis=1)
+        v1s = Hn - np.argmax(valid[:, ::-1], axis=1)
+        u0s = np.where(valid, ulo, Wd).min(axis=1)
+        u1s = np.where(valid, uhi, 0).max(axis=1)
         A32 = A_all.astype(np.float32)
-        ulo = ulo.astype(np.int32)
-        uhi = uhi.astype(np.int32)
         xc32, ucol = self._xc, self._ucol
-        for i in np.flatnonzero(any_rows):
-            rows = np.flatnonzero(valid[i])
-            v0, v1 = int(rows[0]), int(rows[-1]) + 1
+        for i, v0, v1, u0, u1, b in zip(np.flatnonzero(any_rows).tolist(), v0s[any_rows].tolist(),
+                                        v1s[any_rows].tolist(), u0s[any_rows].tolist(), u1s[any_rows].tolist(),
+                                        beta_all[any_rows].tolist()):
             lo_i, hi_i = ulo[i, v0:v1], uhi[i, v0:v1]
-            u0, u1 = int(lo_i[valid[i, v0:v1]].min()), int(hi_i[valid[i, v0:v1]].max())
             m = self._m1[v0:v1, u0:u1]
             t = self._m2[v0:v1, u0:u1]
             np.greater_equal(ucol[None, u0:u1], lo_i[:, None], out=m)
             np.less(ucol[None, u0:u1], hi_i[:, None], out=t)
             m &= t
             sub = buf[v0:v1, u0:u1]
-            b = float(beta_all[i])
             if b == 0.0:
                 W = np.broadcast_to(A32[i, v0:v1, None], sub.shape)
             else:
@@ -548,12 +557,18 @@ def _row_intervals(conds, shape) -> tuple[np.ndarray, np.ndarray]:
     xhi = np.full(shape, np.inf)
     with np.errstate(divide="ignore", invalid="ignore"):
         for alpha, r in conds:
-            a = np.asarray(alpha, dtype=float)[:, None]
-            q = r / a
-            pos, neg = a > 0.0, a < 0.0
-            xlo = np.where(pos & (q > xlo), q, xlo)
-            xhi = np.where(neg & (q < xhi), q, xhi)
-            xlo = np.where((a == 0.0) & ~(r <= 0.0), np.inf, xlo)
+            a = np.asarray(alpha, dtype=float)
+            q = r / a[:, None]
+            pos, neg, zero = a > 0.0, a < 0.0, a == 0.0
+            if pos.all():
+                np.maximum(xlo, q, out=xlo)
+            elif neg.all():
+                np.minimum(xhi, q, out=xhi)
+            else:
+                np.maximum(xlo, q, out=xlo, where=pos[:, None])
+                np.minimum(xhi, q, out=xhi, where=neg[:, None])
+                if zero.any():  # 0 >= r must hold: otherwise the row is empty
+                    np.copyto(xlo, np.inf, where=zero[:, None] & ~(r <= 0.0))
     return xlo, xhi
 
 
