@@ -14,12 +14,13 @@ loop:
   omega_max_radps: 1.5
   predict_odometry: true      # SIPs at 10 Hz: propagate the pose to the tick time
   reanchor_on_resume: true
+  allow_reverse: false       # the camera cannot see behind: never reverse
 
 guidance:                     # cpsnav.params.GuidanceParams (paper.md §5.2, §5.3, §5.5, §6.5)
   mode: robust                # robust on the robot; `paper` reproduces the paper's centroid law
-  kappa1_radps: 0.5           # facing-mode turn rate
+  kappa1_radps: 0.8           # facing-mode turn rate (suite-tuned)
   kappa2_radps: 0.3           # open-space steering gain
-  threshold_m: 0.10
+  threshold_m: 0.05           # low obstacles (0.12 m kerbs) need a small tau
   max_range_m: 4.5            # Kinect v2 range
   roi_top_frac: 0.25
   roi_bottom_frac: 0.75
@@ -33,7 +34,7 @@ guidance:                     # cpsnav.params.GuidanceParams (paper.md §5.2, §
   latch_release_frames: 5
   latch_default: 1
   robust_weight: inverse
-  stop_depth_m: 0.6
+  stop_depth_m: 1.0           # stop (keep turning) before obstacles enter the 0.5 m blind zone
   fuzzy:
     shape: R
     v_peaks_mps: [0.1, 0.2, 0.3]   # 0.3 m/s top speed (paper.md §5.2)

@@ -125,6 +125,8 @@ class LoopParams:
       (at most the controller's own saturation).
     - ``predict_odometry``: propagate the last odometry sample to ``now`` with its (v, ω)
       before the controller uses it (SIPs come at 10 Hz, the loop ticks at 30 Hz).
+    - ``allow_reverse``: if false (default) v is clamped to >= 0: the camera cannot see
+      behind the robot, so the controller's transient reversing would be blind.
     - ``reanchor_on_resume``: re-anchor the controller's reference at the robot pose when
       tracking resumes after an interruption (stale input, depth gap), so the controller does
       not chase a reference it last saw before the robot was ramped down.
@@ -139,6 +141,7 @@ class LoopParams:
     omega_max_radps: float = 1.5
     predict_odometry: bool = True
     reanchor_on_resume: bool = True
+    allow_reverse: bool = False
 
     _RULES = {
         "rate_hz": ("num", {"lo": 0.0, "open_lo": True, "hi": 1000.0}),
@@ -150,6 +153,7 @@ class LoopParams:
         "omega_max_radps": ("num", {"lo": 0.0, "hi": 10.0}),
         "predict_odometry": ("bool", {}),
         "reanchor_on_resume": ("bool", {}),
+        "allow_reverse": ("bool", {}),
     }
 
     @classmethod

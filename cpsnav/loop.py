@@ -205,7 +205,8 @@ class Loop:
         p = self.params
         if not (math.isfinite(v) and math.isfinite(w)):
             return 0.0, 0.0
-        return max(-p.v_max_mps, min(p.v_max_mps, v)), max(-p.omega_max_radps, min(p.omega_max_radps, w))
+        v_lo = -p.v_max_mps if p.allow_reverse else 0.0
+        return max(v_lo, min(p.v_max_mps, v)), max(-p.omega_max_radps, min(p.omega_max_radps, w))
 
     def _pose_now(self, od: Any, now: float) -> tuple[float, float, float]:
         x, y, th = float(od.x_m), float(od.y_m), float(od.theta_rad)

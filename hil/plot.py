@@ -86,7 +86,7 @@ def _limits(ax: Any, world: Any, result: Any | None = None) -> None:
         m = 0.5
         ax.set_xlim(min(xs) - m, max(xs) + m)
         ax.set_ylim(min(ys) - m, max(ys) + m)
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_aspect("equal", adjustable="box")
 
 
 def plot_run(result: Any, path: str | Path, title: str | None = None) -> Path:

@@ -87,7 +87,8 @@ def _config(args):
     return cfg, cmd, sen
 
 
-def _print_summary(s, out=sys.stdout) -> None:
+def _print_summary(s, out=None) -> None:
+    out = out or sys.stdout
     status = "COLLISION at %.2f s" % s.collision_time_s if s.collided else (
         "reached goal at %.2f s" % s.goal_time_s if s.reached_goal else f"no collision ({s.end_reason})")
     print(f"{s.world}: {s.guidance_mode} guidance, law {s.control_law}, seed {s.seed}: {status}", file=out)
