@@ -29,21 +29,23 @@ BACKENDS = ["emu", "pty", "tcp"]
 class Backend:
     """One emulated robot reachable through ``url``; ``emulator()`` runs a call on its core."""
 
-    def __init__(self, kind: str, model: str = "p3dx-sh", **emu_kw) -> None:
+    def __init__(self, kind: str, model: str = "p3dx-sh", watchdog_ms: int | None = None, **emu_kw) -> None:
         self.kind = kind
         self.server = None
         self._robot: p2os.Robot | None = None
+        if watchdog_ms is not None:
+            emu_kw["watchdog_ms"] = watchdog_ms
         if kind == "emu":
             q = "&".join(f"{k}={v}" for k, v in {"model": model, **emu_kw}.items())
             self.url = f"emu://?{q}"
         elif kind == "tcp":
             # one robot instance for the server's lifetime: it outlives client connections
-            self.server = TcpEmulatorServer(port=0, emulator=ArcosEmulator(model),
+            self.server = TcpEmulatorServer(port=0, emulator=ArcosEmulator(model, watchdog_ms=watchdog_ms),
                                             eof_is_close=emu_kw.pop("eof_is_close", True))
             host, port = self.server.address
             self.url = f"socket://{host}:{port}"
         elif kind == "pty":
-            self.server = PtyEmulator(emulator=lambda: ArcosEmulator(model))
+            self.server = PtyEmulator(emulator=lambda: ArcosEmulator(model, watchdog_ms=watchdog_ms))
             self.url = self.server.device_path
         else:
             raise ValueError(kind)
@@ -115,7 +117,7 @@ def test_drive_odometry_matches_truth_and_exit_stops(backend):
     with _connect(backend) as r:
         r.enable()
         assert backend.truth().motors
-        t_end = time.monotonic() + 1.0
+        t_end = time.monotonic() + 0.7
         while time.monotonic() < t_end:
             r.command(0.3, 0.3)
             r.wait_for(lambda rb: False, 0.05)        # pace the owner loop at ~20 Hz
@@ -147,7 +149,18 @@ def test_lease_expiry_zero_within_0_6_s_and_no_motion_after(backend):
         assert r.wait_for(lambda rb: abs(backend.truth().v_mps) < 1e-6, 2.0)
 
 
-def test_steady_command_keepalive_and_no_watchdog_trip(backend):
+@pytest.mark.parametrize("kind", BACKENDS)
+def test_steady_command_keepalive_and_no_watchdog_trip(kind):
+    """A steady command (unchanged args) is re-sent <= every 500 ms: a 0.7 s watchdog never
+    trips during 1.6 s of driving (more than two watchdog periods)."""
+    backend = Backend(kind, watchdog_ms=700)
+    try:
+        _steady(backend)
+    finally:
+        backend.close()
+
+
+def _steady(backend):
     with _connect(backend) as r:
         r.enable()
         t_end = time.monotonic() + 1.6
