@@ -265,18 +265,28 @@ class SimDepthCamera:
             (-beta_f, A_f - hi_h),                            # W <= upper height bound
         ]
         xlo_f, xhi_f = _row_intervals(conds, A_f.shape)
-        # tops of boxes below the camera: W = dz / (h - hc) per row
-        tb = self._box_h < hc
-        if tb.any():
-            ht = self._box_h[tb][:, None]
-            wt = np.where(dz < 0.0, dz / (ht - hc), 0.0)
-            ox = self._box_xy[tb, 0] - cx_
-            oy = self._box_xy[tb, 1] - cy_
+        # tops of boxes below the camera (seen from above), and of a box the camera is inside
+        # (its ceiling, seen from below): W = dz / (h - hc) per row where that is positive
+        # (and, without a floor, its bottom): W = dz / (h - hc) per row where that is positive
+        tb = ((self._box_h < hc) | inside) & (self._box_h != hc)
+        sel = np.flatnonzero(tb)
+        hts = self._box_h[sel]
+        if not self.world.floor and inside.any():
+            bottoms = np.flatnonzero(inside)
+            sel = np.concatenate([sel, bottoms])
+            hts = np.concatenate([hts, np.zeros(bottoms.size)])
+        if sel.size:
+            ht = hts[:, None]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                wt = dz / (ht - hc)
+            wt = np.where(wt > 0.0, wt, 0.0)
+            ox = self._box_xy[sel, 0] - cx_
+            oy = self._box_xy[sel, 1] - cy_
             lx, ly = ox * c + oy * s, -ox * s + oy * c
-            psi = self._box_yaw[tb] - th
+            psi = self._box_yaw[sel] - th
             conds = []
-            for (ex, ey), half in (((np.cos(psi), np.sin(psi)), self._box_half[tb, 0]),
-                                   ((-np.sin(psi), np.cos(psi)), self._box_half[tb, 1])):
+            for (ex, ey), half in (((np.cos(psi), np.sin(psi)), self._box_half[sel, 0]),
+                                   ((-np.sin(psi), np.cos(psi)), self._box_half[sel, 1])):
                 ce = (lx * ex + ly * ey)[:, None]
                 exc, hf = ex[:, None], half[:, None]
                 conds.append((-ey, (ce - hf) * wt - g * exc))

@@ -261,3 +261,31 @@ def test_render_speed_two_boxes():
     for _ in range(10):
         cam.depth(w.robot)
     assert (time.perf_counter() - t0) / 10 < 0.05
+
+
+# ---- property: random scenes agree with the brute-force reference --------------------------------
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_box = st.builds(lambda x, y, l, w_, yaw, h: {"box": {"x_m": x, "y_m": y, "length_m": l, "width_m": w_, "yaw_rad": yaw, "height_m": h}},
+                 st.floats(-4, 4), st.floats(-4, 4), st.floats(0.05, 3), st.floats(0.05, 3), st.floats(-3.2, 3.2),
+                 st.floats(0.05, 2.0))
+_cyl = st.builds(lambda x, y, r, h: {"cylinder": {"x_m": x, "y_m": y, "radius_m": r, "height_m": h}},
+                 st.floats(-4, 4), st.floats(-4, 4), st.floats(0.03, 1.0), st.floats(0.05, 2.0))
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(obstacles=st.lists(st.one_of(_box, _cyl), min_size=1, max_size=6), floor=st.booleans(),
+       x=st.floats(-2, 2), y=st.floats(-2, 2), th=st.floats(-3.2, 3.2),
+       height=st.floats(0.2, 1.5), tilt=st.floats(-0.4, 1.2), row0=st.integers(0, 440))
+def test_random_scenes_match_reference(obstacles, floor, x, y, th, height, tilt, row0):
+    w = World.from_mapping({"floor": floor, "obstacles": obstacles})
+    mount = Mount(height_m=height, tilt_rad=tilt)
+    z = SimDepthCamera(w, mount=mount, **EXACT).depth((x, y, th))[row0:row0 + 40].astype(float)
+    r = reference_depth(w, (x, y, th), mount=mount, rows=slice(row0, row0 + 40))
+    nan_mismatch = np.isnan(z) != np.isnan(r)
+    both = ~np.isnan(z) & ~np.isnan(r)
+    rel = np.abs(z[both] - r[both]) / r[both]
+    # only exactly-grazing pixels (silhouettes, edges seen edge-on) may differ in float32
+    assert nan_mismatch.sum() + (rel > 1e-3).sum() <= 8
