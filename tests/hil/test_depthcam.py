@@ -289,3 +289,11 @@ def test_random_scenes_match_reference(obstacles, floor, x, y, th, height, tilt,
     rel = np.abs(z[both] - r[both]) / r[both]
     # only exactly-grazing pixels (silhouettes, edges seen edge-on) may differ in float32
     assert nan_mismatch.sum() + (rel > 1e-3).sum() <= 8
+
+
+def test_camera_inside_box_sees_its_ceiling():
+    w = World.from_mapping({"obstacles": [{"box": {"x_m": 0, "y_m": 0, "length_m": 4, "width_m": 4, "height_m": 1.5}}]})
+    mount = Mount(height_m=0.5, forward_m=0.0, tilt_rad=-math.radians(60))   # looking steeply up
+    cam = SimDepthCamera(w, K0, mount, **EXACT)
+    # the optical axis rises 1 m to the ceiling at z = 1.5 m: range 1 / sin 60°
+    assert cam.depth((0, 0, 0))[240, 320] == pytest.approx(1.0 / math.sin(math.radians(60)), rel=1e-5)
