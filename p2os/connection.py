@@ -821,6 +821,11 @@ class Connection:
             self._cmd("E_STOP", None, now)
         self._set_motors(False, now)
 
+    def set_sonar(self, on: bool, now: float) -> None:
+        """SONAR 1 / SONAR 0 (all arrays)."""
+        self._require_ready()
+        self._cmd("SONAR", 1 if on else 0, now)
+
     def seto(self, now: float) -> None:
         """Send SETO (robot odometry to zero) and restart our pose at (0, 0, 0)."""
         self._require_ready()

@@ -25,10 +25,7 @@ from typing import Callable
 
 import serial
 
-from p2os.connection import (
-    BaudChange, Closed, ConnectFailed, Connected, Connection, ConnectionConfig, ConnectionLost,
-    EnableFailed, Event, State,
-)
+from p2os.connection import BaudChange, ConnectFailed, Connection, ConnectionConfig, Event, State
 from p2os.errors import ConnectionLost as ConnectionLostError
 from p2os.errors import ConnectTimeout, EStopActive, MotorsNotEnabled, P2OSError, PortError
 from p2os.models import RobotModel
@@ -313,6 +310,11 @@ class Robot:
     def estop(self) -> None:
         with self._lock:
             self._conn.estop(self._clock())
+            self._flush_locked()
+
+    def set_sonar(self, on: bool) -> None:
+        with self._lock:
+            self._conn.set_sonar(on, self._clock())
             self._flush_locked()
 
     def seto(self) -> None:

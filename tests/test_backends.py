@@ -4,7 +4,6 @@ backends, in real time through the threaded p2os.Robot."""
 from __future__ import annotations
 
 import math
-import socket
 import time
 
 import pytest

@@ -13,7 +13,7 @@ from _fake_arcos import FakeArcos, run_lockstep  # noqa: E402
 
 from p2os.codec import decode_command, encode_config, encode_sip, encode_sync2, encode_sync_reply, frame, Sip  # noqa: E402
 from p2os.connection import (  # noqa: E402
-    BaudChange, Closed, ConfigReceived, ConnectFailed, Connected, Connection, ConnectionConfig,
+    BaudChange, Closed, ConnectFailed, Connection, ConnectionConfig,
     ConnectionLost, EnableFailed, EStopChanged, Implausible, LeaseExpired, MotorsChanged,
     OdometryUpdated, Packet, StaleLink, State,
 )
@@ -310,6 +310,13 @@ def test_vel2_mode_drives_wheels():
     assert [c.name for c in cmds] == ["VEL2"] and cmds[0].two_bytes() == (10, 10)
     t = run_lockstep(conn, robot, t, t + 0.3, on_tick=lambda now: conn.command(0.2, 0.0, now))
     assert robot.v == 200
+
+
+def test_sonar_command():
+    conn, robot, t = connected(cfg=ConnectionConfig(sonar=False))
+    assert ("SONAR", 0) in [(n, a) for _, n, a in robot.received]
+    conn.set_sonar(True, t)
+    assert [(c.name, c.arg) for c in sent_commands(conn.tick(t))] == [("SONAR", 1)]
 
 
 def test_stop_and_disable():
