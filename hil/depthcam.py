@@ -11,16 +11,18 @@ Conventions
 
 How it is fast
 --------------
-Every obstacle is a vertical prism on the floor, and the camera has no roll, so for every planar
-face the inverse depth 1/Z is *affine* in the pixel coordinates and separable: 1/Z = A[v] + B[u].
-The floor's depth depends on the row only and is precomputed once. Each visible face (back faces
-and faces outside the frustum or range are culled) is rasterised only inside the bounding
-rectangle of its projection, with a handful of broadcast operations (inverse depth, two wedge
-tests, a height test) and a masked maximum into an inverse-depth buffer. Cylinders use the
-analytic ray-circle solution in the same row/column-separable form, and box/cylinder tops
-(visible when the camera is above them) have a per-row inverse depth. :func:`reference_depth`
-is a straightforward per-obstacle 3-D slab/quadratic ray caster used by the tests and the
-benchmark as an independent check.
+Every obstacle is a vertical prism on the floor and the camera has no roll, so for every planar
+face the inverse depth is affine and separable in the pixel coordinates, 1/Z = A[v] + β·xc[u]
+(xc = (u - cx)/fx), and the pixels that see a face form, in every image row, one contiguous run
+of columns: the conditions "the ray passes between the face's two edges", "the hit is between
+z = 0 and the face's height" and "the hit is within range" are all linear in xc per row. The
+runs of all box/wall faces (back faces culled) and box tops are computed at once on small
+[faces × rows] arrays; then each face is rasterised with a few numpy operations (inverse depth,
+run mask, masked maximum into an inverse-depth buffer) inside its tight bounding rectangle.
+The floor's inverse depth depends on the row only and is precomputed. Cylinders use the
+analytic ray-circle solution in the same row/column-separable form (plus the top cap) inside
+the projected bounding rectangle. :func:`reference_depth` is a straightforward per-obstacle
+3-D slab/quadratic ray caster used by the tests and the benchmark as an independent check.
 
 Sensor model (``noise=True``)
 -----------------------------
@@ -41,7 +43,7 @@ from __future__ import annotations
 import math
 import time
 import urllib.parse
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator
 
@@ -50,7 +52,7 @@ import numpy as np
 from cpsnav.depth import DepthFrame, Intrinsics
 from cpsnav.errors import ConfigError, SourceError
 
-from .world import Box, Cylinder, Pose2D, World
+from .world import Pose2D, World
 
 __all__ = [
     "Mount", "KinectNoise", "SimDepthCamera", "SimDepthSource", "open_url", "reference_depth",
