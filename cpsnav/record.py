@@ -51,6 +51,7 @@ __all__ = [
 ]
 
 FORMATS = ("ros1", "mcap", "sqlite3")
+_DEFAULT = object()
 _SUFFIX_FORMAT = {".bag": "ros1", ".mcap": "mcap", ".db3": "sqlite3"}
 
 DEFAULT_TOPICS = {
@@ -272,44 +273,59 @@ class Recording:
     diagnostics: list[DiagnosticsSample] = field(default_factory=list)
 
 
-def iter_recording(path: str | Path, *, depth_topic: str | None = None
+def iter_recording(path: str | Path, *, depth_topic: str | None = None, strict: bool = False,
+                   on_damage=_DEFAULT
                    ) -> Iterator[tuple[float, DepthFrame | OdometrySample | CommandSample | DiagnosticsSample]]:
     """Yield ``(bag_time_s, item)`` in bag-time order for every depth frame, odometry sample,
     command (any Twist topic) and diagnostics record (any String topic holding a JSON object).
-    Depth frames carry the intrinsics of the latest CameraInfo before them (or, failing that,
-    the first one in the bag)."""
-    from cpsnav.sources.bag import BagReader
+    Depth frames carry the intrinsics of the first CameraInfo in the bag.
 
-    with BagReader(path, depth_topic=depth_topic, require_depth=False) as br:
-        want = list(br.depth_connections) + [c for c in br.connections
-                                            if c.msgtype in (rosmsg.ODOMETRY, rosmsg.TWIST, rosmsg.STRING)]
-        seq = 0
-        for conn, t_ns, raw in br.messages(want):
-            t_s = rosmsg.ns_to_s(t_ns)
-            if conn in br.depth_connections:
-                yield t_s, br.frame_from(conn, raw, seq, t_ns)
-                seq += 1
+    A damaged recording yields what comes before the damage, and ``on_damage`` (default: a
+    one-line warning, see :func:`cpsnav.sources.bag.log_damage`; None: silent) gets one
+    :class:`~cpsnav.sources.bag.BagDamage`; ``strict=True`` raises BagError instead."""
+    from cpsnav.sources.bag import BagReader, log_damage
+
+    report = log_damage if on_damage is _DEFAULT else on_damage
+    with BagReader(path, depth_topic=depth_topic, require_depth=False, strict=strict) as br:
+        salvaged = br.damage
+        if salvaged is not None and report is not None:
+            report(salvaged)
+        yield from _iter_items(br)
+        if br.damage is not None and br.damage is not salvaged and report is not None:
+            report(br.damage)
+
+
+def _iter_items(br):
+    want = list(br.depth_connections) + [c for c in br.connections
+                                        if c.msgtype in (rosmsg.ODOMETRY, rosmsg.TWIST, rosmsg.STRING)]
+    seq = 0
+    for conn, t_ns, raw in br.messages(want):
+        t_s = rosmsg.ns_to_s(t_ns)
+        if conn in br.depth_connections:
+            yield t_s, br.frame_from(conn, raw, seq, t_ns)
+            seq += 1
+            continue
+        msg = br.deserialize(raw, conn)
+        if conn.msgtype == rosmsg.ODOMETRY:
+            x, y, th, v, w = rosmsg.decode_odometry(msg)
+            yield t_s, OdometrySample(rosmsg.ns_to_s(rosmsg.header_ns(msg.header)), x, y, th, v, w)
+        elif conn.msgtype == rosmsg.TWIST:
+            yield t_s, CommandSample(t_s, float(msg.linear.x), float(msg.angular.z), conn.topic)
+        else:
+            try:
+                values = json.loads(msg.data)
+            except ValueError:
                 continue
-            msg = br.deserialize(raw, conn)
-            if conn.msgtype == rosmsg.ODOMETRY:
-                x, y, th, v, w = rosmsg.decode_odometry(msg)
-                yield t_s, OdometrySample(rosmsg.ns_to_s(rosmsg.header_ns(msg.header)), x, y, th, v, w)
-            elif conn.msgtype == rosmsg.TWIST:
-                yield t_s, CommandSample(t_s, float(msg.linear.x), float(msg.angular.z), conn.topic)
-            else:
-                try:
-                    values = json.loads(msg.data)
-                except ValueError:
-                    continue
-                if isinstance(values, dict):
-                    stamp = values.pop("stamp_s", t_s)
-                    yield t_s, DiagnosticsSample(float(stamp) if isinstance(stamp, (int, float)) else t_s, values)
+            if isinstance(values, dict):
+                stamp = values.pop("stamp_s", t_s)
+                yield t_s, DiagnosticsSample(float(stamp) if isinstance(stamp, (int, float)) else t_s, values)
 
 
-def read_recording(path: str | Path, *, depth_topic: str | None = None) -> Recording:
+def read_recording(path: str | Path, *, depth_topic: str | None = None, strict: bool = False,
+                   on_damage=_DEFAULT) -> Recording:
     """Read a whole recording into memory (see :func:`iter_recording`)."""
     rec = Recording()
-    for _, item in iter_recording(path, depth_topic=depth_topic):
+    for _, item in iter_recording(path, depth_topic=depth_topic, strict=strict, on_damage=on_damage):
         if isinstance(item, DepthFrame):
             rec.depth.append(item)
         elif isinstance(item, OdometrySample):

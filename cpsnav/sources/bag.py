@@ -1,6 +1,6 @@
 """``bag:`` depth source: replay depth from ROS1 ``.bag``, ROS2 sqlite3 or MCAP bags (rosbags).
 
-URL: ``bag:PATH[?topic=/camera/depth/image_raw&start=S&stop=S&rate=realtime|max]``
+URL: ``bag:PATH[?topic=/camera/depth/image_raw&start=S&stop=S&rate=realtime|max&strict=0|1]``
 
 - ``PATH``: a ``.bag`` file, a ROS2 bag directory, or its ``.db3`` / ``.mcap`` file.
 - ``topic``: the depth topic. Without it, the bag's only ``sensor_msgs/Image`` /
@@ -14,26 +14,66 @@ the bag's only CameraInfo topic; its first message is used for the whole replay)
 Kinect v1 defaults rescaled to the image size. ``DepthFrame.stamp_s`` is the
 sensor time from ``header.stamp``; ``host_stamp_s`` is the bag (log) time used for pacing.
 
-A bag damaged part-way yields the frames before the damage and then raises :class:`BagError`.
+Damage (truncated file, killed writer, corrupt chunk): the frames before the damage are replayed
+and one :class:`BagDamage` report is handed to ``on_damage`` (default: a one-line warning on the
+``cpsnav.bag`` logger, which prints on stderr). When rosbags cannot open the bag at all (lost
+index / footer / metadata), :mod:`cpsnav.sources.salvage` reads it sequentially instead. If not
+one depth frame comes before the damage, :class:`BagError` is raised. ``?strict=1`` turns any
+damage into :class:`BagError` and disables the salvage reader.
 """
 
 from __future__ import annotations
 
+import logging
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 from cpsnav.depth import DepthFrame, Intrinsics
 from cpsnav.errors import BagError
 from cpsnav.sources import rosmsg
 from cpsnav.sources._common import BaseSource, parse_source_url, scaled_intrinsics
 
-__all__ = ["BagReader", "BagSource", "open_url"]
+__all__ = ["BagReader", "BagSource", "BagDamage", "open_url", "log_damage"]
+
+log = logging.getLogger("cpsnav.bag")
+
+
+@dataclass(frozen=True)
+class BagDamage:
+    """What a damaged bag gave: ``frames`` depth frames (``messages`` messages in all) from before
+    the damage, which starts at ``where``. ``salvaged``: read by the salvage reader."""
+
+    path: Path
+    frames: int
+    messages: int
+    where: str
+    salvaged: bool
+
+    def __str__(self) -> str:
+        how = "salvaged" if self.salvaged else "recovered"
+        return (f"warning: {self.path}: damaged bag ({self.where}); {how} {self.frames} depth "
+                f"frame{'s' if self.frames != 1 else ''} ({self.messages} messages) from before the damage")
+
+
+def log_damage(d: BagDamage) -> None:
+    """The default ``on_damage``: one warning line (stderr unless logging is configured)."""
+    log.warning("%s", d)
 
 _DEPTH_TYPES = (rosmsg.IMAGE, rosmsg.COMPRESSED)
 
 
 def _reader_errors() -> tuple[type[BaseException], ...]:
-    errs: list[type[BaseException]] = [OSError, EOFError, ValueError, KeyError, IndexError, AssertionError]
+    # RuntimeError: lz4.frame's error for a corrupt chunk; ZstdError: a corrupt zstd chunk
+    errs: list[type[BaseException]] = [OSError, EOFError, ValueError, KeyError, IndexError, AssertionError,
+                                       RuntimeError]
+    for mod in ("compression.zstd", "backports.zstd"):
+        try:
+            errs.append(__import__(mod, fromlist=["ZstdError"]).ZstdError)
+            break
+        except (ImportError, AttributeError):
+            pass
     try:
         from rosbags.highlevel import AnyReaderError
 
@@ -71,28 +111,61 @@ class BagReader:
     Shared by :class:`BagSource` and :func:`cpsnav.record.iter_recording`.
     """
 
-    def __init__(self, path: str | Path, *, depth_topic: str | None = None, require_depth: bool = True) -> None:
+    def __init__(self, path: str | Path, *, depth_topic: str | None = None, require_depth: bool = True,
+                 strict: bool = False) -> None:
         from rosbags.highlevel import AnyReader
 
         self.path = rosmsg.resolve_bag_path(path)
+        self.strict = strict
+        self.salvaged = False
+        self.damage: BagDamage | None = None   # set by the salvage reader or by messages()
         self._errors = _reader_errors()
         p = self.path
         if p.is_file() and p.suffix.lower() not in (".bag", ".db3", ".mcap"):
             raise BagError(f"{p}: not a bag (expected a .bag file, a ROS2 bag directory, .db3 or .mcap)")
         if p.is_dir() and not (p / "metadata.yaml").exists() and not any(p.glob("*.db3")) and not any(p.glob("*.mcap")):
             raise BagError(f"{p}: directory is not a ROS2 bag (no metadata.yaml, .db3 or .mcap)")
-        self._reader = AnyReader([p], default_typestore=rosmsg.typestore_for(False))
-        try:
-            self._reader.open()
-        except self._errors as exc:
-            raise BagError(f"{p}: cannot read bag: {_one_line(exc)}") from None
-        self.connections = list(self._reader.connections)
+        self._reader = None
         self.ros1 = self.path.suffix.lower() == ".bag" and self.path.is_file()
         try:
+            self._reader = AnyReader([p], default_typestore=rosmsg.typestore_for(False))
+            self._reader.open()
+        except self._errors as exc:
+            self._reader = None
+            if strict:
+                raise BagError(f"{p}: cannot read bag: {_one_line(exc)}") from None
+            self._reader = self._salvage(exc)
+        self.connections = list(self._reader.connections)
+        try:
             self._choose(depth_topic, require_depth)
+            if self.salvaged:
+                r = self._reader
+                where = r.damage.describe() if r.damage else \
+                    f"index/summary missing; the file ends after a complete record at byte {r.size}"
+                self.damage = BagDamage(r.storage, r.count(self.depth_connections), r.count(r.connections),
+                                        where, True)
         except BaseException:
             self.close()
             raise
+
+    def _salvage(self, exc: BaseException):
+        from cpsnav.sources.salvage import SalvageError, SalvageReader
+
+        try:
+            r = SalvageReader(self.path)
+        except SalvageError as s:
+            raise BagError(f"{self.path}: cannot read bag: {_one_line(exc)}; salvage: "
+                           f"{str(s).split(': ', 1)[-1]}") from None
+        except OSError as e:
+            raise BagError(f"{self.path}: cannot read bag: {_one_line(exc)}; salvage: {e.strerror or e}") from None
+        want = {".bag": "ros1", ".mcap": "mcap", ".db3": "sqlite3"}.get(r.storage.suffix.lower())
+        if want is not None and want != r.format:
+            r.close()
+            raise BagError(f"{self.path}: cannot read bag: the file is {r.format}, not {want} as its name says "
+                           f"(rename it to {r.storage.stem}{dict(ros1='.bag', mcap='.mcap', sqlite3='.db3')[r.format]})")
+        self.salvaged = True
+        self.ros1 = r.format == "ros1"
+        return r
 
     # ---------------------------------------------------------------------------- topics
     def _choose(self, depth_topic: str | None, require_depth: bool) -> None:
@@ -161,17 +234,24 @@ class BagReader:
             raise BagError(f"{self.path}: cannot decode {conn.topic} message: {_one_line(exc)}") from None
 
     def messages(self, connections, start_ns: int | None = None, stop_ns: int | None = None):
-        """(conn, t_ns, raw) in time order; damage -> BagError after the good part."""
-        gen = self._reader.messages(connections=list(connections), start=start_ns, stop=stop_ns)
-        count = 0
+        """(conn, t_ns, raw) in time order. Damage met on the way ends the iteration and sets
+        :attr:`damage` (``strict``: raises BagError instead)."""
+        conns = list(connections)
+        gen = self._reader.messages(connections=conns, start=start_ns, stop=stop_ns)
+        count = frames = 0
         while True:
             try:
                 item = next(gen)
             except StopIteration:
                 return
             except self._errors as exc:
-                raise BagError(f"{self.path}: bag damaged after {count} messages: {_one_line(exc)}") from None
+                if self.strict:
+                    raise BagError(f"{self.path}: bag damaged after {count} messages: {_one_line(exc)}") from None
+                self.damage = BagDamage(self.path, frames, count, f"unreadable after message {count}: "
+                                        f"{_one_line(exc)}", False)
+                return
             count += 1
+            frames += item[0].topic == self.depth_topic
             yield item
 
     def frame_from(self, conn, raw, seq: int, t_ns: int) -> DepthFrame:
@@ -196,6 +276,7 @@ class BagReader:
 
     def close(self) -> None:
         r, self._reader = getattr(self, "_reader", None), None
+        self.depth_connections = self.info_connections = []
         if r is not None:
             try:
                 r.close()
@@ -211,7 +292,7 @@ class BagReader:
 
 def _one_line(exc: BaseException) -> str:
     lines = str(exc).strip().splitlines()
-    return lines[0] if lines else type(exc).__name__
+    return lines[0].rstrip(".") if lines else type(exc).__name__
 
 
 class BagSource(BaseSource):
@@ -220,7 +301,8 @@ class BagSource(BaseSource):
     name = "bag source"
 
     def __init__(self, path: str | Path, *, topic: str | None = None, start_s: float | None = None,
-                 stop_s: float | None = None, rate: str = "max") -> None:
+                 stop_s: float | None = None, rate: str = "max", strict: bool = False,
+                 on_damage: Callable[[BagDamage], None] | None = log_damage) -> None:
         super().__init__()
         if rate not in ("max", "realtime"):
             raise BagError(f"rate {rate!r}: use realtime or max")
@@ -229,9 +311,17 @@ class BagSource(BaseSource):
                 raise BagError(f"{name}={v}: must be >= 0 seconds from the start of the bag")
         if start_s is not None and stop_s is not None and stop_s <= start_s:
             raise BagError(f"stop={stop_s} must be after start={start_s}")
-        self._br = BagReader(path, depth_topic=topic)
+        self._br = BagReader(path, depth_topic=topic, strict=strict)
         self.path = self._br.path
         self.topic = self._br.depth_topic
+        self.on_damage = on_damage
+        self.damage: BagDamage | None = None
+        if self._br.damage is not None:  # salvaged: known before the first frame
+            if self._br.damage.frames == 0:
+                d = self._br.damage
+                self._br.close()
+                raise BagError(f"{d.path}: damaged bag ({d.where}); no complete {self.topic} frame before the damage")
+            self._report(self._br.damage)
         t0 = self._br.start_ns
         self._gen = self._br.messages(
             self._br.depth_connections,
@@ -245,10 +335,21 @@ class BagSource(BaseSource):
     def intrinsics(self) -> Intrinsics | None:
         return self._br.intrinsics
 
+    def _report(self, d: BagDamage) -> None:
+        self.damage = d
+        if self.on_damage is not None:
+            self.on_damage(d)
+
     def _read(self) -> DepthFrame | None:
         try:
             conn, t_ns, raw = next(self._gen)
         except StopIteration:
+            d = self._br.damage
+            if d is not None and self.damage is None:  # met during the replay
+                if self._seq == 0:
+                    raise BagError(f"{d.path}: damaged bag ({d.where}); no complete {self.topic} frame "
+                                   f"before the damage") from None
+                self._report(d)
             return None
         if self.realtime:
             now = time.monotonic()
@@ -272,5 +373,6 @@ def open_url(url: str) -> BagSource:
     start = u.take("start", float)
     stop = u.take("stop", float)
     rate = u.take("rate", str, "max", choices=("realtime", "max"))
+    strict = u.take("strict", str, "0", choices=("0", "1")) == "1"
     u.finish()
-    return BagSource(u.body, topic=topic, start_s=start, stop_s=stop, rate=rate)
+    return BagSource(u.body, topic=topic, start_s=start, stop_s=stop, rate=rate, strict=strict)

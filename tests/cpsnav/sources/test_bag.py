@@ -176,16 +176,6 @@ def test_compressed_depth_16uc1_and_inf_in_32fc1(tmp_path, real_frames):
     assert got.shape == (2, 2)
 
 
-@pytest.mark.parametrize("suffix", ["bag", "mcap", "db3"])
-def test_truncated_or_corrupt_bag_is_a_one_line_error(tmp_path, real_frames, suffix):
-    rec = _write(tmp_path / f"t.{suffix}", real_frames * 2, depth_encoding="16UC1")
-    data = rec.storage_file.read_bytes()
-    rec.storage_file.write_bytes(data[: len(data) // 2])
-    with pytest.raises(BagError) as ei:
-        list(open_source(f"bag:{tmp_path / f't.{suffix}'}"))
-    assert "\n" not in str(ei.value) and "t" in str(ei.value)
-
-
 def test_wrong_file_type_and_missing(tmp_path):
     (tmp_path / "notes.txt").write_text("hello")
     with pytest.raises(BagError, match="not a bag"):
