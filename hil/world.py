@@ -24,6 +24,7 @@ import numpy as np
 import yaml
 
 from cpsnav.errors import ConfigError
+from p2os import yamlcompat
 
 __all__ = ["Pose2D", "Box", "Wall", "Cylinder", "Goal", "Bounds", "World", "P3DX_RADIUS_M"]
 
@@ -153,7 +154,7 @@ class World:
         except (OSError, UnicodeDecodeError) as exc:
             raise ConfigError(f"{label}: cannot read world file: {exc}") from None
         try:
-            data = yaml.safe_load(text)
+            data = yamlcompat.load(text)
         except yaml.YAMLError as exc:
             mark = getattr(exc, "problem_mark", None)
             where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""

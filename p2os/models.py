@@ -14,6 +14,7 @@ from pathlib import Path
 
 import yaml
 
+from p2os import yamlcompat
 from p2os.errors import P2OSError, UnknownRobot
 
 __all__ = ["RobotModel", "load_model", "known_subtypes", "robots_dir"]
@@ -77,7 +78,7 @@ def load_model(subtype: str) -> RobotModel:
         raise UnknownRobot(
             f"no robot model for subtype {subtype!r} (known: {', '.join(known_subtypes()) or 'none'})")
     try:
-        data = yaml.safe_load(path.read_text()) or {}
+        data = yamlcompat.load(path.read_text()) or {}
     except (OSError, yaml.YAMLError) as exc:
         raise P2OSError(f"cannot read robot model {path}: {exc}") from None
     if not isinstance(data, dict):

@@ -207,3 +207,14 @@ def test_clearance_is_fast():
         w.clearance(0.001 * i, 0.3)
     per_call = (time.perf_counter() - t0) / n
     assert per_call < 200e-6   # typically ~10 µs; generous bound for loaded CI machines
+
+
+def test_yaml12_exponent_numbers_are_floats(tmp_path):
+    """`1e-3` is a float in YAML 1.2; PyYAML alone (YAML 1.1) would read a string."""
+    from hil.world import World
+
+    p = tmp_path / "w.yaml"
+    p.write_text("robot: {x_m: 1e-3, y_m: 0, theta_rad: 0}\nobstacles:\n"
+                 "  - cylinder: {x_m: 2e0, y_m: 0.0, radius_m: 25e-2, height_m: 1}\n")
+    w = World.load(p)
+    assert abs(w.clearance(2.0, 1.0) - 0.75) < 1e-9
