@@ -105,18 +105,22 @@ def run(args) -> int:
         from hil.suite import run_suite_cli
 
         return run_suite_cli(args, cfg)
+    labels = (None if cmd is None else (cmd.p, cmd.r), None if sen is None else (sen.p, sen.r))
     if args.realtime:
+        from cpsnav.cli import CliError
         from hil.realtime import run_realtime
 
-        summary = run_realtime(cfg, args.world, seconds=args.seconds, seed=args.seed, record=args.record)
+        if args.plot is not None:
+            raise CliError("--plot is not available with --realtime (no per-tick trace); use lockstep")
+        summary = run_realtime(cfg, args.world, seconds=args.seconds, seed=args.seed, record=args.record,
+                               loss_labels=labels)
         if args.json:
             print(json.dumps(summary.to_dict(), sort_keys=True))
         else:
             _print_summary(summary)
-        return 0
+        return 130 if summary.end_reason == "interrupted" else 0
     from hil.lockstep import Lockstep
 
-    labels = (None if cmd is None else (cmd.p, cmd.r), None if sen is None else (sen.p, sen.r))
     rec = None
     if args.record is not None:
         from cpsnav.record import Recorder
