@@ -59,6 +59,8 @@ REST_TIMEOUT_S = 2.0            # robot closed to a truth line at rest
 # ------------------------------------------------------------------------------- the child
 def _child_setup() -> None:  # runs in the child between fork and exec
     os.setsid()
+    if hasattr(signal, "pthread_sigmask"):  # the mask survives exec: SIGINT is how we stop it
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     try:
         import ctypes
 

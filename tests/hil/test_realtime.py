@@ -53,7 +53,7 @@ def test_short_run_over_the_pty(tmp_path, cfg):
     seen = {}
     truth_copy = tmp_path / "truth.jsonl"
     s = run_realtime(cfg, "single_box", seconds=2.0, seed=0, truth_out=truth_copy,
-                     on_started=lambda emu: seen.update(pid=emu.pid, tmpdir=emu.tmpdir, pty=emu.pty_path))
+                     on_started=lambda emu: seen.update(emu=emu, pid=emu.pid, tmpdir=emu.tmpdir, pty=emu.pty_path))
     d = s.to_dict()
     assert LOCKSTEP_KEYS <= set(d)
     json.dumps(d)
@@ -66,7 +66,8 @@ def test_short_run_over_the_pty(tmp_path, cfg):
     assert 0.0 < d["min_clearance_m"] < 1.5 - cfg.sim.robot_radius_m + 1e-6
     assert d["commands_lost"] == 0 and d["frames_lost"] == 0
     assert d["robot_stopped"] is True
-    # the child is gone, its temporary files too
+    # the child is gone (it ended on SIGINT, exit 0, not killed), its temporary files too
+    assert seen["emu"].returncode == 0 and not seen["emu"].killed
     assert _gone(seen["pid"])
     assert not Path(seen["tmpdir"]).exists()
     # the emulated robot's own record: it moved, and was left at rest with the motors off
@@ -91,8 +92,9 @@ def test_a_fault_mid_run_still_stops_the_robot_and_ends_the_child(tmp_path, cfg,
     truth_copy = tmp_path / "truth.jsonl"
     with pytest.raises(RuntimeError, match="camera fault"):
         run_realtime(cfg, "empty", seconds=10.0, truth_out=truth_copy,
-                     on_started=lambda emu: seen.update(pid=emu.pid, tmpdir=emu.tmpdir))
+                     on_started=lambda emu: seen.update(emu=emu, pid=emu.pid, tmpdir=emu.tmpdir))
     assert _gone(seen["pid"]) and not Path(seen["tmpdir"]).exists()
+    assert seen["emu"].returncode == 0 and not seen["emu"].killed
     lines = _truth(truth_copy)
     assert max(abs(ln["v_mps"]) for ln in lines) > 0      # it was moving when the fault hit
     assert lines[-1]["v_mps"] == 0 and lines[-1]["omega_radps"] == 0
