@@ -170,3 +170,34 @@ def test_cli_realtime_ctrl_c_stops_the_robot_and_leaves_no_process(tmp_path):
     assert _gone(child[0]) and not child[1].exists()
     d = json.loads(out)
     assert d["end_reason"] == "interrupted" and d["robot_stopped"] is True and d["distance_m"] > 0, out
+
+
+def test_truth_monitor_judges_collision_goal_and_bounds_on_truth_lines(cfg):
+    from hil.realtime import TruthMonitor
+    from hil.world import World
+
+    w = World.from_mapping({
+        "robot": {"x_m": 0.0, "y_m": 0.0, "theta_rad": 0.0},
+        "goal": {"x_m": 0.0, "y_m": 2.0, "radius_m": 0.3},
+        "bounds": {"x_min_m": -1.0, "x_max_m": 3.0, "y_min_m": -1.0, "y_max_m": 3.0},
+        "obstacles": [{"box": {"x_m": 2.0, "y_m": 0.0, "length_m": 0.5, "width_m": 0.5, "height_m": 0.5}}],
+    })
+    ended = []
+    m = TruthMonitor(w, cfg, on_end=ended.append)
+    m.t_start = 10.0
+    line = lambda t, x, y, om=0.0: {"t": t, "x_m": x, "y_m": y, "theta_rad": 0.0, "omega_radps": om}  # noqa: E731
+    m.feed([line(9.9, 1.9, 0.0)])                       # before the run: ignored
+    assert m.samples == 0 and not m.collided
+    m.feed([line(10.0, 0.0, 0.0, 0.2), line(10.1, 1.0, 0.0, -0.4)])
+    assert m.distance == pytest.approx(1.0) and m.abs_omega_sum == pytest.approx(0.6) and not ended
+    assert m.min_clearance == pytest.approx(0.75 - cfg.sim.robot_radius_m)
+    m.feed([line(10.2, 1.6, 0.0)])                      # 0.15 m from the box face: inside the radius
+    assert m.collided and m.collision_t == pytest.approx(0.2)
+    assert ended == ["collision"] and m.end_reason == "collision"
+
+    m2 = TruthMonitor(w, cfg, on_end=ended.append)
+    m2.t_start, m2.t_end = 0.0, 5.0
+    m2.feed([line(1.0, 0.0, 1.9), line(2.0, 0.0, 3.5), line(6.0, 2.0, 0.0)])
+    assert m2.reached and m2.goal_t == pytest.approx(1.0) and m2.end_reason == "goal"
+    assert not m2.collided and m2.samples == 2          # the line after t_end is not counted
+    assert ended == ["collision", "goal"]               # on_end once per monitor
