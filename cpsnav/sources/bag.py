@@ -112,12 +112,14 @@ class BagReader:
     """
 
     def __init__(self, path: str | Path, *, depth_topic: str | None = None, require_depth: bool = True,
-                 strict: bool = False) -> None:
+                 strict: bool = False, reuse_buffers: bool = False) -> None:
         from rosbags.highlevel import AnyReader
 
         self.path = rosmsg.resolve_bag_path(path)
         self.strict = strict
+        self.decoder = rosmsg.DepthDecoder(reuse=reuse_buffers)
         self.salvaged = False
+        self.sequential = False  # read by the sequential reader (fast path or salvage)
         self.damage: BagDamage | None = None   # set by the salvage reader or by messages()
         self._errors = _reader_errors()
         p = self.path
@@ -135,6 +137,8 @@ class BagReader:
             if strict:
                 raise BagError(f"{p}: cannot read bag: {_one_line(exc)}") from None
             self._reader = self._salvage(exc)
+        if not self.salvaged and not strict:
+            self._reader = self._sequential() or self._reader
         self.connections = list(self._reader.connections)
         try:
             self._choose(depth_topic, require_depth)
@@ -147,6 +151,38 @@ class BagReader:
         except BaseException:
             self.close()
             raise
+
+    def _sequential(self):
+        """The fast path for uncompressed ROS1 / MCAP bags: the sequential reader of
+        :mod:`cpsnav.sources.salvage` maps the file and hands out zero-copy views of each message,
+        where rosbags copies every message out of the file. Used only when it reads the whole
+        bag and finds exactly the connections and per-topic message counts rosbags' index lists;
+        otherwise (compressed chunks, sqlite3, any disagreement) rosbags is kept."""
+        from cpsnav.sources.salvage import SalvageError, SalvageReader
+
+        p = self.path
+        if p.is_dir():  # a ROS2 bag directory holding one .mcap
+            files = list(p.glob("*.mcap")) + list(p.glob("*.db3"))
+            p = files[0] if len(files) == 1 else p
+        if not (p.is_file() and p.suffix.lower() in (".bag", ".mcap")):
+            return None
+        try:
+            r = SalvageReader(p, uncompressed_only=True)
+        except (SalvageError, OSError):
+            return None
+        ours = r.counts()
+        theirs: dict[tuple[str, str], int] = {}
+        for c in self._reader.connections:
+            theirs[(c.topic, c.msgtype)] = theirs.get((c.topic, c.msgtype), 0) + int(c.msgcount)
+        mine: dict[tuple[str, str], int] = {}
+        for c in r.connections:
+            mine[(c.topic, c.msgtype)] = mine.get((c.topic, c.msgtype), 0) + ours.get(c.id, 0)
+        if r.damage is not None or mine != theirs:
+            r.close()
+            return None
+        self._reader.close()
+        self.sequential = True
+        return r
 
     def _salvage(self, exc: BaseException):
         from cpsnav.sources.salvage import SalvageError, SalvageReader
@@ -163,7 +199,7 @@ class BagReader:
             r.close()
             raise BagError(f"{self.path}: cannot read bag: the file is {r.format}, not {want} as its name says "
                            f"(rename it to {r.storage.stem}{dict(ros1='.bag', mcap='.mcap', sqlite3='.db3')[r.format]})")
-        self.salvaged = True
+        self.salvaged = self.sequential = True
         self.ros1 = r.format == "ros1"
         return r
 
@@ -264,9 +300,9 @@ class BagReader:
         else:
             stamp_ns = msg.stamp_ns
         if conn.msgtype == rosmsg.COMPRESSED:
-            depth = rosmsg.decode_compressed_depth(msg, conn.topic)
+            depth = self.decoder.compressed(msg, conn.topic)
         else:
-            depth = rosmsg.decode_image(msg, conn.topic)
+            depth = self.decoder.image(msg, conn.topic)
         h, w = depth.shape
         intr = self.intrinsics
         if intr is None or (intr.width, intr.height) != (w, h):
@@ -302,7 +338,7 @@ class BagSource(BaseSource):
 
     def __init__(self, path: str | Path, *, topic: str | None = None, start_s: float | None = None,
                  stop_s: float | None = None, rate: str = "max", strict: bool = False,
-                 on_damage: Callable[[BagDamage], None] | None = log_damage) -> None:
+                 on_damage: Callable[[BagDamage], None] | None = log_damage, reuse_buffers: bool = False) -> None:
         super().__init__()
         if rate not in ("max", "realtime"):
             raise BagError(f"rate {rate!r}: use realtime or max")
@@ -311,7 +347,7 @@ class BagSource(BaseSource):
                 raise BagError(f"{name}={v}: must be >= 0 seconds from the start of the bag")
         if start_s is not None and stop_s is not None and stop_s <= start_s:
             raise BagError(f"stop={stop_s} must be after start={start_s}")
-        self._br = BagReader(path, depth_topic=topic, strict=strict)
+        self._br = BagReader(path, depth_topic=topic, strict=strict, reuse_buffers=reuse_buffers)
         self.path = self._br.path
         self.topic = self._br.depth_topic
         self.on_damage = on_damage

@@ -10,18 +10,18 @@ from __future__ import annotations
 
 import math
 import struct
+import sys
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 
 from cpsnav.depth import Intrinsics
-from cpsnav.depthconv import mm_to_m
 from cpsnav.errors import BagError
 
 __all__ = [
     "IMAGE", "COMPRESSED", "CAMERA_INFO", "ODOMETRY", "TWIST", "STRING",
-    "typestore_for", "stamp_to_ns", "ns_to_s", "header_ns", "RawImage", "parse_image", "decode_image", "decode_compressed_depth",
+    "typestore_for", "stamp_to_ns", "ns_to_s", "header_ns", "RawImage", "parse_image", "DepthDecoder", "decode_image", "decode_compressed_depth",
     "encode_depth", "encode_camera_info", "intrinsics_from_camera_info", "encode_odometry",
     "decode_odometry", "encode_twist", "encode_string", "resolve_bag_path",
 ]
@@ -136,60 +136,136 @@ def parse_image(raw, ros1: bool) -> RawImage | None:
     return RawImage(sec * 1_000_000_000 + nsec, h, w, enc, big, step, mv[o:o + ln])
 
 
+_MM = np.float32(0.001)  # 16UC1 millimetres -> metres, exactly as cpsnav.depthconv.mm_to_m
+_NAN = (float("nan"),) * 4  # a cv2 scalar
+
+
+class DepthDecoder:
+    """Decodes depth messages into float32 metres (NaN = no data), bit-identical to
+    :func:`cpsnav.depthconv.mm_to_m` for 16UC1, with scratch buffers kept between frames.
+
+    Output arrays are never shared with anyone: each frame gets an array that nobody else holds.
+    Arrays of earlier frames are recycled only once the caller has dropped every reference to
+    them (CPython reference count), which saves the page faults of a fresh 1.2 MB allocation per
+    frame without any frame's data changing under its owner. ``reuse=True`` opts in to one
+    output array overwritten by every frame (fastest; copy what you keep)."""
+
+    POOL = 3
+
+    def __init__(self, reuse: bool = False) -> None:
+        self.reuse = reuse
+        self._pool: list[np.ndarray] = []
+        self._mask: np.ndarray | None = None
+
+    # ------------------------------------------------------------------------------ buffers
+    def _out(self, h: int, w: int) -> np.ndarray:
+        pool = self._pool
+        if self.reuse and pool and pool[0].shape == (h, w):
+            return pool[0]
+        for a in pool:
+            # refs: the pool list, the loop variable and getrefcount's argument -> 3 = nobody else
+            if a.shape == (h, w) and sys.getrefcount(a) <= 3:
+                return a
+        out = np.empty((h, w), np.float32)
+        if self.reuse:
+            self._pool = [out]
+        else:
+            pool.append(out)
+            if len(pool) > self.POOL:
+                del pool[0]
+        return out
+
+    def _scratch(self, h: int, w: int) -> np.ndarray:
+        if self._mask is None or self._mask.shape != (h, w):
+            self._mask = np.empty((h, w), np.uint8)
+        return self._mask
+
+    def mm_to_m(self, raw: np.ndarray) -> np.ndarray:
+        """uint16 mm [H, W] (native order) -> float32 m, NaN where raw == 0: one fused
+        cast-and-scale pass (float32(raw) * float32(0.001), as mm_to_m), then NaN added where
+        raw == 0 (x + NaN = NaN; cv2's masked add touches only those pixels)."""
+        import cv2
+
+        h, w = raw.shape
+        out = self._out(h, w)
+        np.multiply(raw, _MM, out=out)
+        if raw.flags.c_contiguous and raw.flags.aligned:
+            mask = self._scratch(h, w)
+            cv2.compare(raw, 0, cv2.CMP_EQ, dst=mask)
+            cv2.add(out, _NAN, dst=out, mask=mask)
+        else:
+            out[raw == 0] = np.nan
+        return out
+
+    # ------------------------------------------------------------------------------ images
+    def image(self, msg, topic: str = "") -> np.ndarray:
+        """sensor_msgs/Image (16UC1 mm / 32FC1 m) -> float32 metres [H, W], NaN = no data.
+        ``msg`` is a deserialised message or a :class:`RawImage`; the result never aliases it."""
+        enc = msg.encoding.lower()
+        h, w, step = int(msg.height), int(msg.width), int(msg.step)
+        if enc in ("16uc1", "mono16"):
+            dtype, size = np.dtype("<u2"), 2
+        elif enc == "32fc1":
+            dtype, size = np.dtype("<f4"), 4
+        else:
+            raise BagError(f"{topic or 'image'}: unsupported depth encoding {msg.encoding!r} "
+                           f"(need 16UC1, 32FC1 or compressedDepth)")
+        data = msg.data
+        if h <= 0 or w <= 0 or step < w * size or step % size or len(data) < step * h:
+            raise BagError(f"{topic or 'image'}: image {w}x{h} step {step} does not fit its {len(data)} data bytes")
+        if msg.is_bigendian:
+            dtype = dtype.newbyteorder(">")
+        src = np.frombuffer(data, dtype, count=step // size * h).reshape(h, step // size)
+        if step != w * size:
+            src = src[:, :w]
+        if msg.is_bigendian:
+            src = src.astype(dtype.newbyteorder("<"))
+        if size == 2:
+            return self.mm_to_m(src)
+        out = self._out(h, w)
+        np.copyto(out, src)
+        if np.isinf(out).any():
+            out[np.isinf(out)] = np.nan
+        return out
+
+    def compressed(self, msg, topic: str = "") -> np.ndarray:
+        """sensor_msgs/CompressedImage in image_transport's ``compressedDepth`` format -> metres.
+
+        16UC1 payloads are a 12-byte ConfigHeader followed by a 16-bit PNG of millimetres (bit-exact).
+        32FC1 payloads hold quantised inverse depth: depth = depthQuantA / (v - depthQuantB), 0 = none.
+        """
+        import cv2
+
+        fmt = str(msg.format)
+        if "compresseddepth" not in fmt.lower().replace(" ", ""):
+            raise BagError(f"{topic or 'image'}: compressed format {fmt!r} is not compressedDepth")
+        data = msg.data
+        if len(data) <= _COMPRESSED_DEPTH_HEADER:
+            raise BagError(f"{topic or 'image'}: compressedDepth payload too short ({len(data)} bytes)")
+        png = np.frombuffer(data, np.uint8)[_COMPRESSED_DEPTH_HEADER:]
+        img = cv2.imdecode(png, cv2.IMREAD_UNCHANGED)
+        if img is None or img.ndim != 2 or img.dtype != np.uint16:
+            raise BagError(f"{topic or 'image'}: compressedDepth payload is not a 16-bit PNG")
+        if fmt.lower().startswith("32fc1"):
+            qa, qb = np.frombuffer(bytes(data[4:12]), "<f4")
+            v = img.astype(np.float32)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                out = np.float32(qa) / (v - np.float32(qb))
+            out[img == 0] = np.nan
+            return out.astype(np.float32, copy=False)
+        return self.mm_to_m(img)
+
+
 def decode_image(msg, topic: str = "") -> np.ndarray:
     """sensor_msgs/Image (16UC1 mm / 32FC1 m) -> float32 metres [H, W], NaN = no data.
     ``msg`` is a deserialised message or a :class:`RawImage`. The result never aliases the bag."""
-    enc = msg.encoding.lower()
-    h, w, step = int(msg.height), int(msg.width), int(msg.step)
-    if enc in ("16uc1", "mono16"):
-        dtype, size = np.dtype("<u2"), 2
-    elif enc == "32fc1":
-        dtype, size = np.dtype("<f4"), 4
-    else:
-        raise BagError(f"{topic or 'image'}: unsupported depth encoding {msg.encoding!r} (need 16UC1, 32FC1 or compressedDepth)")
-    data = msg.data
-    if h <= 0 or w <= 0 or step < w * size or len(data) < step * h:
-        raise BagError(f"{topic or 'image'}: image {w}x{h} step {step} does not fit its {len(data)} data bytes")
-    if msg.is_bigendian:
-        dtype = dtype.newbyteorder(">")
-    # memcpy into an aligned native buffer (the bag bytes may be unaligned and read-only)
-    buf = np.empty((h, step // size), dtype=dtype)
-    buf.reshape(-1).view(np.uint8)[:] = np.frombuffer(data, np.uint8, count=buf.nbytes)
-    arr = buf if step == w * size else buf[:, :w]
-    if size == 2:
-        return mm_to_m(arr)
-    if msg.is_bigendian or step != w * size:
-        arr = arr.astype(np.float32)
-    if not np.isfinite(arr).all():
-        arr[np.isinf(arr)] = np.nan
-    return arr
+    return DepthDecoder().image(msg, topic)
 
 
 def decode_compressed_depth(msg, topic: str = "") -> np.ndarray:
-    """sensor_msgs/CompressedImage in image_transport's ``compressedDepth`` format -> metres.
-
-    16UC1 payloads are a 12-byte ConfigHeader followed by a 16-bit PNG of millimetres (bit-exact).
-    32FC1 payloads hold quantised inverse depth: depth = depthQuantA / (v - depthQuantB), 0 = none.
-    """
-    import cv2
-
-    fmt = str(msg.format)
-    data = np.asarray(msg.data, dtype=np.uint8)
-    if "compresseddepth" not in fmt.lower().replace(" ", ""):
-        raise BagError(f"{topic or 'image'}: compressed format {fmt!r} is not compressedDepth")
-    if data.size <= _COMPRESSED_DEPTH_HEADER:
-        raise BagError(f"{topic or 'image'}: compressedDepth payload too short ({data.size} bytes)")
-    img = cv2.imdecode(data[_COMPRESSED_DEPTH_HEADER:], cv2.IMREAD_UNCHANGED)
-    if img is None or img.ndim != 2 or img.dtype != np.uint16:
-        raise BagError(f"{topic or 'image'}: compressedDepth payload is not a 16-bit PNG")
-    if fmt.lower().startswith("32fc1"):
-        qa, qb = np.frombuffer(data[4:12].tobytes(), "<f4")
-        v = img.astype(np.float32)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            out = np.float32(qa) / (v - np.float32(qb))
-        out[img == 0] = np.nan
-        return out.astype(np.float32, copy=False)
-    return mm_to_m(img)
+    """sensor_msgs/CompressedImage (``compressedDepth``) -> float32 metres; see
+    :meth:`DepthDecoder.compressed`."""
+    return DepthDecoder().compressed(msg, topic)
 
 
 def encode_depth(ts, depth_m: np.ndarray, ns: int, *, encoding: str = "32FC1",

@@ -40,7 +40,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
 
-__all__ = ["SalvageError", "SalvageConnection", "Damage", "SalvageReader", "detect_format"]
+__all__ = ["SalvageError", "CompressedChunks", "SalvageConnection", "Damage", "SalvageReader", "detect_format"]
 
 ROS1_MAGIC = b"#ROSBAG V2.0\n"
 ROS1_OLD_MAGIC = b"#ROSBAG V"
@@ -79,6 +79,10 @@ _MCAP_CHUNK = struct.Struct("<QQQI")
 
 class SalvageError(Exception):
     """Nothing can be salvaged (not a bag, empty, damaged before the first message)."""
+
+
+class CompressedChunks(SalvageError):
+    """Raised with ``uncompressed_only=True`` at the first compressed chunk."""
 
 
 @dataclass(frozen=True)
@@ -255,7 +259,8 @@ class SalvageReader:
     ``end_time``, ``messages()``, ``deserialize()``, ``close()``). ``damage`` says where the
     readable part ends (None if the whole file was readable)."""
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, *, uncompressed_only: bool = False) -> None:
+        self.uncompressed_only = uncompressed_only
         self.format, self.storage = detect_format(Path(path))
         self.size = self.storage.stat().st_size
         self.connections: list[SalvageConnection] = []
@@ -329,6 +334,8 @@ class SalvageReader:
                     err, got = None, avail - ds
                     inner_err = self._scan_ros1_records(mm, ds, min(ds + usize, avail), -1)
                 else:
+                    if self.uncompressed_only:
+                        raise CompressedChunks(f"{self.storage}: {kind} chunks")
                     data, err = _decompress(kind, mm[ds:avail])
                     got = len(data)
                     src = len(self._chunks)
@@ -434,6 +441,8 @@ class SalvageReader:
                 return "corrupt chunk (size or CRC mismatch)"
             inner = self._mcap_records(mm, rs, avail, schemas, -1)
         else:
+            if self.uncompressed_only:
+                raise CompressedChunks(f"{self.storage}: {kind} chunks")
             data, err = _decompress(kind, mm[rs:avail])
             if not cut and not err and (len(data) != usize or (crc and zlib.crc32(data) != crc)):
                 return "corrupt chunk (size or CRC mismatch)"
@@ -538,6 +547,13 @@ class SalvageReader:
     @property
     def end_time(self) -> int:
         return max(e[0] for e in self._index) + 1 if self._index else 0
+
+    def counts(self) -> dict[int, int]:
+        """Messages per connection id."""
+        out: dict[int, int] = {}
+        for e in self._index:
+            out[e[2]] = out.get(e[2], 0) + 1
+        return out
 
     def count(self, connections) -> int:
         ids = {c.id for c in connections}
