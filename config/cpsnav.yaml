@@ -34,7 +34,7 @@ guidance:                     # cpsnav.params.GuidanceParams (paper.md §5.2, §
   latch_release_frames: 5
   latch_default: 1
   robust_weight: inverse
-  stop_depth_m: 1.0           # stop (keep turning) before obstacles enter the 0.5 m blind zone
+  stop_depth_m: 0.7           # stop (keep turning); the safety guard below covers the 0.5 m blind zone
   fuzzy:
     shape: R
     v_peaks_mps: [0.1, 0.2, 0.3]   # 0.3 m/s top speed (paper.md §5.2)

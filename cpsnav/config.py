@@ -26,7 +26,7 @@ from cpsnav.errors import ConfigError
 from cpsnav.params import ControlParams, GuidanceParams
 
 __all__ = [
-    "LoopParams", "ChannelSpec", "ChannelsParams", "CameraParams", "SimParams", "CpsnavConfig",
+    "LoopParams", "ChannelSpec", "ChannelsParams", "CameraParams", "SafetyParams", "SimParams", "CpsnavConfig",
     "load_config", "default_config_path", "CHANNEL_KINDS",
 ]
 
@@ -287,6 +287,63 @@ class CameraParams:
 
 
 @dataclass(frozen=True)
+class SafetyParams:
+    """The robust mode's collision guard (:mod:`cpsnav.safety`), applied by the loop only when
+    ``guidance.mode`` is ``robust`` (the ``paper`` mode stays the paper's law).
+
+    - ``enabled``: switch the guard off (for comparisons).
+    - ``radius_m`` + ``margin_m``: the robot disc the swept path must keep clear of remembered
+      obstacle points (the P3-DX is a 0.26 m disc for collisions).
+    - ``decel_mps2``: the braking deceleration assumed after the command stops (the P3-DX
+      default translational acceleration is 0.3 m/s²).
+    - ``hold_s``: extra time a command may persist beyond the lease (latency, tick jitter); the
+      horizon is ``loop.lease_s + hold_s`` at constant command, then braking.
+    - ``min_height_m`` / ``max_height_m``: depth points at these heights above the floor are
+      obstacles, the lower bar raised by ``height_noise_per_m2``·Z² for depth noise (the camera mount is ``camera.height_m/tilt_deg/forward_m``).
+    - ``memory_s``: how long an obstacle point that left the field of view is remembered;
+      ``memory_range_m``: points farther than this from the robot are forgotten; ``cell_m``:
+      the grid the points are thinned to.
+    - ``escape_omega_radps``: turn rate applied when the guard holds the robot (v → 0) while
+      guidance asks for (almost) no turn, away from the nearer remembered obstacles.
+    """
+
+    enabled: bool = True
+    radius_m: float = 0.26
+    margin_m: float = 0.06
+    decel_mps2: float = 0.3
+    hold_s: float = 0.1
+    min_height_m: float = 0.04
+    height_noise_per_m2: float = 0.012
+    max_height_m: float = 2.0
+    memory_s: float = 300.0
+    memory_range_m: float = 2.5
+    cell_m: float = 0.04
+    escape_omega_radps: float = 0.6
+
+    _RULES = {
+        "enabled": ("bool", {}),
+        "radius_m": ("num", {"lo": 0.0, "hi": 2.0}),
+        "margin_m": ("num", {"lo": 0.0, "hi": 1.0}),
+        "decel_mps2": ("num", {"lo": 0.0, "open_lo": True, "hi": 10.0}),
+        "hold_s": ("num", {"lo": 0.0, "hi": 2.0}),
+        "min_height_m": ("num", {"lo": 0.0, "hi": 2.0}),
+        "height_noise_per_m2": ("num", {"lo": 0.0, "hi": 1.0}),
+        "max_height_m": ("num", {"lo": 0.0, "open_lo": True, "hi": 10.0}),
+        "memory_s": ("num", {"lo": 0.0, "hi": 600.0}),
+        "memory_range_m": ("num", {"lo": 0.0, "open_lo": True, "hi": 20.0}),
+        "cell_m": ("num", {"lo": 0.0, "open_lo": True, "hi": 1.0}),
+        "escape_omega_radps": ("num", {"lo": 0.0, "hi": 5.0}),
+    }
+
+    @classmethod
+    def from_mapping(cls, data: Any, prefix: str = "safety.") -> "SafetyParams":
+        obj = _build(cls, data, prefix, cls._RULES)
+        if obj.max_height_m <= obj.min_height_m:
+            raise ConfigError(f"{prefix}max_height_m: must be > min_height_m ({obj.min_height_m}), got {obj.max_height_m}")
+        return obj
+
+
+@dataclass(frozen=True)
 class SimParams:
     """Defaults of ``cpsnav sim``: the world (a name under config/worlds or a path), the
     duration used when the world sets no time limit, the seed, the collision radius, and the
@@ -326,10 +383,11 @@ class CpsnavConfig:
     control: ControlParams = field(default_factory=lambda: ControlParams(v_max_mps=0.5, omega_max_radps=1.5))
     channels: ChannelsParams = field(default_factory=ChannelsParams)
     camera: CameraParams = field(default_factory=CameraParams)
+    safety: SafetyParams = field(default_factory=SafetyParams)
     sim: SimParams = field(default_factory=SimParams)
     source: str | None = None
 
-    _SECTIONS = ("robot", "loop", "guidance", "control", "channels", "camera", "sim")
+    _SECTIONS = ("robot", "loop", "guidance", "control", "channels", "camera", "safety", "sim")
 
     @classmethod
     def from_mapping(cls, data: Any, source: str | None = None) -> "CpsnavConfig":
@@ -362,6 +420,8 @@ class CpsnavConfig:
             kw["channels"] = ChannelsParams.from_mapping(data["channels"])
         if "camera" in data:
             kw["camera"] = CameraParams.from_mapping(data["camera"])
+        if "safety" in data:
+            kw["safety"] = SafetyParams.from_mapping(data["safety"])
         if "sim" in data:
             kw["sim"] = SimParams.from_mapping(data["sim"])
         return cls(**kw)
@@ -397,6 +457,7 @@ class CpsnavConfig:
             "channels": {"sensor": chan(self.channels.sensor), "command": chan(self.channels.command),
                          "on_command_loss": self.channels.on_command_loss},
             "camera": plain(self.camera),
+            "safety": plain(self.safety),
             "sim": plain(self.sim),
         }
 

@@ -20,7 +20,8 @@ Per depth frame (float32 metres, NaN = no data):
 
 Two modes, never mixed silently: ``paper`` (depth weights, turns towards the centroid, as
 printed) and ``robust`` (proximity weights 1/Z or R_max − Z, steers away, and stops (v_d = 0,
-keeps turning) when an obstacle in the ROI is nearer than ``stop_depth_m``).
+keeps turning, at least at κ1/2 away from the centroid side) when an obstacle in the ROI is
+nearer than ``stop_depth_m``).
 
 Guarantees: ``Guidance.step`` never returns NaN or inf; a frame with too few valid ROI pixels
 (``min_valid_frac``) yields the safe output v_d = ω_d = 0 with ``regime == "invalid"``.
@@ -378,6 +379,11 @@ class Guidance:
             if p.mode == "robust" and min_depth < p.stop_depth_m:
                 v = 0.0
                 stopped = True
+                if regime != "facing" and abs(omega) < 0.5 * p.kappa1_radps:
+                    # stopped with a clear centre: turning slowly would never clear the obstacle
+                    # (a deadlock); turn away from the centroid side at the facing rate
+                    side = (1 if xc_n > 0 else -1) if xc_n != 0 else (self._latch or int(p.latch_default * sign_mode) or 1)
+                    omega = sign_mode * 0.5 * p.kappa1_radps * side
         return GuidanceOutput(
             v_d_mps=_finite(v), omega_d_radps=_finite(omega), mode=p.mode, regime=regime, facing=facing,
             xc_px=_finite(xc_px), xc_n=_finite(xc_n), center_depth_m=_finite(center),

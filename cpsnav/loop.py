@@ -177,6 +177,13 @@ class Loop:
     def __init__(self, config: CpsnavConfig | LoopParams, guidance: Any, controller: Any,
                  channels: Channels | None = None):
         self.params: LoopParams = config.loop if isinstance(config, CpsnavConfig) else config
+        self.guard = None
+        gp = getattr(guidance, "params", None)
+        if (isinstance(config, CpsnavConfig) and config.safety.enabled
+                and getattr(gp, "mode", None) == "robust"):
+            from cpsnav.safety import Guard
+
+            self.guard = Guard(config.safety, config.camera, self.params.lease_s)
         self.guidance = guidance
         self.controller = controller
         self.channels = channels or Channels()
@@ -253,6 +260,8 @@ class Loop:
             self._odom = odometry
 
         pkt, od = self._pkt, self._odom
+        if self.guard is not None and frame is not None and od is not None:
+            self.guard.observe(frame, self._pose_now(od, now), now)
         age_d = None if pkt is None else now - pkt.t_in
         age_o = None if od is None else now - float(od.stamp_s)
         diag["age_depth_s"] = age_d
@@ -297,9 +306,23 @@ class Loop:
             else:
                 dt = max(0.0, now - (self._last_ctrl_t if self._last_ctrl_t is not None else now - p.period_s))
             self._last_ctrl_t = now
-            c = self.controller.step(x, y, th, pkt.v_d, pkt.omega_d, dt, omega_meas=float(od.omega_radps))
+            v_d, w_d = pkt.v_d, pkt.omega_d
+            if self.guard is not None:
+                gd = self.guard.govern(v_d, w_d, (x, y, th), float(od.v_mps))
+                v_d, w_d = gd.v_mps, gd.omega_radps
+                diag.update(guard_v_d=v_d, guard_limited=gd.limited, guard_escape=gd.escape,
+                            guard_points=gd.n_points, guard_nearest_m=gd.nearest_m)
+            c = self.controller.step(x, y, th, v_d, w_d, dt, omega_meas=float(od.omega_radps))
             v, w = float(c.v_c_mps), float(c.omega_c_radps)
-            diag.update(v_d=pkt.v_d, omega_d=pkt.omega_d, v_c=v, omega_c=w, xe=c.xe_m, ye=c.ye_m,
+            if self.guard is not None:
+                v, w = self._clamp(v, w)
+                gc = self.guard.govern(v, w, (x, y, th), float(od.v_mps), escape=False)
+                if gc.limited:
+                    # the controller must not chase a reference that ran ahead of the governed robot
+                    v = gc.v_mps
+                    self.controller.reset(x, y, th)
+                diag["guard_v_c_limited"] = gc.limited
+            diag.update(v_d=v_d, omega_d=w_d, v_c=v, omega_c=w, xe=c.xe_m, ye=c.ye_m,
                         theta_e=c.theta_e_rad, s1=c.s1, s2=c.s2, saturated=c.saturated,
                         x=x, y=y, theta=th, xd=c.xd_m, yd=c.yd_m, thetad=c.thetad_rad)
             self._last_tracked = (v, w)
