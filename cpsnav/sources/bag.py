@@ -132,7 +132,12 @@ class BagReader:
         try:
             self._reader = AnyReader([p], default_typestore=rosmsg.typestore_for(False))
             self._reader.open()
-        except self._errors as exc:
+        except Exception as exc:  # whatever rosbags raises on a bad file: salvage or one line
+            if self._reader is not None:
+                try:
+                    self._reader.close()
+                except Exception:
+                    pass
             self._reader = None
             if strict:
                 raise BagError(f"{p}: cannot read bag: {_one_line(exc)}") from None
@@ -280,7 +285,7 @@ class BagReader:
                 item = next(gen)
             except StopIteration:
                 return
-            except self._errors as exc:
+            except Exception as exc:  # rosbags / lz4 / zstd / sqlite failing on damaged data
                 if self.strict:
                     raise BagError(f"{self.path}: bag damaged after {count} messages: {_one_line(exc)}") from None
                 self.damage = BagDamage(self.path, frames, count, f"unreadable after message {count}: "

@@ -1,8 +1,10 @@
 """Salvage the readable part of a damaged bag (truncated file, killed writer, lost index/footer).
 
-Used by :class:`cpsnav.sources.bag.BagReader` when rosbags refuses to open a bag. The file is
-read sequentially from its start, record by record, and every *complete* message before the first
-damaged byte is kept. Written from the public format descriptions, not from any reader's code:
+Used by :class:`cpsnav.sources.bag.BagReader` when rosbags refuses to open a bag, and (with
+``uncompressed_only=True``) as the zero-copy fast path for intact uncompressed ROS1 / MCAP files
+once its topics and message counts match rosbags' index. The file is memory-mapped and read
+sequentially from its start, record by record; every *complete* message before the first damaged
+byte is kept. Written from the public format descriptions, not from any reader's code:
 
 - ROS1 bag 2.0 (http://wiki.ros.org/Bags/Format/2.0): ``#ROSBAG V2.0\\n``, then records
   ``header_len u32 | header | data_len u32 | data``. A header is a list of

@@ -246,3 +246,35 @@ def test_damage_report_text():
                   where="truncated record at byte 10 of 20", salvaged=True)
     assert str(d) == ("warning: /x/y.bag: damaged bag (truncated record at byte 10 of 20); salvaged 1 depth "
                       "frame (3 messages) from before the damage")
+
+
+@pytest.mark.parametrize("suffix, compress", [("bag", False), ("bag", True), ("mcap", False), ("mcap", True),
+                                              ("db3", False)])
+def test_random_damage_is_frames_or_one_bag_error(tmp_path, suffix, compress):
+    """Seeded random cuts and byte flips of small bags: never anything but a prefix of frames
+    (with one damage report) or one BagError line."""
+    from cpsnav.depth import Intrinsics
+    from cpsnav.depth import DepthFrame
+
+    rng = np.random.default_rng(11)
+    intr = Intrinsics(40.0, 40.0, 16.0, 12.0, 32, 24)
+    small = [DepthFrame(i / 30, rng.integers(0, 5000, (24, 32)).astype(np.float32) / 1000, intr, i) for i in range(12)]
+    for f in small:
+        f.depth_m[f.depth_m == 0] = np.nan
+    rec = _record(tmp_path / f"f.{suffix}", small, compress=compress)
+    data = rec.storage_file.read_bytes()
+    for k in range(12):
+        d = bytearray(data[:int(rng.integers(1, len(data)))] if k % 2 == 0 else data)
+        for _ in range(int(rng.integers(0, 4))):
+            i = int(rng.integers(0, len(d)))
+            d[i:i + 8] = rng.integers(0, 256, len(d[i:i + 8]), dtype=np.uint8).tobytes()
+        path = tmp_path / f"fz{k}.{suffix}"
+        path.write_bytes(bytes(d))
+        try:
+            got, damages = _replay(path)
+        except BagError as exc:
+            assert "\n" not in str(exc)
+            continue
+        assert len(damages) <= 1 and len(got) <= len(small)
+        for g, f in zip(got, small):
+            assert g.depth_m.shape == (24, 32)
