@@ -5,7 +5,6 @@ robot at 30 Hz (target < 25 % of one core)."""
 from __future__ import annotations
 
 import statistics
-import threading
 import time
 
 from cpsnav.config import load_config
@@ -49,38 +48,58 @@ def latency_ms(n: int = 200) -> tuple[float, float]:
     return statistics.median(lat), sorted(lat)[int(0.99 * len(lat)) - 1]
 
 
-def run_cpu(seconds: float = 4.0) -> float:
-    """CPU share (process time / wall time) of RealtimeLoop at 30 Hz against an emulated robot on
-    a TCP socket (hil.link TCP server in a thread of this process, so its cost is included)."""
-    import hil  # noqa: F401
-    import p2os.robot as pr
-    from cpsnav.cli.run import RealtimeLoop, _ground_for
-    from cpsnav.depth import open_source
-    from hil.lockstep import build_loop
-    from hil.paths import worlds_dir
+def _spawn_emulator():
+    """`cpsnav emulate --tcp 127.0.0.1:0` in its own process; returns (process, socket URL)."""
+    import subprocess
+    import sys
 
-    cfg = load_config()
-    src = open_source(f"sim:{worlds_dir() / 'two_boxes.yaml'}?realtime=1")
-    url = "emu://"
-    try:
-        from hil import link
+    emu = subprocess.Popen([sys.executable, "-m", "cpsnav", "emulate", "--tcp", "127.0.0.1:0"],
+                           stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    line = emu.stdout.readline().strip()  # "listening tcp://127.0.0.1:PORT"
+    if not line.startswith("listening tcp://"):
+        emu.kill()
+        raise RuntimeError(f"emulator did not start: {line!r}")
+    return emu, "socket://" + line.split("tcp://", 1)[1]
 
-        server = link.TcpServer(port=0) if hasattr(link, "TcpServer") else None
-    except Exception:
-        server = None
-    if server is not None:  # pragma: no cover - depends on hil.link's API
-        threading.Thread(target=server.serve_forever, daemon=True).start()
-        url = f"socket://127.0.0.1:{server.port}"
-    robot = pr.connect(url, lease_s=cfg.loop.lease_s)
+
+def _proc_cpu_s(pid: int) -> float:
+    """utime + stime of a process (all threads), in seconds, from /proc."""
+    import os
+
+    fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def run_cpu(depth_url: str, warmup_s: float = 2.5, window_s: float = 4.0) -> float:
+    """Steady-state CPU share of a `cpsnav run` process (all its threads) at 30 Hz against
+    `cpsnav emulate` over TCP in another process (the emulator's own CPU is not counted).
+    Start-up (imports, connect) is excluded: CPU is sampled over a window after ``warmup_s``."""
+    import signal
+    import subprocess
+    import sys
+
+    emu, url = _spawn_emulator()
     try:
-        robot.enable()
-        rt = RealtimeLoop(cfg, robot, src, build_loop(cfg, ground=_ground_for(src, None)))
-        c0, w0 = time.process_time(), time.perf_counter()
-        rt.run(seconds=seconds)
-        return (time.process_time() - c0) / (time.perf_counter() - w0), url
+        proc = subprocess.Popen([sys.executable, "-m", "cpsnav", "run", "--port", url, "--depth", depth_url,
+                                 "--seconds", str(warmup_s + window_s + 1.5), "--quiet"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        try:
+            time.sleep(warmup_s)  # a benchmark's measurement window, not synchronisation
+            c0, w0 = _proc_cpu_s(proc.pid), time.perf_counter()
+            time.sleep(window_s)
+            c1, w1 = _proc_cpu_s(proc.pid), time.perf_counter()
+        except FileNotFoundError:
+            raise RuntimeError(f"cpsnav run ended early: {proc.communicate()[1].decode()[-300:]}") from None
+        if proc.wait(timeout=30) != 0:
+            raise RuntimeError(f"cpsnav run exited {proc.returncode}: {proc.stderr.read().decode()[-300:]}")
+        return (c1 - c0) / (w1 - w0)
     finally:
-        robot.close()
-        src.close()
+        emu.send_signal(signal.SIGINT)
+        try:
+            emu.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            emu.kill()
+            emu.wait()
 
 
 def main() -> None:
@@ -91,9 +110,19 @@ def main() -> None:
     med, p99 = latency_ms()
     print(f"frame_to_command_latency_median: {med:.3f} ms (ratio {2.0 / med:.2f}x vs reference 2 ms target)")
     print(f"frame_to_command_latency_p99: {p99:.3f} ms (ratio {2.0 / p99:.2f}x vs reference 2 ms target)")
-    cpu, url = run_cpu()
-    print(f"run_cpu_30hz: {100 * cpu:.1f} % of one core over {url.split(':')[0]} incl. sim depth rendering "
-          f"(ratio {0.25 / cpu:.2f}x vs reference 25 % target)")
+    from hil.paths import worlds_dir
+
+    sim_url = f"sim:{worlds_dir() / 'two_boxes.yaml'}?realtime=1"
+    cpu = run_cpu(sim_url)
+    print(f"run_cpu_30hz_tcp_sim_depth: {100 * cpu:.1f} % of one core, `cpsnav run` process incl. rendering "
+          f"the synthetic 640x480 camera (ratio {0.25 / cpu:.2f}x vs reference 25 % target)")
+    from pathlib import Path
+
+    tum = Path(__file__).resolve().parents[1].parent / "shared/data/real-depth/tum_fr2_desk_slambook2_ch7_1_depth.png"
+    if tum.is_file():
+        cpu = run_cpu(f"file:{tum}?tum=1&loop=1&rate=realtime&fps=30")
+        print(f"run_cpu_30hz_tcp_real_frames: {100 * cpu:.1f} % of one core, `cpsnav run` process on the real "
+              f"TUM PNG replayed at 30 Hz, incl. ~6 ms of PNG decoding per frame (ratio {0.25 / cpu:.2f}x vs reference 25 % target)")
 
 
 if __name__ == "__main__":
