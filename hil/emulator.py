@@ -19,7 +19,8 @@ Motion model: unicycle (paper eq. 1: xdot = v cos th, ydot = v sin th, thdot = w
 exactly over each tick, with the translational / rotational accelerations and limits set by
 SETA/SETV/SETRA/SETRV. Choices where real ARCOS behaviour is UNVERIFIED (see docs/emulator.md):
 motors off after OPEN; CLOSE stops the robot at once and disables the motors; a watchdog trip
-stops the wheels at once (motors stay enabled, the next motion command resumes); E_STOP stops
+decelerates the wheels to 0 at the current decel (§4.1; motors stay enabled, the next motion
+command resumes); E_STOP stops
 at once without latching; the e-stop *button* (:meth:`ArcosEmulator.set_estop`) sets FLAGS
 bit 5, disables the motors and makes ENABLE ineffective until released.
 """
@@ -564,9 +565,10 @@ class ArcosEmulator:
         if (self.state is ClientState.OPEN and self.watchdog_ms > 0 and not self._watchdog_tripped
                 and t_us - self._last_cmd_us >= self.watchdog_ms * 1000):
             self._watchdog_tripped = True
-            self._stop_motion(abrupt=True)
+            self._stop_motion(abrupt=False)  # decelerate to 0 at the current decel (§4.1)
         if not self._motors:
             self._stop_motion(abrupt=False)
+        arrived_v = arrived_w = False
         # translational target
         if self._trans_mode == "move":
             rem = self._move_rem
@@ -578,6 +580,7 @@ class ArcosEmulator:
                 v = max(-vmax, min(vmax, v))
                 if abs(rem - v * dt) < 0.5:
                     self._trans_mode, self._v_tgt = "vel", 0.0
+                    arrived_v = True
         else:
             v = _ramp(self._v, self._v_tgt, self._trans_acc, self._trans_dec, dt)
         # rotational target
@@ -590,9 +593,16 @@ class ArcosEmulator:
                 w = max(-wmax, min(wmax, err / dt))
                 if abs(err - w * dt) < 0.05:
                     self._rot_mode, self._w_tgt = "vel", 0.0
+                    arrived_w = True
         else:
             w = _ramp(self._w, self._w_tgt, self._rot_acc, self._rot_dec, dt)
         self._integrate(v, w, dt)
+        # MOVE / HEAD reached their goal in this tick: the robot holds there (no residual
+        # velocity ramping down past the goal)
+        if arrived_v:
+            self._v = 0.0
+        if arrived_w:
+            self._w = 0.0
 
     def _integrate(self, v_mmps: float, w_dps: float, dt: float) -> None:
         v = v_mmps / 1000.0
@@ -703,6 +713,9 @@ class ArcosEmulator:
         out = []
         prev = t_us - self._sip_us
         n_fire = t_us // self._sonar_us - max(prev, 0) // self._sonar_us
+        # each transducer at most once per SIP: a short SonarCycle never pushes the SIP past
+        # the 200-byte limit (§1 rule 3, §5.2)
+        n_fire = min(n_fire, max(len(m) for m in SONAR_ARRAYS))
         for a, members in enumerate(SONAR_ARRAYS):
             if not self._sonar_on[a]:
                 continue

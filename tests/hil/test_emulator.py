@@ -255,15 +255,21 @@ def test_watchdog_stops_wheels_and_pulse_feeds_it():
     emu = ArcosEmulator()
     s = Sim(emu)
     s.connect()
-    s.send(E(4, 1), E(5, 2000), E(11, 500))
+    s.send(E(4, 1), E(5, 2000), E(5, -1000), E(11, 500))
     t_cmd = s.t
     stopped_at = None
+    v_at = {}
     for _ in range(300):
         s.run(0.01)
+        v_at[round(s.t - t_cmd, 2)] = emu.truth.v_mps
         if stopped_at is None and emu.truth.v_mps == 0.0 and s.t > t_cmd + 0.5:
             stopped_at = emu.truth.t
     assert stopped_at is not None
-    assert 2.0 - 1e-6 <= stopped_at - t_cmd <= 2.01 + 1e-6
+    # the watchdog trips after 2.0 s without a command and decelerates to 0 (spec §4.1) at the
+    # SETA- decel, 1000 mm/s^2: 500 mm/s -> 0 in 0.5 s
+    assert v_at[1.99] == pytest.approx(0.5)
+    assert v_at[2.25] == pytest.approx(0.25, abs=0.011)
+    assert 2.49 - 1e-6 <= stopped_at - t_cmd <= 2.51 + 1e-6
     assert emu.truth.watchdog_tripped and emu.motors_enabled
     s.send(E(11, 500))                  # the next command resumes
     s.run(0.5)
