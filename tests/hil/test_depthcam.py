@@ -265,7 +265,7 @@ def test_render_speed_two_boxes():
 
 # ---- property: random scenes agree with the brute-force reference --------------------------------
 
-from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import HealthCheck, assume, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 _box = st.builds(lambda x, y, l, w_, yaw, h: {"box": {"x_m": x, "y_m": y, "length_m": l, "width_m": w_, "yaw_rad": yaw, "height_m": h}},
@@ -282,7 +282,11 @@ _cyl = st.builds(lambda x, y, r, h: {"cylinder": {"x_m": x, "y_m": y, "radius_m"
 def test_random_scenes_match_reference(obstacles, floor, x, y, th, height, tilt, row0):
     w = World.from_mapping({"floor": floor, "obstacles": obstacles})
     mount = Mount(height_m=height, tilt_rad=tilt)
-    z = SimDepthCamera(w, mount=mount, **EXACT).depth((x, y, th))[row0:row0 + 40].astype(float)
+    cam = SimDepthCamera(w, mount=mount, **EXACT)
+    cx, cy, _ = cam.camera_pose((x, y, th))
+    # a camera inside a cylinder renders nothing of it (documented); the robot cannot get there
+    assume(all(math.hypot(cx - c.x_m, cy - c.y_m) > c.radius_m + 1e-3 for c in w.cylinders))
+    z = cam.depth((x, y, th))[row0:row0 + 40].astype(float)
     r = reference_depth(w, (x, y, th), mount=mount, rows=slice(row0, row0 + 40))
     nan_mismatch = np.isnan(z) != np.isnan(r)
     both = ~np.isnan(z) & ~np.isnan(r)
