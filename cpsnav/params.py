@@ -225,12 +225,16 @@ def load_yaml(path: str | Path, cls, section: str | None = None):
     import yaml
 
     p = Path(path)
+    from p2os.yamlcompat import load as yaml_load  # YAML 1.2 numbers: 1e-3 is a float
+
     try:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(f"{p}: cannot read: {exc.strerror or exc}") from exc
+    except UnicodeDecodeError:
+        raise ConfigError(f"{p}: not a YAML text file (not UTF-8)") from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml_load(text)
     except yaml.YAMLError as exc:
         raise ConfigError(f"{p}: not valid YAML: {str(exc).splitlines()[0]}") from exc
     if data is None:

@@ -36,9 +36,25 @@ __all__ = ["Robot", "connect", "open_port"]
 _CFG_FIELDS = {f.name for f in fields(ConnectionConfig)}
 
 
+def _check_url(url: str, baud: int) -> None:
+    """Reject what pyserial would report obscurely (``socket://host`` without a port gives
+    "'<=' not supported ...", port 99999 gives "'debug|info|warning|error'")."""
+    if isinstance(baud, bool) or not isinstance(baud, int) or baud <= 0:
+        raise PortError(f"cannot open {url}: baud rate must be a positive integer, got {baud!r}")
+    scheme, sep, rest = url.partition("://")
+    if sep and scheme.lower() in ("socket", "rfc2217"):
+        hostport = rest.split("?", 1)[0].rstrip("/")
+        host, colon, port = hostport.rpartition(":")
+        if not colon or not host:
+            raise PortError(f"cannot open {url}: expected {scheme}://HOST:PORT")
+        if not port.isdigit() or not 0 < int(port) <= 65535:
+            raise PortError(f"cannot open {url}: port must be 1..65535, got {port!r}")
+
+
 def open_port(url: str, baud: int = 9600, read_timeout_s: float = 0.05) -> serial.SerialBase:
     """Open a pyserial URL (device path, ``socket://``, ``spy://``, ``rfc2217://``, or any
     registered scheme) in raw 8N1 with a read timeout. Raises PortError."""
+    _check_url(url, baud)
     try:
         port = serial.serial_for_url(url, baudrate=baud, timeout=read_timeout_s, write_timeout=2.0,
                                      do_not_open=True)
@@ -47,6 +63,13 @@ def open_port(url: str, baud: int = 9600, read_timeout_s: float = 0.05) -> seria
         text = str(exc).strip().splitlines()
         raise PortError(f"cannot open {url}: {text[0] if text else type(exc).__name__}") from None
     return port
+
+
+def _wait_s(timeout_s: float | None) -> float | None:
+    """A timeout threading accepts: huge values (1e300 s) overflow its time_t, so clamp them."""
+    if timeout_s is None:
+        return None
+    return min(max(0.0, timeout_s), threading.TIMEOUT_MAX)
 
 
 def _is_serial_device(url: str) -> bool:
@@ -329,14 +352,14 @@ class Robot:
     def wait_for(self, predicate: Callable[["Robot"], bool], timeout_s: float) -> bool:
         """Wait until ``predicate(robot)`` holds (re-checked after every event); False on timeout."""
         with self._lock:
-            return self._cond.wait_for(lambda: predicate(self), timeout_s)
+            return self._cond.wait_for(lambda: predicate(self), _wait_s(timeout_s))
 
     def wait_event(self, kind: type, timeout_s: float, after: int | None = None) -> bool:
         """Wait until an event of ``kind`` arrives (counted from ``after``, default now)."""
         name = kind.__name__
         with self._lock:
             start = self._counts[name] if after is None else after
-            return self._cond.wait_for(lambda: self._counts[name] > start, timeout_s)
+            return self._cond.wait_for(lambda: self._counts[name] > start, _wait_s(timeout_s))
 
     def event_count(self, kind: type) -> int:
         with self._lock:

@@ -13,6 +13,9 @@ from cpsnav.errors import SourceError
 __all__ = ["read_image_frame", "unit_scale"]
 
 
+MAX_MM_PER_UNIT = 100.0  # 16-bit images then reach 6.5 km: far beyond any depth camera
+
+
 def unit_scale(args) -> float:
     """mm per raw unit from --scale / --tum (default 1: millimetres)."""
     if getattr(args, "tum", False) and getattr(args, "scale", None) is not None:
@@ -24,6 +27,10 @@ def unit_scale(args) -> float:
         return 1.0
     if not (scale > 0 and np.isfinite(scale)):
         raise CliError(f"--scale must be a positive number of millimetres per unit, got {scale}")
+    if scale > MAX_MM_PER_UNIT:
+        # 65535 units x 1e300 mm overflows float32 metres (inf depth, numpy warnings on stderr)
+        raise CliError(f"--scale {scale:g} mm per unit is beyond {MAX_MM_PER_UNIT:g} (a 16-bit image "
+                       f"would span {65535 * scale / 1e6:.3g} km)")
     return float(scale)
 
 

@@ -57,6 +57,7 @@ def run_wall(args) -> int:
         raise CliError("--kappa1/--kappa2 must be >= 0")
     if not (math.isfinite(args.theta0_deg) and abs(args.theta0_deg) < 90):
         raise CliError("--theta0-deg must be within (-90, 90)")
+    _check_plot(args)
     study = analysis.wall_study(kappa1=args.kappa1, kappa2=args.kappa2, r_max=args.rmax,
                                 theta0_deg=args.theta0_deg, x_rel0=args.x_rel, v=args.speed)
     if args.plot:
@@ -79,6 +80,13 @@ def run_wall(args) -> int:
     return 0
 
 
+def _check_plot(args) -> None:
+    if args.plot:
+        from cpsnav.cli._paths import PLOT_SUFFIXES, check_output_file
+
+        check_output_file(args.plot, "--plot", PLOT_SUFFIXES)
+
+
 def run_smc(args) -> int:
     from cpsnav import analysis
 
@@ -88,6 +96,7 @@ def run_smc(args) -> int:
             raise CliError("--t-end must be <= 600 s")
     if args.q0 is not None and not all(math.isfinite(q) for q in args.q0):
         raise CliError("--q0 must be finite")
+    _check_plot(args)
     res = analysis.smc_study(args.case, args.law, args.gains, q0=args.q0, t_end=args.t_end)
     if args.plot:
         analysis.plot_smc(res, args.plot)

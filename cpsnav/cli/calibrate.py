@@ -59,6 +59,9 @@ def run(args) -> int:
     out = Path(args.out)
     if out.exists() and not args.force:
         raise CliError(f"{out} exists (use --force to overwrite)")
+    from cpsnav.cli._paths import check_output_file
+
+    check_output_file(out, "--out")
     frames = _frames_from(args.source, args.frames, args)
     if not frames:
         raise CliError(f"{args.source}: the source delivered no frames")

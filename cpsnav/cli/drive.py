@@ -6,7 +6,33 @@ from __future__ import annotations
 import json
 import time
 
+from cpsnav.cli import CliError
 from cpsnav.cli._robotport import add_port_args, finite, load_robot_model, positive, prepare_url
+
+
+# The lease is 3 command periods: below 2 Hz a hung process would keep the wheels turning for
+# seconds; above 50 Hz the serial link (9600 baud) cannot carry the commands.
+RATE_HZ = (2.0, 50.0)
+
+
+def _rate(text: str) -> float:
+    import argparse
+
+    v = positive(text)
+    if not RATE_HZ[0] <= v <= RATE_HZ[1]:
+        raise argparse.ArgumentTypeError(f"must be {RATE_HZ[0]:g}..{RATE_HZ[1]:g} Hz, got {text!r}")
+    return v
+
+
+def _check_limits(robot, v: float, w: float) -> None:
+    """Refuse speeds beyond the robot's CONFIG limits instead of silently saturating them."""
+    lim = robot.limits
+    vmax = getattr(lim, "v_mps", None) if lim is not None else None
+    wmax = getattr(lim, "omega_radps", None) if lim is not None else None
+    if vmax and abs(v) > vmax:
+        raise CliError(f"--v {v:g} m/s is beyond this robot's limit of {vmax:g} m/s")
+    if wmax and abs(w) > wmax:
+        raise CliError(f"--w {w:g} rad/s is beyond this robot's limit of {wmax:g} rad/s")
 
 
 def register(sub) -> None:
@@ -15,8 +41,8 @@ def register(sub) -> None:
     p.add_argument("--v", type=finite, required=True, metavar="MPS", help="translational velocity, m/s")
     p.add_argument("--w", type=finite, required=True, metavar="RADPS", help="rotational velocity, rad/s (+ = CCW)")
     p.add_argument("--seconds", type=positive, required=True, metavar="S", help="how long to drive")
-    p.add_argument("--rate", type=positive, default=10.0, metavar="HZ",
-                   help="command (lease renewal) rate, default 10 Hz")
+    p.add_argument("--rate", type=_rate, default=10.0, metavar="HZ",
+                   help=f"command (lease renewal) rate, {RATE_HZ[0]:g}..{RATE_HZ[1]:g} Hz (default 10)")
     p.set_defaults(func=run)
 
 
@@ -26,6 +52,7 @@ def run(args) -> int:
     url = prepare_url(args.port)
     period = 1.0 / args.rate
     with p2os.connect(url, baud=args.baud, timeout_s=args.timeout, model=load_robot_model(args.robot)) as robot:
+        _check_limits(robot, args.v, args.w)
         robot.enable()
         t_end = time.monotonic() + args.seconds
         nxt = time.monotonic()

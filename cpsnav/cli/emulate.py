@@ -101,7 +101,8 @@ def run(args) -> int:
             try:
                 link = TcpEmulatorServer(host, port, emulator, on_truth=on_truth)
             except OSError as exc:
-                msg = os.strerror(exc.errno) if exc.errno else str(exc)
+                # socket.gaierror carries a negative EAI_* code: os.strerror() says "Unknown error -2"
+                msg = exc.strerror or (os.strerror(exc.errno) if exc.errno else str(exc))
                 raise OSError(f"cannot listen on {host}:{port}: {msg}") from None
             h, p = link.address
             print(f"listening tcp://{h}:{p}", flush=True)

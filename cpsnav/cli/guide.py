@@ -26,6 +26,10 @@ def run(args) -> int:
     from cpsnav.guidance import GroundModel, Guidance, debug_image
     from cpsnav.params import GuidanceParams, load_yaml
 
+    if args.debug:
+        from cpsnav.cli._paths import check_output_file
+
+        check_output_file(args.debug, "--debug", (".png",))
     params = load_yaml(args.config, GuidanceParams) if args.config else GuidanceParams()
     if args.mode:
         params = params.with_(mode=args.mode)

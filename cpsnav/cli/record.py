@@ -92,4 +92,6 @@ def run(args) -> int:
                 raise
     print(("\n" if tty else "") + f"cpsnav record: wrote {n} frames to {rec.path}"
           + (" (interrupted)" if stop.requested else ""), file=sys.stderr, flush=True)
-    return 0
+    # Ctrl-C still leaves a complete bag, but the exit code says the run was cut short
+    # (130, like every other command), so scripts do not take it for a finished recording.
+    return 130 if stop.requested else 0

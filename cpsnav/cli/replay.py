@@ -55,7 +55,12 @@ def replay(path: Path, config=None):
         seed = int(cfg_rec.get("seed", 0))
     else:
         seed = int(cfg_rec.get("seed", 0)) if cfg_rec else 0
-    frames = {f.seq: f for f in rec.depth}
+    # Ticks and depth messages are written together (hil.lockstep._record_tick: one depth message
+    # per tick that had a frame), so the k-th tick with a frame used the k-th recorded frame.
+    # Matching by seq breaks on `cpsnav run`: its reader thread drops frames (source seq 3, 7, 19,
+    # ...) while the bag numbers its messages 0, 1, 2, ...
+    frame_list = list(rec.depth)
+    frames = {i: f for i, f in enumerate(frame_list)}
     ground = None
     if cfg_rec is not None and cfg_rec.get("world"):
         # a sim recording: the ground model is the synthetic camera's analytic floor
@@ -71,12 +76,16 @@ def replay(path: Path, config=None):
     dv = dw = 0.0
     n_cmp = 0
     missing = 0
+    k = 0
     for tk in ticks:
         t = float(tk["t_exact"])
         seq = tk.get("frame_seq")
-        frame = frames.get(seq) if seq is not None else None
-        if seq is not None and frame is None:
-            missing += 1
+        frame = None
+        if seq is not None:
+            frame = frame_list[k] if k < len(frame_list) else None
+            k += 1
+            if frame is None:
+                missing += 1
         od = tk.get("odometry")
         odo = SimpleNamespace(**od) if od else None
         d = loop.tick(t, frame, odo)

@@ -100,6 +100,10 @@ def _print_summary(s, out=None) -> None:
 
 
 def run(args) -> int:
+    if args.plot is not None:
+        from cpsnav.cli._paths import PLOT_SUFFIXES, check_output_file
+
+        check_output_file(args.plot, "--plot", PLOT_SUFFIXES)
     cfg, cmd, sen = _config(args)
     if args.suite is not None:
         from hil.suite import run_suite_cli

@@ -109,7 +109,7 @@ def test_sigint_mid_recording_leaves_every_frame_readable(real, tmp_path, out):
     try:
         assert started.wait(30), "".join(lines)
         proc.send_signal(signal.SIGINT)
-        assert proc.wait(30) == 0, "".join(lines)
+        assert proc.wait(30) == 130, "".join(lines)  # Ctrl-C: complete bag, exit 130
     finally:
         if proc.poll() is None:
             proc.kill()
