@@ -14,11 +14,16 @@ loop:
   omega_max_radps: 1.5
   predict_odometry: true      # SIPs at 10 Hz: propagate the pose to the tick time
   reanchor_on_resume: true
-  allow_reverse: false       # the camera cannot see behind: never reverse
+  allow_reverse: false        # the camera cannot see behind: never reverse
+  goal_gain_radps: 0.3        # robust: open-space turn bias towards a goal (sim: the world's goal)
 
 guidance:                     # cpsnav.params.GuidanceParams (paper.md §5.2, §5.3, §5.5, §6.5)
   mode: robust                # robust on the robot; `paper` reproduces the paper's centroid law
-  kappa1_radps: 0.8           # facing-mode turn rate (suite-tuned)
+  kappa1_radps: 0.8           # facing-mode turn rate: radius v/kappa1 <= 0.375 m at 0.3 m/s, well
+                              # inside the reaction range below, so the turn clears the obstacle
+  react_range_m: 0.0          # robust: only obstacles nearer than this make it "facing"/"narrow";
+                              # 0 = stop_depth + sqrt(h^2 + 2 r h) (r = v_top/kappa1, h = half
+                              # width + margin) = 1.33 m here; side walls 2 m away no longer count
   kappa2_radps: 0.3           # open-space steering gain
   threshold_m: 0.05           # low obstacles (0.12 m kerbs) need a small tau
   max_range_m: 4.5            # Kinect v2 range

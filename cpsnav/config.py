@@ -127,6 +127,13 @@ class LoopParams:
       before the controller uses it (SIPs come at 10 Hz, the loop ticks at 30 Hz).
     - ``allow_reverse``: if false (default) v is clamped to >= 0: the camera cannot see
       behind the robot, so the controller's transient reversing would be blind.
+    - ``goal_gain_radps``: robust mode only, when a goal is set (:meth:`cpsnav.loop.Loop.set_goal`,
+      odometry frame; ``cpsnav sim`` sets the world's goal): in the open regime with no obstacle
+      in the ROI within the reaction range (``Guidance.react_range_m``) the guidance turn rate
+      gets ``goal_gain·tanh(2·e)`` added, e the goal's bearing relative to the heading, unless
+      the collision guard remembers an obstacle ahead on that side within the reaction range
+      (it left the camera's view); 0 = off. Facing, narrow and stop decisions and the guard are
+      unchanged, so the bias never overrides avoidance.
     - ``reanchor_on_resume``: re-anchor the controller's reference at the robot pose when
       tracking resumes after an interruption (stale input, depth gap), so the controller does
       not chase a reference it last saw before the robot was ramped down.
@@ -142,6 +149,7 @@ class LoopParams:
     predict_odometry: bool = True
     reanchor_on_resume: bool = True
     allow_reverse: bool = False
+    goal_gain_radps: float = 0.0
 
     _RULES = {
         "rate_hz": ("num", {"lo": 0.0, "open_lo": True, "hi": 1000.0}),
@@ -154,6 +162,7 @@ class LoopParams:
         "predict_odometry": ("bool", {}),
         "reanchor_on_resume": ("bool", {}),
         "allow_reverse": ("bool", {}),
+        "goal_gain_radps": ("num", {"lo": 0.0, "hi": 5.0}),
     }
 
     @classmethod

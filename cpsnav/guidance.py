@@ -20,8 +20,9 @@ Per depth frame (float32 metres, NaN = no data):
 
 Two modes, never mixed silently: ``paper`` (depth weights, turns towards the centroid, as
 printed) and ``robust`` (proximity weights 1/Z or R_max − Z, steers away, and stops (v_d = 0,
-keeps turning, at least at κ1/2 away from the centroid side) when an obstacle in the ROI is
-nearer than ``stop_depth_m``).
+keeps turning, at least at κ1/2, in the direction chosen when the stop began) when an obstacle
+in the ROI is nearer than ``stop_depth_m``; only obstacles within :attr:`Guidance.react_range_m`
+make it "facing" or a passage "narrow").
 
 Guarantees: ``Guidance.step`` never returns NaN or inf; a frame with too few valid ROI pixels
 (``min_valid_frac``) yields the safe output v_d = ω_d = 0 with ``regime == "invalid"``.
@@ -240,7 +241,25 @@ class Guidance:
         self._geom_key: tuple | None = None
         self.reset()
 
+    @property
+    def react_range_m(self) -> float:
+        """Robust mode's reaction range [m]: ``react_range_m`` if set, else the stop depth plus
+        the forward distance a turn at κ1 from the top speed v (radius r = v/κ1) needs to move the
+        robot's half-width + passage margin h out of an obstacle's line, √(h² + 2rh); at most
+        R_max. Obstacles beyond it do not make the robot "facing" (or a passage "narrow")."""
+        p = self.params
+        if p.react_range_m > 0:
+            return min(p.react_range_m, p.max_range_m)
+        v = max(p.fuzzy.v_peaks_mps)
+        if p.kappa1_radps <= 0:
+            return p.max_range_m
+        r = v / p.kappa1_radps
+        h = 0.5 * p.robot_width_m + p.passage_margin_m
+        return min(p.max_range_m, p.stop_depth_m + math.sqrt(h * h + 2.0 * r * h))
+
     def reset(self) -> None:
+        self._stop_dir = 0     # robust stop: latched turn direction (+1 left, -1 right)
+        self._free = 0         # frames since the last robust stop
         self._latch = 0
         self._last_side = 0
         self._outside = 0
@@ -333,6 +352,22 @@ class Guidance:
 
         # centre test and fuzzy input
         pd, pm = self._patch_mask(depth)
+        react = p.max_range_m
+        if p.mode == "robust":
+            # only obstacles within the reaction range matter for "facing" and "narrow": farther
+            # ones (a side wall 2 m away) leave room to turn later (react_range_m)
+            react = self.react_range_m
+            with np.errstate(invalid="ignore"):
+                pm = pm & (pd <= react)
+            if react < p.max_range_m:
+                rb1 = np.uint32(int(np.array(react, dtype=np.float32).view(np.uint32)) - 1)
+                near = mask & (b1 <= rb1)
+                counts = np.add.reduce(near.view(np.uint8), axis=0, dtype=np.uint16)
+                mask_pw = near
+            else:
+                mask_pw = mask
+        else:
+            mask_pw = mask
         facing = bool(pm.size and np.count_nonzero(pm) * 2 >= pm.size)
         if facing:
             center = _median(pd[pm])
@@ -347,7 +382,7 @@ class Guidance:
         if facing:
             regime = "facing"
         else:
-            width = self._passage_width(D, mask, counts, frame)
+            width = self._passage_width(D, mask_pw, counts, frame)
             wide = width is None or width >= p.robot_width_m + p.passage_margin_m
             regime = "open" if wide else "narrow"
 
@@ -379,11 +414,26 @@ class Guidance:
             if p.mode == "robust" and min_depth < p.stop_depth_m:
                 v = 0.0
                 stopped = True
-                if regime != "facing" and abs(omega) < 0.5 * p.kappa1_radps:
-                    # stopped with a clear centre: turning slowly would never clear the obstacle
-                    # (a deadlock); turn away from the centroid side at the facing rate
-                    side = (1 if xc_n > 0 else -1) if xc_n != 0 else (self._latch or int(p.latch_default * sign_mode) or 1)
-                    omega = sign_mode * 0.5 * p.kappa1_radps * side
+                if regime == "facing" and omega == 0.0 and not self._stop_dir:
+                    pass  # law (2) without latch, exactly symmetric: sign(0) = 0 (as in paper mode)
+                else:
+                    if not self._stop_dir:
+                        if abs(omega) >= 0.5 * p.kappa1_radps or (regime == "facing" and omega != 0.0):
+                            self._stop_dir = 1 if omega > 0 else -1
+                        else:  # away from the centroid side
+                            side = (1 if xc_n > 0 else -1) if xc_n != 0 else (
+                                self._latch or int(p.latch_default * sign_mode) or 1)
+                            self._stop_dir = int(sign_mode * side)
+                    # stopped, turn in place at >= kappa1/2 (turning slowly would never clear the
+                    # obstacle) in the direction chosen when the stop began: the centroid side flips
+                    # while the robot turns, and alternating turns would cancel out (a deadlock)
+                    mag = abs(omega) if omega * self._stop_dir > 0 else 0.0
+                    omega = self._stop_dir * max(mag, 0.5 * p.kappa1_radps)
+                self._free = 0
+        if not stopped:
+            self._free += 1
+            if self._free >= p.latch_release_frames:
+                self._stop_dir = 0
         return GuidanceOutput(
             v_d_mps=_finite(v), omega_d_radps=_finite(omega), mode=p.mode, regime=regime, facing=facing,
             xc_px=_finite(xc_px), xc_n=_finite(xc_n), center_depth_m=_finite(center),
@@ -394,11 +444,13 @@ class Guidance:
         )
 
     def _safe(self, frame: DepthFrame, valid_frac: float) -> GuidanceOutput:
+        p = self.params
         self._outside += 1
-        if self._outside >= self.params.latch_release_frames:
+        if self._outside >= p.latch_release_frames:
             self._latch = 0
+        omega = 0.0
         return GuidanceOutput(
-            v_d_mps=0.0, omega_d_radps=0.0, mode=self.params.mode, regime="invalid", facing=False,
+            v_d_mps=0.0, omega_d_radps=omega, mode=self.params.mode, regime="invalid", facing=False,
             xc_px=0.0, xc_n=0.0, center_depth_m=0.0, obstacle_fraction=0.0, valid_fraction=float(valid_frac),
             passage_width_m=None, min_obstacle_depth_m=None, stopped=True, latch=self._latch,
             seq=int(frame.seq), stamp_s=_finite(frame.stamp_s),

@@ -166,6 +166,8 @@ class _GuidancePacket:
     v_d: float
     omega_d: float
     seq: int
+    open: bool = False     # open regime, no stop, no obstacle in the ROI within the reaction range
+    invalid: bool = False  # too few valid depth pixels (guidance output is v = omega = 0)
 
 
 # ------------------------------------------------------------------------------- the loop
@@ -184,6 +186,8 @@ class Loop:
             from cpsnav.safety import Guard
 
             self.guard = Guard(config.safety, config.camera, self.params.lease_s)
+        self._goal: tuple[float, float] | None = None
+        self._robust = getattr(gp, "mode", None) == "robust"
         self.guidance = guidance
         self.controller = controller
         self.channels = channels or Channels()
@@ -214,6 +218,17 @@ class Loop:
             return 0.0, 0.0
         v_lo = -p.v_max_mps if p.allow_reverse else 0.0
         return max(v_lo, min(p.v_max_mps, v)), max(-p.omega_max_radps, min(p.omega_max_radps, w))
+
+    def set_goal(self, goal_xy: tuple[float, float] | None) -> None:
+        """A goal position in the odometry frame [m] for the robust mode's open-space bias
+        (``loop.goal_gain_radps``), or None. Ignored in the paper mode."""
+        if goal_xy is None or not self._robust:
+            self._goal = None
+            return
+        gx, gy = float(goal_xy[0]), float(goal_xy[1])
+        if not (math.isfinite(gx) and math.isfinite(gy)):
+            raise ValueError(f"goal must be finite, got {goal_xy!r}")
+        self._goal = (gx, gy)
 
     def _pose_now(self, od: Any, now: float) -> tuple[float, float, float]:
         x, y, th = float(od.x_m), float(od.y_m), float(od.theta_rad)
@@ -246,7 +261,11 @@ class Loop:
             st.frames_in += 1
             g = self.guidance.step(frame)
             self._gout = g
-            pkt = _GuidancePacket(now, float(g.v_d_mps), float(g.omega_d_radps), int(getattr(frame, "seq", -1)))
+            md = getattr(g, "min_obstacle_depth_m", None)
+            clear = (getattr(g, "regime", None) == "open" and not getattr(g, "stopped", False)
+                     and (md is None or md >= getattr(self.guidance, "react_range_m", math.inf)))
+            pkt = _GuidancePacket(now, float(g.v_d_mps), float(g.omega_d_radps), int(getattr(frame, "seq", -1)), clear,
+                                  getattr(g, "regime", None) == "invalid")
             arrived = self.channels.sensor.transmit(pkt, now)
             if arrived:
                 newest = max(arrived, key=lambda q: q.t_in)
@@ -307,6 +326,21 @@ class Loop:
                 dt = max(0.0, now - (self._last_ctrl_t if self._last_ctrl_t is not None else now - p.period_s))
             self._last_ctrl_t = now
             v_d, w_d = pkt.v_d, pkt.omega_d
+            if self._goal is not None and pkt.open and p.goal_gain_radps > 0:
+                e = math.atan2(self._goal[1] - y, self._goal[0] - x) - th
+                e = math.atan2(math.sin(e), math.cos(e))
+                diag["goal_bearing_rad"] = e
+                # not back towards an obstacle that left the camera's narrow view (guard memory)
+                reach = getattr(self.guidance, "react_range_m", 1.0) + (
+                    self.guard.params.radius_m if self.guard is not None else 0.0)
+                if self.guard is None or self.guard.side_clear((x, y, th), 1 if e > 0 else -1, reach):
+                    w_d += p.goal_gain_radps * math.tanh(2.0 * e)
+                    diag["goal_bias"] = True
+            if self.guard is not None and pkt.invalid:
+                # no usable view: an obstacle inside the camera's minimum range (the guard
+                # remembers it) -> turn in place until the view clears
+                w_d = self.guard.blind_turn((x, y, th))
+                diag["guard_blind_turn"] = w_d
             if self.guard is not None:
                 gd = self.guard.govern(v_d, w_d, (x, y, th), float(od.v_mps))
                 v_d, w_d = gd.v_mps, gd.omega_radps
@@ -318,9 +352,13 @@ class Loop:
                 v, w = self._clamp(v, w)
                 gc = self.guard.govern(v, w, (x, y, th), float(od.v_mps), escape=False)
                 if gc.limited:
-                    # the controller must not chase a reference that ran ahead of the governed robot
+                    # the controller must not chase a reference that ran ahead of the governed robot;
+                    # the re-anchored controller would also lose the turn, so the governed command
+                    # keeps the (guarded) feed-forward turn rate: turning is what frees the robot
                     v = gc.v_mps
                     self.controller.reset(x, y, th)
+                    if abs(w_d) > abs(w):
+                        w = w_d
                 diag["guard_v_c_limited"] = gc.limited
             diag.update(v_d=v_d, omega_d=w_d, v_c=v, omega_c=w, xe=c.xe_m, ye=c.ye_m,
                         theta_e=c.theta_e_rad, s1=c.s1, s2=c.s2, saturated=c.saturated,

@@ -171,6 +171,10 @@ class GuidanceParams(_Params):
     latch_default: int = _spec(1, lo=-1, hi=1)       # +1 left, -1 right when |xc_n| < delta
     robust_weight: str = _spec("inverse", choices=("inverse", "range"))  # 1/Z or R_max - Z
     stop_depth_m: float = _spec(0.6, lo=0.0)         # robust: v_d = 0 if an obstacle is nearer
+    # robust: only obstacles nearer than this count for the facing and passage tests; 0 = auto,
+    # stop_depth_m + the distance a kappa1 arc at the top speed needs to swing half the robot
+    # width + margin out of the obstacle's line (see Guidance.react_range_m)
+    react_range_m: float = _spec(0.0, lo=0.0)
     min_valid_frac: float = _spec(0.01, lo=0.0, hi=1.0)  # fewer valid ROI pixels -> safe output
     fuzzy: FuzzyParams = field(default_factory=FuzzyParams)
 

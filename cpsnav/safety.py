@@ -30,7 +30,9 @@ What :class:`Guard` does, per loop tick (sans-I/O, odometry frame, SI units):
    slowed more.
 4. **Escape.** When the governor holds the robot back while the requested turn is small (the
    obstacle is in the blind zone, the camera sees "open"), it turns in place at
-   ``escape_omega_radps`` away from the nearer remembered points.
+   ``escape_omega_radps`` away from the nearer remembered points. The direction is latched
+   until a request is admissible again (also over the guidance's own turns, which would
+   otherwise alternate with it and cancel out).
 """
 
 from __future__ import annotations
@@ -96,6 +98,7 @@ class Guard:
     def reset(self) -> None:
         self._pts = np.empty((0, 3))   # odometry frame x, y, height
         self._seen = np.empty(0)       # last time each point was observed
+        self._esc = 0                  # latched escape direction (+1 left, -1 right, 0 none)
 
     @property
     def points(self) -> np.ndarray:
@@ -199,6 +202,32 @@ class Guard:
         bad = (d[1:] < p.margin_m) & (d[1:] < c0 - 1e-3)
         return not bool(bad.any())
 
+    def side_clear(self, pose: tuple[float, float, float], side: int, reach_m: float) -> bool:
+        """True if no remembered obstacle point lies ahead (forward of −``radius_m``) on the
+        ``side`` (+1 left, −1 right) of the robot within ``reach_m``: a turn that way does not
+        head back towards an obstacle the camera no longer sees."""
+        local = self._local(pose, reach_m)
+        if not local.shape[0]:
+            return True
+        sel = (local[:, 0] > -self.params.radius_m) & (local[:, 1] * side > 0.0)
+        return not bool(sel.any())
+
+    def blind_turn(self, pose: tuple[float, float, float]) -> float:
+        """Turn rate for a tick without a usable depth view (an invalid frame): if a remembered
+        obstacle is within the camera's blind zone of the robot disc (``camera.min_range_m``
+        + ``margin_m``), the view is most likely filled by it inside the minimum range: turn in
+        place at ``escape_omega_radps`` (latched direction, else away from the nearer points).
+        Otherwise 0: a failed camera in the open stops the robot."""
+        p = self.params
+        local = self._local(pose, p.radius_m + self.camera.min_range_m + p.margin_m)
+        if not local.shape[0]:
+            return 0.0
+        if not self._esc:
+            lx, ly = local[:, 0], local[:, 1]
+            r2 = np.maximum(lx ** 2 + ly ** 2, 1e-4)
+            self._esc = -1 if float((ly / r2).sum()) > 0.0 else 1
+        return self._esc * p.escape_omega_radps
+
     def govern(self, v: float, w: float, pose: tuple[float, float, float], v_meas: float = 0.0,
                escape: bool = True) -> GuardDecision:
         """The largest admissible v <= the requested one (and an escape turn, see the module)."""
@@ -219,13 +248,20 @@ class Guard:
                 break
         limited = out < v - 1e-9
         esc = False
-        if escape and limited and out < 0.5 * v and abs(w) < 0.5 * p.escape_omega_radps and local.shape[0]:
-            lx, ly = local[:, 0], local[:, 1]
-            r2 = np.maximum(lx ** 2 + ly ** 2, 1e-4)
-            front = lx > -0.1
-            side = float((ly[front] / r2[front]).sum()) if front.any() else 0.0
-            # obstacles to the left -> turn right; dead ahead -> left
-            w = -p.escape_omega_radps if side > 0.0 else p.escape_omega_radps
+        if escape and not limited:
+            self._esc = 0
+        if escape and limited and out < 0.5 * v and local.shape[0] and (
+                self._esc or abs(w) < 0.5 * p.escape_omega_radps):
+            if not self._esc:
+                lx, ly = local[:, 0], local[:, 1]
+                r2 = np.maximum(lx ** 2 + ly ** 2, 1e-4)
+                front = lx > -0.1
+                side = float((ly[front] / r2[front]).sum()) if front.any() else 0.0
+                # obstacles to the left -> turn right; dead ahead -> left
+                self._esc = -1 if side > 0.0 else 1
+            # the direction is latched until the guard releases the robot: alternating between
+            # the guidance's turn and an opposite escape would cancel out (a deadlock)
+            w = self._esc * p.escape_omega_radps
             esc = True
             if out > 0.0 and not self.admissible(out, w, v_meas, local):
                 out = 0.0
