@@ -33,7 +33,10 @@ than letting KeyboardInterrupt fire inside a write.
 
 from __future__ import annotations
 
+import contextlib
 import json
+import signal
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator
@@ -75,6 +78,34 @@ def format_for_path(path: str | Path, fmt: str | None = None) -> str:
             raise RecordError(f"{p}: file name says {by_suffix} but format {fmt!r} was asked for")
         return fmt
     return by_suffix or "mcap"
+
+
+@contextlib.contextmanager
+def _sigint_deferred():
+    """Hold off SIGINT for the duration of a bag write; re-deliver it afterwards.
+
+    rosbags' writers are not interrupt-safe: a KeyboardInterrupt inside ``write`` or ``close``
+    leaves a bag without its index. Only the main thread can set handlers; elsewhere (and when
+    SIGINT is not Python's default handler) this is a no-op."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    try:
+        previous = signal.getsignal(signal.SIGINT)
+    except (ValueError, OSError):  # pragma: no cover - no signal support
+        yield
+        return
+    if previous is not signal.default_int_handler:
+        yield
+        return
+    pending: list = []
+    signal.signal(signal.SIGINT, lambda signum, frame: pending.append(frame))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        if pending:
+            raise KeyboardInterrupt
 
 
 class Recorder:
@@ -151,9 +182,11 @@ class Recorder:
         if self._closed:
             raise RecordError(f"{self.path}: write after close")
         conn = self._conn(topic, msgtype)
-        self._writer.write(conn, ns, self._serialize(msg, msgtype))
-        self._seq[topic] += 1
-        self.counts[topic] += 1
+        data = self._serialize(msg, msgtype)
+        with _sigint_deferred():  # a Ctrl-C must not land inside a half-written record
+            self._writer.write(conn, ns, data)
+            self._seq[topic] += 1
+            self.counts[topic] += 1
 
     def _next_seq(self, topic: str) -> int:
         return self._seq.get(topic, 0)
@@ -210,7 +243,8 @@ class Recorder:
         if self._closed:
             return
         self._closed = True
-        self._writer.close()
+        with _sigint_deferred():  # the index/summary is written here: finish it whatever happens
+            self._writer.close()
 
     def __enter__(self) -> "Recorder":
         return self
