@@ -177,3 +177,22 @@ def test_replay_matches_frames_by_order_not_seq(capsys, tmp_path):
     assert main(["replay", str(out), "--json"]) == 0
     res = json.loads(capsys.readouterr().out)
     assert res["frames"] > 0 and res["missing_frames"] == 0, res
+
+
+def test_missing_kinect_is_one_clean_line():
+    """libfreenect prints its own diagnostics (no newline) to fds 1/2 while failing to open:
+    they are captured into the one error line, nothing else reaches the terminal."""
+    import subprocess
+    import sys
+
+    from cpsnav.sources import freenect1
+
+    try:
+        freenect1.load_sync_library()
+    except Exception as exc:  # noqa: BLE001 - any reason the library is absent
+        pytest.skip(f"libfreenect_sync not installed: {exc}")
+    r = subprocess.run([sys.executable, "-m", "cpsnav", "frames", "freenect://7", "--count", "1"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1
+    assert r.stdout == ""
+    assert _one_line(r.stderr).startswith("cpsnav frames: error: freenect://7: no Kinect v1 at index 7")

@@ -23,9 +23,11 @@ The library is loaded with RTLD_LAZY because Debian's fakenect lacks
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import ctypes.util
 import os
+import tempfile
 import threading
 import time
 
@@ -76,6 +78,36 @@ def load_sync_library(names: tuple[str, ...] = _LIB_NAMES):
         return lib
 
 
+@contextlib.contextmanager
+def _captured_stderr():
+    """Redirect file descriptors 1 and 2 (what C libraries print to) to a temporary file; yields
+    a function returning what was written. Restores both on exit."""
+    import sys
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError, AttributeError):  # pragma: no cover
+            pass
+    try:
+        saved = [os.dup(1), os.dup(2)]
+    except OSError:  # pragma: no cover - no fd 1/2
+        yield lambda: ""
+        return
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 1)
+        os.dup2(tmp.fileno(), 2)
+        try:
+            def said() -> str:
+                tmp.seek(0)
+                return tmp.read().decode("utf-8", "replace")
+            yield said
+        finally:
+            for fd, old in zip((1, 2), saved):
+                os.dup2(old, fd)
+                os.close(old)
+
+
 class FreenectSource(BaseSource):
     """Kinect v1 depth via ``freenect_sync_get_depth``. ``lib`` may be injected for tests."""
 
@@ -94,8 +126,14 @@ class FreenectSource(BaseSource):
         self.intrinsics = intrinsics or Intrinsics.kinect_v1()
         self.device_timestamp: int | None = None
         self._started = False
-        # Fail now, not on the first read, when there is no device.
-        self._first: DepthFrame | None = self._grab()
+        # Fail now, not on the first read, when there is no device. libfreenect prints its own
+        # diagnostics to fd 2 while opening; capture them so the error stays one line.
+        with _captured_stderr() as said:
+            try:
+                self._first: DepthFrame | None = self._grab()
+            except SourceUnavailable as exc:
+                text = " ".join(said().split())
+                raise SourceUnavailable(f"{exc} — libfreenect: {text[:160]}" if text else str(exc)) from None
 
     def _grab(self) -> DepthFrame:
         buf = ctypes.c_void_p()
