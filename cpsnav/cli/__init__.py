@@ -31,6 +31,9 @@ class CliError(Exception):
 
 
 class _Parser(argparse.ArgumentParser):
+    def format_help(self) -> str:  # module docstrings use reST ``literals``: show them plainly
+        return super().format_help().replace("``", "`")
+
     def error(self, message: str) -> None:  # one line, exit 2, like every other error
         self.exit(2, f"{self.prog}: error: {message}\n")
 
