@@ -483,6 +483,8 @@ def load_config(path: str | Path | None = None) -> CpsnavConfig:
     (or the built-in defaults if it is missing). Errors name the file and the key."""
     import yaml
 
+    from p2os import yamlcompat
+
     explicit = path is not None
     p = Path(path) if explicit else default_config_path()
     if not p.is_file():
@@ -494,7 +496,7 @@ def load_config(path: str | Path | None = None) -> CpsnavConfig:
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{p}: cannot read: {exc}") from None
     try:
-        data = yaml.safe_load(text)
+        data = yamlcompat.load(text)  # YAML 1.2 numbers: 1e-3 is a float
     except yaml.YAMLError as exc:
         raise ConfigError(f"{p}: not valid YAML: {str(exc).splitlines()[0]}") from None
     try:
