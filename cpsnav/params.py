@@ -28,9 +28,9 @@ __all__ = [
 
 
 def _spec(default: Any, *, lo: float | None = None, hi: float | None = None, choices: tuple | None = None,
-          length: int | None = None, open_lo: bool = False):
+          length: int | None = None, open_lo: bool = False, allow_inf: bool = False):
     return field(default=default, metadata={"lo": lo, "hi": hi, "choices": choices, "length": length,
-                                            "open_lo": open_lo})
+                                            "open_lo": open_lo, "allow_inf": allow_inf})
 
 
 def _is_number(v: Any) -> bool:
@@ -82,7 +82,7 @@ def _coerce(name: str, f, value: Any, prefix: str):
 
 
 def _check_range(key: str, v: float, meta: Mapping) -> None:
-    if isinstance(v, float) and not math.isfinite(v) and not (meta["hi"] is None and v == math.inf):
+    if isinstance(v, float) and not math.isfinite(v) and not (meta.get("allow_inf") and v == math.inf):
         raise ConfigError(f"{key}: must be finite, got {v!r}")
     lo, hi = meta["lo"], meta["hi"]
     if lo is not None and (v < lo or (meta["open_lo"] and v == lo)):
@@ -191,8 +191,8 @@ class GuidanceParams(_Params):
 class RobotLimits(_Params):
     """Actuator limits the controller saturates to (P3-DX CONFIG TransVelMax / RotVelMax)."""
 
-    v_max_mps: float = _spec(1.2, lo=0.0, open_lo=True)
-    omega_max_radps: float = _spec(math.radians(300.0), lo=0.0, open_lo=True)
+    v_max_mps: float = _spec(1.2, lo=0.0, open_lo=True, allow_inf=True)  # .inf = no saturation
+    omega_max_radps: float = _spec(math.radians(300.0), lo=0.0, open_lo=True, allow_inf=True)
 
 
 P3DX_LIMITS = RobotLimits()
@@ -207,8 +207,8 @@ class ControlParams(_Params):
     k2_radps: float = _spec(1.0, lo=0.0)
     lambda_per_m: float = _spec(2.0, lo=0.0)      # R's surface gain; ignored by `paper`
     omega_in_v: str = _spec("command", choices=("command", "measured"))  # which omega enters v_c
-    v_max_mps: float = _spec(1.2, lo=0.0, open_lo=True)
-    omega_max_radps: float = _spec(math.radians(300.0), lo=0.0, open_lo=True)
+    v_max_mps: float = _spec(1.2, lo=0.0, open_lo=True, allow_inf=True)  # .inf = no saturation
+    omega_max_radps: float = _spec(math.radians(300.0), lo=0.0, open_lo=True, allow_inf=True)
 
     @property
     def limits(self) -> RobotLimits:

@@ -196,3 +196,18 @@ def test_missing_kinect_is_one_clean_line():
     assert r.returncode == 1
     assert r.stdout == ""
     assert _one_line(r.stderr).startswith("cpsnav frames: error: freenect://7: no Kinect v1 at index 7")
+
+
+@pytest.mark.parametrize("yaml_text, key", [
+    ("guidance: {kappa1_radps: .inf}\n", "guidance.kappa1_radps"),
+    ("guidance: {threshold_m: .nan}\n", "guidance.threshold_m"),
+    ("loop: {stale_s: .inf}\n", "loop.stale_s"),
+])
+def test_non_finite_config_values_are_rejected(tmp_path, yaml_text, key):
+    from cpsnav.config import load_config
+    from cpsnav.errors import ConfigError
+
+    p = tmp_path / "c.yaml"
+    p.write_text(yaml_text)
+    with pytest.raises(ConfigError, match=key.split(".")[-1]):
+        load_config(p)
