@@ -310,7 +310,9 @@ class SafetyParams:
     - ``min_height_m`` / ``max_height_m``: depth points at these heights above the floor are
       obstacles, the lower bar raised by ``height_noise_per_m2``·Z² for depth noise (the camera mount is ``camera.height_m/tilt_deg/forward_m``).
     - ``memory_s``: how long an obstacle point that left the field of view is remembered;
-      ``memory_range_m``: points farther than this from the robot are forgotten; ``cell_m``:
+      ``memory_range_m``: points farther than this from the robot are forgotten (6 m: a room;
+      with 2.5 m a box passed earlier was forgotten, and the robot later turned into it from
+      the side, where the ±31° view and the 0.5 m minimum range never showed it); ``cell_m``:
       the grid the points are thinned to.
     - ``escape_omega_radps``: turn rate applied when the guard holds the robot (v → 0) while
       guidance asks for (almost) no turn, away from the nearer remembered obstacles.
@@ -325,7 +327,7 @@ class SafetyParams:
     height_noise_per_m2: float = 0.012
     max_height_m: float = 2.0
     memory_s: float = 300.0
-    memory_range_m: float = 2.5
+    memory_range_m: float = 6.0
     cell_m: float = 0.04
     escape_omega_radps: float = 0.6
 
