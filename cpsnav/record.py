@@ -23,6 +23,8 @@ Topics (REP 118 depth conventions; override with ``topics=``):
 - ``/cmd_vel`` ``geometry_msgs/Twist`` (any other topic via ``write_command(topic=...)``;
   the loop uses ``/cpsnav/cmd_desired`` for guidance's (v_d, w_d))
 - ``/cpsnav/diagnostics`` ``std_msgs/String`` holding one JSON object per message
+- ``/cpsnav/ground`` ``sensor_msgs/Image`` 32FC1: the ground model a run used
+  (:meth:`Recorder.write_ground`, :func:`read_ground`); never taken for the depth stream
 
 Every message's bag (log) time is the stamp handed to ``write_*``; depth and odometry also carry
 it in ``header.stamp``. The recorder never overwrites, and :meth:`Recorder.close` (also run by the
@@ -50,7 +52,7 @@ from cpsnav.sources import rosmsg
 __all__ = [
     "Recorder", "DEFAULT_TOPICS", "FORMATS", "format_for_path",
     "OdometrySample", "CommandSample", "DiagnosticsSample", "Recording",
-    "read_recording", "iter_recording",
+    "read_recording", "iter_recording", "read_ground",
 ]
 
 FORMATS = ("ros1", "mcap", "sqlite3")
@@ -64,6 +66,7 @@ DEFAULT_TOPICS = {
     "odometry": "/odom",
     "command": "/cmd_vel",
     "diagnostics": "/cpsnav/diagnostics",
+    "ground": "/cpsnav/ground",   # no "depth" in the name: bag readers must not pick it as depth
 }
 
 
@@ -201,6 +204,15 @@ class Recorder:
         if camera_info:
             self.write_camera_info(frame.stamp_s, frame.intrinsics, seq=frame.seq)
 
+    def write_ground(self, stamp_s: float, depth_m: np.ndarray) -> None:
+        """The ground model (float32 metres, NaN = no data) a run used, as a 32FC1 Image (exact)."""
+        ns = rosmsg.stamp_to_ns(stamp_s)
+        d = np.asarray(depth_m, dtype=np.float32)
+        if d.ndim != 2 or d.size == 0:
+            raise RecordError(f"ground model: expected a 2-D depth map, got shape {d.shape}")
+        self._write(self.topics["ground"], rosmsg.IMAGE, ns,
+                    rosmsg.encode_depth(self.ts, d, ns, encoding="32FC1", frame_id="cpsnav_ground"))
+
     def write_camera_info(self, stamp_s: float, intrinsics: Intrinsics, *, seq: int | None = None) -> None:
         ns = rosmsg.stamp_to_ns(stamp_s)
         topic = self.topics["camera_info"]
@@ -330,12 +342,13 @@ def iter_recording(path: str | Path, *, depth_topic: str | None = None, strict: 
 
 
 def _iter_items(br):
-    want = list(br.depth_connections) + [c for c in br.connections
+    depth = [c for c in br.depth_connections if c.topic != DEFAULT_TOPICS["ground"]]
+    want = depth + [c for c in br.connections
                                         if c.msgtype in (rosmsg.ODOMETRY, rosmsg.TWIST, rosmsg.STRING)]
     seq = 0
     for conn, t_ns, raw in br.messages(want):
         t_s = rosmsg.ns_to_s(t_ns)
-        if conn in br.depth_connections:
+        if conn in depth:
             yield t_s, br.frame_from(conn, raw, seq, t_ns)
             seq += 1
             continue
@@ -370,3 +383,17 @@ def read_recording(path: str | Path, *, depth_topic: str | None = None, strict: 
             rec.diagnostics.append(item)
     return rec
 
+
+
+def read_ground(path: str | Path, *, topic: str | None = None) -> np.ndarray | None:
+    """The ground model recorded by :meth:`Recorder.write_ground` (the first one), float32
+    metres with NaN = no data, or None if the recording has none."""
+    from cpsnav.sources.bag import BagReader
+
+    topic = topic or DEFAULT_TOPICS["ground"]
+    with BagReader(path, require_depth=False) as br:
+        conns = [c for c in br.connections if c.topic == topic and c.msgtype == rosmsg.IMAGE]
+        for conn, _, raw in br.messages(conns):
+            msg = rosmsg.parse_image(raw, br.ros1) or br.deserialize(raw, conn)
+            return np.array(rosmsg.decode_image(msg, topic), dtype=np.float32)
+    return None

@@ -1,8 +1,10 @@
 """``cpsnav replay PATH``: run guidance and controller again over a recorded run.
 
 Reads a recording made by ``cpsnav sim --record`` or ``cpsnav run --record``: the config record,
-then for every tick the exact tick time, the frame (by sequence number) and the odometry the
-loop saw, and feeds them to a fresh loop on the recorded clock. Reports the largest deviation
+the ground model (``/cpsnav/ground``; for a lockstep sim recording the synthetic floor) and
+goal, then for every tick the exact tick time, the depth message the tick used (by its recorded
+index and stamp, else by order) and the odometry the loop saw, and feeds them to a fresh loop
+on the recorded clock. Reports the largest deviation
 between the new and the recorded commands (0 for an unchanged config: the loop is
 deterministic). ``--out`` writes a new bag with the recorded depth/odometry and both command
 streams (``/cmd_vel`` recorded, ``/cpsnav/cmd_replay`` new).
@@ -34,16 +36,20 @@ def replay(path: Path, config=None):
     """Returns (result dict, rows) where rows = [(t, frame|None, odometry-ns|None, recorded (v, w), new (v, w))]."""
     from cpsnav.config import CpsnavConfig
     from cpsnav.errors import BagError
-    from cpsnav.record import read_recording
+    from cpsnav.record import read_ground, read_recording
+    from cpsnav.sources import rosmsg
     from hil.lockstep import build_loop
 
     rec = read_recording(path)
     cfg_rec = None
+    run_rec = None
     ticks = []
     for d in rec.diagnostics:
         kind = d.values.get("kind")
         if kind == "config" and cfg_rec is None:
             cfg_rec = d.values
+        elif kind == "run" and run_rec is None:
+            run_rec = d.values
         elif kind == "tick":
             ticks.append(d.values)
     if not ticks:
@@ -52,25 +58,35 @@ def replay(path: Path, config=None):
         if cfg_rec is None:
             raise BagError(f"{path}: no config record; pass --config")
         config = CpsnavConfig.from_mapping(cfg_rec["config"])
-        seed = int(cfg_rec.get("seed", 0))
-    else:
-        seed = int(cfg_rec.get("seed", 0)) if cfg_rec else 0
-    # Ticks and depth messages are written together (hil.lockstep._record_tick: one depth message
-    # per tick that had a frame), so the k-th tick with a frame used the k-th recorded frame.
-    # Matching by seq breaks on `cpsnav run`: its reader thread drops frames (source seq 3, 7, 19,
-    # ...) while the bag numbers its messages 0, 1, 2, ...
+    seed = int(cfg_rec.get("seed", 0)) if cfg_rec else 0
     frame_list = list(rec.depth)
-    frames = {i: f for i, f in enumerate(frame_list)}
+    # The ground model: the one the run recorded (/cpsnav/ground: `cpsnav run`, real-time sim),
+    # else for a lockstep sim recording the synthetic camera's analytic floor (it depends only
+    # on the camera, not on the obstacles), else none.
     ground = None
-    if cfg_rec is not None and cfg_rec.get("world"):
-        # a sim recording: the ground model is the synthetic camera's analytic floor
-        # (the floor depends only on the camera, not on the obstacles)
+    ground_from = "none"
+    g = read_ground(path)
+    if g is not None:
+        from cpsnav.guidance import GroundModel
+
+        ground, ground_from = GroundModel(g), "recorded"
+    elif cfg_rec is not None and cfg_rec.get("world"):
         from hil.lockstep import make_camera, make_ground
         from hil.world import World
 
-        ground = make_ground(make_camera(config, World.empty(), seed))
-    intr = next(iter(frames.values())).intrinsics if frames else None
+        ground, ground_from = make_ground(make_camera(config, World.empty(), seed)), "sim floor"
+    intr = frame_list[0].intrinsics if frame_list else None
     loop = build_loop(config, ground=ground, intrinsics=intr, seed=seed)
+    goal = (run_rec or {}).get("goal") or (cfg_rec or {}).get("goal")
+    if goal is not None:
+        loop.set_goal((float(goal[0]), float(goal[1])))
+    # Which depth message each tick used. `cpsnav run` records it (frame_index, frame_stamp_ns):
+    # its reader thread drops frames, so source seq numbers have gaps. Older/lockstep recordings
+    # write one depth message per tick that had a frame, so the k-th such tick used the k-th one.
+    stamps = [rosmsg.stamp_to_ns(f.stamp_s) for f in frame_list]
+    by_stamp: dict[int, int] = {}
+    for i, ns in enumerate(stamps):
+        by_stamp.setdefault(ns, i)
     recorded = {round(c.stamp_s, 6): c for c in rec.commands.get("/cmd_vel", [])}
     rows = []
     dv = dw = 0.0
@@ -79,10 +95,18 @@ def replay(path: Path, config=None):
     k = 0
     for tk in ticks:
         t = float(tk["t_exact"])
-        seq = tk.get("frame_seq")
         frame = None
-        if seq is not None:
-            frame = frame_list[k] if k < len(frame_list) else None
+        if tk.get("frame_seq") is not None:
+            idx = tk.get("frame_index")
+            if idx is None:
+                idx = k
+            ns = tk.get("frame_stamp_ns")
+            if ns is not None and not (0 <= idx < len(frame_list) and abs(stamps[idx] - int(ns)) <= 1000):
+                idx = by_stamp.get(int(ns))  # salvaged bag with frames lost: find it by stamp
+                if idx is None:  # ns -> s -> ns may be off by a few ns for epoch stamps
+                    near = min(range(len(stamps)), key=lambda i: abs(stamps[i] - int(ns)), default=None)
+                    idx = near if near is not None and abs(stamps[near] - int(ns)) <= 1000 else None
+            frame = frame_list[idx] if idx is not None and 0 <= idx < len(frame_list) else None
             k += 1
             if frame is None:
                 missing += 1
@@ -96,9 +120,10 @@ def replay(path: Path, config=None):
         dv = max(dv, abs(d.v_mps - old[0]))
         dw = max(dw, abs(d.omega_radps - old[1]))
         rows.append((t, frame, od, old, (d.v_mps, d.omega_radps)))
-    result = {"ticks": len(ticks), "frames": len(frames), "missing_frames": missing,
+    result = {"ticks": len(ticks), "frames": len(frame_list), "missing_frames": missing,
               "max_dv_mps": dv, "max_domega_radps": dw, "identical": dv == 0.0 and dw == 0.0,
-              "commands_in_bag": n_cmp, "guidance_mode": config.guidance.mode, "control_law": config.control.law}
+              "commands_in_bag": n_cmp, "guidance_mode": config.guidance.mode, "control_law": config.control.law,
+              "ground": ground_from, "goal": None if goal is None else [float(goal[0]), float(goal[1])]}
     return result, rows
 
 
@@ -134,7 +159,9 @@ def run(args) -> int:
         print(json.dumps(result, sort_keys=True))
     else:
         print(f"{args.path}: {result['ticks']} ticks, {result['frames']} frames replayed "
-              f"({result['guidance_mode']} guidance, law {result['control_law']})")
+              f"({result['guidance_mode']} guidance, law {result['control_law']}, ground model: {result['ground']})")
+        if result["missing_frames"]:
+            print(f"  warning: {result['missing_frames']} ticks' depth frames are not in the recording")
         print(f"  largest deviation from the recorded commands: |dv| {result['max_dv_mps']:.3g} m/s, "
               f"|dω| {result['max_domega_radps']:.3g} rad/s" + ("  (identical)" if result["identical"] else ""))
         if args.out is not None:
