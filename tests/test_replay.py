@@ -41,3 +41,82 @@ def test_replay_of_non_cpsnav_bag_is_an_error(tmp_path, capsys):
         r.write_command(1.0, 0.1, 0.0)
     assert main(["replay", str(p)]) == 1
     assert "no cpsnav tick records" in capsys.readouterr().err
+
+
+def _tick_records(bag):
+    from cpsnav.record import read_recording
+
+    rec = read_recording(bag)
+    return rec, [d.values for d in rec.diagnostics if d.values.get("kind") == "tick"]
+
+
+def test_replay_of_a_cpsnav_run_recording_is_exact(tmp_path, capsys, monkeypatch):
+    """`cpsnav run` over emu:// + a real-time sim source: the recording carries the ground model,
+    the seed and which frame/odometry every tick used, so replay reproduces every command bit for bit."""
+    import numpy as np
+
+    from cpsnav.record import read_ground
+
+    bag = tmp_path / "run.bag"
+    assert main(["run", "--port", "emu://", "--depth", "sim:builtin:two_boxes?realtime=1",
+                 "--seconds", "2", "--record", str(bag), "--quiet"]) == 0
+    capsys.readouterr()
+    rec, ticks = _tick_records(bag)
+    with_frame = [t for t in ticks if t.get("frame_seq") is not None]
+    assert len(ticks) >= 30 and with_frame
+    # per-tick frame identity: the recorded index/stamp name the depth message the tick used
+    assert [t["frame_index"] for t in with_frame] == list(range(len(rec.depth)))
+    assert all(abs(round(f.stamp_s * 1e9) - t["frame_stamp_ns"]) <= 1000 for f, t in zip(rec.depth, with_frame))
+    g = read_ground(bag)
+    assert g is not None and g.shape == rec.depth[0].depth_m.shape and np.isfinite(g).any()
+
+    assert main(["replay", str(bag), "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["ground"] == "recorded" and r["missing_frames"] == 0 and r["ticks"] == len(ticks)
+    assert r["identical"] and r["max_dv_mps"] == 0.0 and r["max_domega_radps"] == 0.0
+    assert any(t.get("reason") == "track" and abs(t["omega"]) > 0.05 for t in ticks)  # it really steered
+
+    # the recorded ground model is what makes it exact: without it, replay differs
+    import cpsnav.record
+
+    monkeypatch.setattr(cpsnav.record, "read_ground", lambda path: None)
+    assert main(["replay", str(bag), "--json"]) == 0
+    r2 = json.loads(capsys.readouterr().out)
+    assert r2["ground"] == "none" and not r2["identical"]
+
+
+def test_run_with_a_ground_file_records_that_ground_exactly(tmp_path, capsys):
+    import numpy as np
+
+    from cpsnav.depth import open_source
+    from cpsnav.guidance import GroundModel
+    from cpsnav.record import read_ground
+
+    with open_source("sim:builtin:empty?noise=0&frames=3") as src:
+        gm = GroundModel.from_frames(list(src))
+    gm.depth_m[:5] = np.nan  # not the sim floor: a calibration with a few unknown rows
+    gpath = gm.save(tmp_path / "ground.npz")
+    bag = tmp_path / "run.mcap"
+    assert main(["run", "--port", "emu://", "--depth", "sim:builtin:single_box?realtime=1", "--ground", str(gpath),
+                 "--seconds", "1", "--record", str(bag), "--quiet"]) == 0
+    capsys.readouterr()
+    g = read_ground(tmp_path / "run")
+    assert np.array_equal(g, gm.depth_m, equal_nan=True)
+    assert main(["replay", str(bag), "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["ground"] == "recorded" and r["identical"] and r["ticks"] >= 15
+
+
+def test_ground_topic_is_never_taken_for_depth(tmp_path):
+    import numpy as np
+
+    from cpsnav.record import Recorder, read_ground, read_recording
+
+    p = tmp_path / "g.bag"
+    floor = np.full((4, 6), 2.0, np.float32)
+    floor[0, 0] = np.nan
+    with Recorder(p) as r:
+        r.write_ground(1.0, floor)
+        r.write_command(1.0, 0.1, 0.0)
+    assert read_recording(p).depth == []
+    assert np.array_equal(read_ground(p), floor, equal_nan=True)
