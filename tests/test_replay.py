@@ -85,7 +85,7 @@ def test_replay_of_a_cpsnav_run_recording_is_exact(tmp_path, capsys, monkeypatch
     assert r2["ground"] == "none" and not r2["identical"]
 
 
-def test_run_with_a_ground_file_records_that_ground_exactly(tmp_path, capsys):
+def test_run_with_a_ground_file_and_lossy_links_replays_exactly(tmp_path, capsys):
     import numpy as np
 
     from cpsnav.depth import open_source
@@ -96,15 +96,21 @@ def test_run_with_a_ground_file_records_that_ground_exactly(tmp_path, capsys):
         gm = GroundModel.from_frames(list(src))
     gm.depth_m[:5] = np.nan  # not the sim floor: a calibration with a few unknown rows
     gpath = gm.save(tmp_path / "ground.npz")
+    cfg = tmp_path / "lossy.yaml"  # lossy links seeded by sim.seed: replay must use the same seed
+    cfg.write_text("sim: {seed: 7}\nchannels:\n"
+                   "  sensor: {kind: gilbert_elliott, p: 0.2, r: 0.3, loss_good: 0.05, loss_bad: 0.8}\n"
+                   "  command: {kind: gilbert_elliott, p: 0.2, r: 0.3, loss_good: 0.05, loss_bad: 0.8}\n")
     bag = tmp_path / "run.mcap"
     assert main(["run", "--port", "emu://", "--depth", "sim:builtin:single_box?realtime=1", "--ground", str(gpath),
-                 "--seconds", "1", "--record", str(bag), "--quiet"]) == 0
+                 "--config", str(cfg), "--seconds", "1.5", "--record", str(bag), "--quiet"]) == 0
     capsys.readouterr()
     g = read_ground(tmp_path / "run")
     assert np.array_equal(g, gm.depth_m, equal_nan=True)
     assert main(["replay", str(bag), "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
-    assert r["ground"] == "recorded" and r["identical"] and r["ticks"] >= 15
+    assert r["ground"] == "recorded" and r["identical"] and r["ticks"] >= 20
+    _, ticks = _tick_records(tmp_path / "run")
+    assert any(t["command_lost"] for t in ticks) and any(t["frame_lost"] for t in ticks)
 
 
 def test_ground_topic_is_never_taken_for_depth(tmp_path):
