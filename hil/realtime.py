@@ -474,7 +474,14 @@ def run_realtime(config: CpsnavConfig | None = None, world: Any = None, *, secon
                                                          "realtime": True})
             robot.enable()
             source = TruthCameraSource(camera, tail, monitor, cfg.loop.rate_hz)
-            rt = RealtimeLoop(cfg, robot, source, loop, rec, None)
+            g = w.goal
+            if g is not None and cfg.sim.stop_at_goal:  # odometry starts at the world start pose
+                rt = RealtimeLoop(cfg, robot, source, loop, rec, None, goal=(g.x_m, g.y_m),
+                                  goal_radius_m=g.radius_m)
+            else:
+                if g is not None:
+                    loop.set_goal((g.x_m, g.y_m))  # bias only: the run does not end there
+                rt = RealtimeLoop(cfg, robot, source, loop, rec, None)
             monitor.on_end = lambda reason: rt.stop_requested.set()
             if handle_sigint and threading.current_thread() is threading.main_thread():
                 def on_sigint(signum, frame):
