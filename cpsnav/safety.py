@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -59,30 +60,115 @@ class GuardDecision:
     nearest_m: float | None  # nearest remembered point's clearance to the robot disc
 
 
+_GRID_MAX_CELLS = 1 << 20   # a denser dedup grid than this falls back to a sort (np.unique)
+
+
+@lru_cache(maxsize=16)
+def _rays(h: int, w: int, fx: float, fy: float, cx: float, cy: float, tilt_deg: float, stride: int):
+    """Per-pixel ray coefficients of the ``stride``-subsampled image (float32, read-only):
+    ``a`` (rows, 1): height drop per metre of depth; ``b``: forward per metre of depth of each
+    subsampled pixel; ``nx``: left per metre of depth; plus the subsampled shape."""
+    hs, ws = -(-h // stride), -(-w // stride)
+    xc = ((np.arange(ws) * stride - cx) / fx).astype(np.float32)
+    yc = ((np.arange(hs) * stride - cy) / fy).astype(np.float32)
+    t = math.radians(tilt_deg)
+    st, ct = np.float32(math.sin(t)), np.float32(math.cos(t))
+    a = (st + yc[:, None] * ct)
+    b = np.repeat((ct - yc * st), ws)                  # per subsampled pixel, row-major
+    nx = np.tile(-xc, hs)                              # -x/z per subsampled pixel
+    for arr in (a, b, nx):
+        arr.flags.writeable = False
+    return a, b, nx, hs, ws
+
+
+def _points_robot(depth: np.ndarray, intrinsics, camera: CameraParams, params: SafetyParams,
+                  stride: int):
+    """(fwd, left, height) float64 arrays of the obstacle pixels, in row-major pixel order."""
+    d = np.ascontiguousarray(np.asarray(depth, dtype=np.float32)[::stride, ::stride])
+    H, W = depth.shape
+    K = intrinsics
+    a, b, nx, hs, ws = _rays(H, W, float(K.fx), float(K.fy), float(K.cx), float(K.cy),
+                             float(camera.tilt_deg), int(stride))
+    with np.errstate(invalid="ignore"):
+        height = camera.height_m - d * a
+        # the depth noise grows with Z² (Kinect: σ ≈ 3 mm·Z²/m² plus quantisation), and so does the
+        # height error of a floor pixel seen at a grazing angle: raise the bar with Z².
+        # (NaN/inf depths fail these comparisons: no separate isfinite pass is needed)
+        ok = height >= params.min_height_m + params.height_noise_per_m2 * d * d
+        ok &= height <= params.max_height_m
+        ok &= d > 0
+    idx = np.flatnonzero(ok)
+    z = d.ravel()[idx].astype(np.float64)
+    fwd = camera.forward_m + z * b[idx]
+    left = z * nx[idx]
+    return fwd, left, height.ravel()[idx].astype(np.float64)
+
+
 def obstacle_points(depth_m: np.ndarray, intrinsics, camera: CameraParams, params: SafetyParams,
                     stride: int = 2) -> np.ndarray:
-    """(N, 3) obstacle points (forward, left, height above floor) in the robot frame [m]."""
-    d = np.asarray(depth_m, dtype=np.float32)[::stride, ::stride]
-    h, w = d.shape
-    u = np.arange(w) * stride
-    v = np.arange(h) * stride
-    xc = ((u - intrinsics.cx) / intrinsics.fx).astype(np.float32)
-    yc = ((v - intrinsics.cy) / intrinsics.fy).astype(np.float32)
-    t = math.radians(camera.tilt_deg)
-    st, ct = np.float32(math.sin(t)), np.float32(math.cos(t))
-    with np.errstate(invalid="ignore"):
-        ok = np.isfinite(d) & (d > 0)
-        height = camera.height_m - d * (st + yc[:, None] * ct)
-        # the depth noise grows with Z² (Kinect: σ ≈ 3 mm·Z²/m² plus quantisation), and so does the
-        # height error of a floor pixel seen at a grazing angle: raise the bar with Z²
-        ok &= (height >= params.min_height_m + params.height_noise_per_m2 * d * d) & (height <= params.max_height_m)
-    rr, cc = np.nonzero(ok)
-    if rr.size == 0:
+    """(N, 3) obstacle points (forward, left, height above floor) in the robot frame [m], from
+    every ``stride``-th pixel of every ``stride``-th row, in row-major pixel order."""
+    fwd, left, hz = _points_robot(depth_m, intrinsics, camera, params, stride)
+    if fwd.size == 0:
         return np.empty((0, 3))
-    z = d[rr, cc].astype(np.float64)
-    fwd = camera.forward_m + z * (ct - yc[rr] * st)
-    left = -z * xc[cc]
-    return np.column_stack([fwd, left, height[rr, cc].astype(np.float64)])
+    return np.column_stack([fwd, left, hz])
+
+
+_HYPOT_BAND = 1e-12   # relative band around a threshold in which x² + y² cannot decide for hypot
+
+
+def _hypot_le(dx: np.ndarray, dy: np.ndarray, r: float) -> np.ndarray:
+    """``np.hypot(dx, dy) <= r`` bit for bit: numpy's hypot is a slow libm call per element
+    (~25 ns), so decide on dx² + dy² (rel. error < 1e-15) and call hypot only for the elements
+    within ``_HYPOT_BAND`` of the threshold (and NaNs)."""
+    q = dx * dx + dy * dy
+    r2 = float(r) * float(r)
+    out = q <= r2 * (1.0 - _HYPOT_BAND)
+    amb = ~(out | (q >= r2 * (1.0 + _HYPOT_BAND)))
+    if amb.any():
+        i = np.flatnonzero(amb)
+        out[i] = np.hypot(dx[i], dy[i]) <= r
+    return out
+
+
+def _hypot_min(x: np.ndarray, y: np.ndarray) -> float:
+    """``np.hypot(x, y).min()`` bit for bit (hypot only on the candidates for the minimum)."""
+    q = x * x + y * y
+    qmin = float(q.min())
+    if not math.isfinite(qmin):
+        return float(np.hypot(x, y).min())
+    i = np.flatnonzero(q <= qmin * (1.0 + _HYPOT_BAND))
+    return float(np.hypot(x[i], y[i]).min())
+
+
+_KEY_MUL = 1_000_003   # cell key kx * _KEY_MUL + ky: the memory's order (unique for |ky| < 500001 cells)
+
+
+def _first_per_cell(kx: np.ndarray, ky: np.ndarray, okx: np.ndarray, oky: np.ndarray):
+    """For the cells (kx, ky) of this frame's points: the index of the first point in each
+    distinct cell (in any order), and a mask of the remembered cells (okx, oky) that the frame
+    touches (None if it touches none). A dense grid over the frame's bounding box of cells keeps
+    the minimum point index per cell (``np.minimum.at``); a huge box falls back to a sort."""
+    kx0, ky0 = int(kx.min()), int(ky.min())
+    nx, ny = int(kx.max()) - kx0 + 1, int(ky.max()) - ky0 + 1
+    n = kx.size
+    if nx * ny > max(_GRID_MAX_CELLS, 4 * n):
+        k1 = kx * _KEY_MUL + ky
+        _, first = np.unique(k1, return_index=True)
+        dup = np.isin(okx * _KEY_MUL + oky, k1[first]) if okx.size else None
+        return first, dup
+    lin = (kx - kx0) * ny + (ky - ky0)
+    grid = np.full(nx * ny, n, np.intp)
+    np.minimum.at(grid, lin, np.arange(n, dtype=np.intp))
+    first = grid[grid < n]
+    dup = None
+    if okx.size:
+        ix, iy = okx - kx0, oky - ky0
+        inb = np.flatnonzero((ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny))
+        if inb.size:
+            dup = np.zeros(okx.size, dtype=bool)
+            dup[inb] = grid[ix[inb] * ny + iy[inb]] < n
+    return first, dup
 
 
 class Guard:
@@ -96,66 +182,88 @@ class Guard:
         self.reset()
 
     def reset(self) -> None:
-        self._pts = np.empty((0, 3))   # odometry frame x, y, height
-        self._seen = np.empty(0)       # last time each point was observed
-        self._esc = 0                  # latched escape direction (+1 left, -1 right, 0 none)
+        self._pts = np.empty((0, 3))      # odometry frame x, y, height
+        self._seen = np.empty(0)          # last time each point was observed
+        self._kx = np.empty(0, np.int64)  # grid cell of each point: floor(x / cell_m), floor(y / cell_m)
+        self._ky = np.empty(0, np.int64)
+        self._esc = 0                     # latched escape direction (+1 left, -1 right, 0 none)
 
     @property
     def points(self) -> np.ndarray:
-        """Remembered obstacle points, (N, 3) odometry frame (x, y, height)."""
+        """Remembered obstacle points, (N, 3) odometry frame (x, y, height), one per ``cell_m``
+        grid cell (the newest observed there), ordered by cell key."""
         return self._pts
 
     # ------------------------------------------------------------------ memory
-    def observe(self, frame, pose: tuple[float, float, float], now: float) -> None:
+    def _keep(self, depth: np.ndarray, K, x: float, y: float, c: float, s: float, now: float) -> np.ndarray:
+        """Which remembered points survive this tick (age, range, seen through)."""
         p = self.params
         cam = self.camera
+        old, seen = self._pts, self._seen
+        keep = (now - seen) <= p.memory_s
+        dx, dy = old[:, 0] - x, old[:, 1] - y
+        keep &= _hypot_le(dx, dy, p.memory_range_m)
+        # into the camera frame
+        fr = c * dx + s * dy - cam.forward_m
+        lr = -s * dx + c * dy
+        dz = old[:, 2] - cam.height_m
+        t = math.radians(cam.tilt_deg)
+        st, ct = math.sin(t), math.cos(t)
+        zc = fr * ct - dz * st
+        with np.errstate(divide="ignore", invalid="ignore"):
+            uu = K.cx + K.fx * (-lr) / zc
+            vv = K.cy + K.fy * (-fr * st - dz * ct) / zc
+        H, W = depth.shape
+        vis = (zc >= cam.min_range_m + 0.05) & (zc <= cam.max_range_m - 0.1)
+        vis &= (uu >= 0.5) & (uu <= W - 1.5) & (vv >= 0.5) & (vv <= H - 1.5)
+        idx = np.flatnonzero(vis & keep)
+        if idx.size:
+            ui = np.rint(uu[idx]).astype(np.intp)
+            vi = np.rint(vv[idx]).astype(np.intp)
+            dobs = depth[vi, ui].astype(np.float64)
+            tol = 0.08 + 0.03 * zc[idx] ** 2
+            through = np.isfinite(dobs) & (dobs > zc[idx] + tol)
+            keep[idx[through]] = False
+        return keep
+
+    def observe(self, frame, pose: tuple[float, float, float], now: float) -> None:
+        """Update the memory with one depth frame taken at ``pose`` (odometry frame) at ``now``.
+
+        Per grid cell the memory holds one point: the first obstacle pixel (row-major) of this
+        frame that falls into the cell, else the remembered one. The cells the frame touches are
+        found on a dense local grid (``np.minimum.at`` of the pixel order) rather than by sorting
+        every pixel's key; the result equals a stable sort-based dedup of [new, old]."""
+        p = self.params
         x, y, th = pose
         c, s = math.cos(th), math.sin(th)
         depth = np.asarray(frame.depth_m, dtype=np.float32)
-        K = frame.intrinsics
-        old, seen = self._pts, self._seen
+        old, seen, okx, oky = self._pts, self._seen, self._kx, self._ky
         if old.shape[0]:
-            keep = (now - seen) <= p.memory_s
-            dx, dy = old[:, 0] - x, old[:, 1] - y
-            keep &= np.hypot(dx, dy) <= p.memory_range_m
-            # into the camera frame
-            fr = c * dx + s * dy - cam.forward_m
-            lr = -s * dx + c * dy
-            dz = old[:, 2] - cam.height_m
-            t = math.radians(cam.tilt_deg)
-            st, ct = math.sin(t), math.cos(t)
-            zc = fr * ct - dz * st
-            with np.errstate(divide="ignore", invalid="ignore"):
-                uu = K.cx + K.fx * (-lr) / zc
-                vv = K.cy + K.fy * (-fr * st - dz * ct) / zc
-            H, W = depth.shape
-            vis = (zc >= cam.min_range_m + 0.05) & (zc <= cam.max_range_m - 0.1)
-            vis &= (uu >= 0.5) & (uu <= W - 1.5) & (vv >= 0.5) & (vv <= H - 1.5)
-            idx = np.flatnonzero(vis & keep)
-            if idx.size:
-                ui = np.rint(uu[idx]).astype(np.intp)
-                vi = np.rint(vv[idx]).astype(np.intp)
-                dobs = depth[vi, ui].astype(np.float64)
-                tol = 0.08 + 0.03 * zc[idx] ** 2
-                through = np.isfinite(dobs) & (dobs > zc[idx] + tol)
-                keep[idx[through]] = False
-            old, seen = old[keep], seen[keep]
-        new = obstacle_points(depth, K, cam, p)
-        if new.shape[0]:
-            wx = x + c * new[:, 0] - s * new[:, 1]
-            wy = y + s * new[:, 0] + c * new[:, 1]
-            near = np.hypot(wx - x, wy - y) <= p.memory_range_m
-            neww = np.column_stack([wx, wy, new[:, 2]])[near]
-            pts = np.concatenate([neww, old])
-            tt = np.concatenate([np.full(neww.shape[0], float(now)), seen])
-        else:
-            pts, tt = old, seen
-        if pts.shape[0]:
-            key = np.floor(pts[:, :2] / p.cell_m).astype(np.int64)
-            k1 = key[:, 0] * 1_000_003 + key[:, 1]
-            _, first = np.unique(k1, return_index=True)  # the first = the newest (new come first)
-            pts, tt = pts[first], tt[first]
-        self._pts, self._seen = pts, tt
+            keep = self._keep(depth, frame.intrinsics, x, y, c, s, now)
+            if not keep.all():
+                old, seen, okx, oky = old[keep], seen[keep], okx[keep], oky[keep]
+        fwd, left, hz = _points_robot(depth, frame.intrinsics, self.camera, p, 2)
+        wx = x + c * fwd - s * left
+        wy = y + s * fwd + c * left
+        near = _hypot_le(wx - x, wy - y, p.memory_range_m)
+        if not near.all():
+            wx, wy, hz = wx[near], wy[near], hz[near]
+        if not wx.size:
+            self._pts, self._seen, self._kx, self._ky = old, seen, okx, oky
+            return
+        kx = np.floor(wx / p.cell_m).astype(np.int64)
+        ky = np.floor(wy / p.cell_m).astype(np.int64)
+        first, dup = _first_per_cell(kx, ky, okx, oky)
+        if dup is not None and dup.any():
+            live = ~dup
+            old, seen, okx, oky = old[live], seen[live], okx[live], oky[live]
+        nkx, nky = kx[first], ky[first]
+        new = np.column_stack([wx[first], wy[first], hz[first]])
+        order = np.argsort(np.concatenate([nkx * _KEY_MUL + nky, okx * _KEY_MUL + oky]))
+        self._pts = np.concatenate([new, old])[order]
+        self._seen = np.concatenate([np.full(first.size, float(now)), seen])[order]
+        self._kx = np.concatenate([nkx, okx])[order]
+        self._ky = np.concatenate([nky, oky])[order]
 
     # ------------------------------------------------------------------ governor
     def _local(self, pose, reach: float) -> np.ndarray:
@@ -163,41 +271,56 @@ class Guard:
             return np.empty((0, 2))
         x, y, th = pose
         dx, dy = self._pts[:, 0] - x, self._pts[:, 1] - y
-        sel = np.hypot(dx, dy) <= reach
+        sel = _hypot_le(dx, dy, reach)
         c, s = math.cos(th), math.sin(th)
         return np.column_stack([c * dx[sel] + s * dy[sel], -s * dx[sel] + c * dy[sel]])
 
-    def _path(self, v: float, w: float, v0: float) -> np.ndarray:
-        """Robot-frame positions along the predicted path for command (v, w) from speed v0."""
+    def _path(self, v: float, w: float, v0: float) -> tuple[np.ndarray, np.ndarray]:
+        """Robot-frame positions (xs, ys) along the predicted path for command (v, w) from speed
+        v0 (plain-float loop: 25 small steps are cheaper in Python than in numpy)."""
         p = self.params
         a = p.decel_mps2
         t_hold = self.lease_s + p.hold_s
         t_stop = t_hold + max(v, v0) / a + 0.05
         n = 24
         dt = t_stop / n
-        xs = np.empty(n + 1)
-        ys = np.empty(n + 1)
-        xs[0] = ys[0] = 0.0
+        adt = a * dt
+        v_fade = max(v, 1e-3)
+        cos, sin = math.cos, math.sin
+        xs = [0.0] * (n + 1)
+        ys = [0.0] * (n + 1)
         px = py = th = 0.0
         sp = v0
         for i in range(1, n + 1):
             t = i * dt
-            target = v if t <= t_hold else 0.0
-            sp = min(sp + a * dt, target) if sp < target else max(sp - a * dt, target)
-            wi = w if t <= t_hold else w * max(0.0, 1.0 - (t - t_hold) * a / max(v, 1e-3))
+            if t <= t_hold:
+                target = v
+                wi = w
+            else:
+                target = 0.0
+                wi = w * max(0.0, 1.0 - (t - t_hold) * a / v_fade)
+            sp = min(sp + adt, target) if sp < target else max(sp - adt, target)
             th_mid = th + 0.5 * wi * dt
-            px += sp * dt * math.cos(th_mid)
-            py += sp * dt * math.sin(th_mid)
+            px += sp * dt * cos(th_mid)
+            py += sp * dt * sin(th_mid)
             th += wi * dt
-            xs[i], ys[i] = px, py
-        return np.column_stack([xs, ys])
+            xs[i] = px
+            ys[i] = py
+        return np.array(xs), np.array(ys)
 
     def admissible(self, v: float, w: float, v0: float, local: np.ndarray) -> bool:
         if local.shape[0] == 0:
             return True
         p = self.params
-        path = self._path(v, w, v0)
-        d = np.sqrt(((path[:, None, :] - local[None, :, :]) ** 2).sum(axis=-1)).min(axis=1) - p.radius_m
+        xs, ys = self._path(v, w, v0)
+        # min over points of the squared distance, then sqrt (monotonic, correctly rounded: the
+        # same numbers as sqrt then min, without a sqrt per point pair)
+        dx = xs[:, None] - local[None, :, 0]
+        dy = ys[:, None] - local[None, :, 1]
+        dx *= dx
+        dy *= dy
+        dx += dy
+        d = np.sqrt(dx.min(axis=1)) - p.radius_m
         c0 = d[0]
         bad = (d[1:] < p.margin_m) & (d[1:] < c0 - 1e-3)
         return not bool(bad.any())
@@ -238,7 +361,7 @@ class Guard:
         local = self._local(pose, reach)
         nearest = None
         if local.shape[0]:
-            nearest = float(np.hypot(local[:, 0], local[:, 1]).min()) - p.radius_m
+            nearest = _hypot_min(local[:, 0], local[:, 1]) - p.radius_m
         if v <= 0.0:
             return GuardDecision(v, w, False, False, int(self._pts.shape[0]), nearest)
         out = 0.0
