@@ -4,6 +4,7 @@ robot at 30 Hz (target < 25 % of one core)."""
 
 from __future__ import annotations
 
+import math
 import statistics
 import time
 
@@ -46,6 +47,40 @@ def latency_ms(n: int = 200) -> tuple[float, float]:
         ls.emu.feed(out, t)
     ls.safe_stop()
     return statistics.median(lat), sorted(lat)[int(0.99 * len(lat)) - 1]
+
+
+def tick_components_ms(n: int = 150, width: int = 640, height: int = 480) -> dict[str, float]:
+    """Median per-tick cost [ms] of each stage of the lockstep tick on a drive through
+    two_boxes: the synthetic render, the guidance, the guard's memory update and the two
+    governor calls. render + guidance bound the lockstep speed from above (1/30 s over their
+    sum) whatever the rest costs."""
+    from dataclasses import replace
+
+    from hil.lockstep import Lockstep
+
+    cfg = load_config()
+    cfg = cfg.replace(camera=replace(cfg.camera, width=width, height=height))
+    ls = Lockstep(cfg, "two_boxes", seconds=5.0)
+    guard = ls.loop.guard
+    cost: dict[str, list[float]] = {"render": [], "guidance": [], "guard_observe": [], "guard_govern_x2": []}
+    pc = time.perf_counter
+    for i in range(n):
+        pose = (0.02 * i, 0.1 * math.sin(0.05 * i), 0.2 * math.sin(0.03 * i))
+        t0 = pc()
+        f = ls.camera.render(pose, stamp_s=i / 30.0, seq=i)
+        t1 = pc()
+        ls.loop.guidance.step(f)
+        t2 = pc()
+        cost["render"].append(t1 - t0)
+        cost["guidance"].append(t2 - t1)
+        if guard is not None:
+            guard.observe(f, pose, i / 30.0)
+            t3 = pc()
+            guard.govern(0.3, 0.1, pose, 0.3)
+            guard.govern(0.28, 0.12, pose, 0.3, escape=False)
+            cost["guard_observe"].append(t3 - t2)
+            cost["guard_govern_x2"].append(pc() - t3)
+    return {k: 1e3 * statistics.median(v) for k, v in cost.items() if v}
 
 
 def _spawn_emulator():
@@ -107,6 +142,12 @@ def main() -> None:
     print(f"lockstep_speed_640x480: {x:.1f} x realtime (ratio {x / 100:.2f}x vs reference 100x target)")
     x2, _ = lockstep_speed(width=160, height=120)
     print(f"lockstep_speed_160x120: {x2:.1f} x realtime (ratio {x2 / 100:.2f}x vs reference 100x target)")
+    comp = tick_components_ms()
+    for k, v in comp.items():
+        print(f"tick_{k}_640x480: {v:.3f} ms (ratio {33.333 / v:.1f}x vs reference 33.3 ms tick at 30 Hz)")
+    bound = 1000.0 / 30.0 / (comp["render"] + comp["guidance"])
+    print(f"lockstep_bound_render_guidance_640x480: {bound:.1f} x realtime (ratio {bound / 100:.2f}x vs reference "
+          f"100x target; upper bound of lockstep_speed_640x480 from render + guidance alone)")
     med, p99 = latency_ms()
     print(f"frame_to_command_latency_median: {med:.3f} ms (ratio {2.0 / med:.2f}x vs reference 2 ms target)")
     print(f"frame_to_command_latency_p99: {p99:.3f} ms (ratio {2.0 / p99:.2f}x vs reference 2 ms target)")

@@ -8,7 +8,9 @@ command-link loss with ``hold`` the last command persists until the driver's lea
 
 What :class:`Guard` does, per loop tick (sans-I/O, odometry frame, SI units):
 
-1. **Obstacle points.** Every valid depth pixel is back-projected with the camera mount
+1. **Obstacle points.** A fixed subsample of the depth pixels (every ``stride``-th pixel of
+   every ``stride``-th row, :meth:`Guard.stride`: the spacing at the maximum range stays within
+   one memory cell, so 2 up to 320x240 and 4 at 640x480) is back-projected with the camera mount
    (``camera.height_m``, ``tilt_deg``, ``forward_m``) and the frame's intrinsics; a point whose
    height above the floor is within [``min_height_m``, ``max_height_m``] is an obstacle point.
    Points are transformed into the odometry frame with the pose at the tick and thinned to a
@@ -194,6 +196,14 @@ class Guard:
         grid cell (the newest observed there), ordered by cell key."""
         return self._pts
 
+    def stride(self, intrinsics) -> int:
+        """Pixel step of the obstacle-point sample: every ``stride``-th pixel of every
+        ``stride``-th row, the largest step whose spacing at ``camera.max_range_m`` is within one
+        memory cell (``fx·cell_m/max_range_m``), at least 2. A finer sample only adds points to
+        the same cells: 2 at 160x120 and 320x240, 4 at 640x480 (3.5 cm at 4.5 m for 4 cm cells)."""
+        k = int(math.floor(float(intrinsics.fx) * self.params.cell_m / self.camera.max_range_m))
+        return max(2, k)
+
     # ------------------------------------------------------------------ memory
     def _keep(self, depth: np.ndarray, K, x: float, y: float, c: float, s: float, now: float) -> np.ndarray:
         """Which remembered points survive this tick (age, range, seen through)."""
@@ -242,7 +252,7 @@ class Guard:
             keep = self._keep(depth, frame.intrinsics, x, y, c, s, now)
             if not keep.all():
                 old, seen, okx, oky = old[keep], seen[keep], okx[keep], oky[keep]
-        fwd, left, hz = _points_robot(depth, frame.intrinsics, self.camera, p, 2)
+        fwd, left, hz = _points_robot(depth, frame.intrinsics, self.camera, p, self.stride(frame.intrinsics))
         wx = x + c * fwd - s * left
         wy = y + s * fwd + c * left
         near = _hypot_le(wx - x, wy - y, p.memory_range_m)

@@ -122,3 +122,13 @@ def test_grid_dedup_falls_back_to_a_sort_for_a_huge_box():
                                         np.array([-5_000, 1], np.int64))
     assert sorted(first.tolist()) == [0, 2]
     assert dup.tolist() == [True, False]
+
+
+def test_sample_stride_keeps_the_far_spacing_within_one_cell():
+    for (w, h), want in (((160, 120), 2), ((320, 240), 2), ((640, 480), 4)):
+        cam = CameraParams(width=w, height=h)
+        g = safety.Guard(P, cam, lease_s=0.5)
+        K = cam.intrinsics()
+        s = g.stride(K)
+        assert s == want
+        assert s == 2 or s / K.fx * cam.max_range_m <= P.cell_m
