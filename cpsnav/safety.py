@@ -248,32 +248,42 @@ class Guard:
         c, s = math.cos(th), math.sin(th)
         depth = np.asarray(frame.depth_m, dtype=np.float32)
         old, seen, okx, oky = self._pts, self._seen, self._kx, self._ky
-        if old.shape[0]:
-            keep = self._keep(depth, frame.intrinsics, x, y, c, s, now)
-            if not keep.all():
-                old, seen, okx, oky = old[keep], seen[keep], okx[keep], oky[keep]
+        live = self._keep(depth, frame.intrinsics, x, y, c, s, now) if old.shape[0] else None
         fwd, left, hz = _points_robot(depth, frame.intrinsics, self.camera, p, self.stride(frame.intrinsics))
         wx = x + c * fwd - s * left
         wy = y + s * fwd + c * left
         near = _hypot_le(wx - x, wy - y, p.memory_range_m)
         if not near.all():
             wx, wy, hz = wx[near], wy[near], hz[near]
-        if not wx.size:
+        first = None
+        if wx.size:
+            kx = np.floor(wx / p.cell_m).astype(np.int64)
+            ky = np.floor(wy / p.cell_m).astype(np.int64)
+            first, dup = _first_per_cell(kx, ky, okx, oky)
+            if dup is not None:  # a remembered cell the frame saw again takes the new point
+                live = ~dup if live is None else live & ~dup
+        if live is not None and not live.all():  # one filtering pass for age, range, seen-through, replaced
+            old, seen, okx, oky = old[live], seen[live], okx[live], oky[live]
+        if first is None:
             self._pts, self._seen, self._kx, self._ky = old, seen, okx, oky
             return
-        kx = np.floor(wx / p.cell_m).astype(np.int64)
-        ky = np.floor(wy / p.cell_m).astype(np.int64)
-        first, dup = _first_per_cell(kx, ky, okx, oky)
-        if dup is not None and dup.any():
-            live = ~dup
-            old, seen, okx, oky = old[live], seen[live], okx[live], oky[live]
         nkx, nky = kx[first], ky[first]
         new = np.column_stack([wx[first], wy[first], hz[first]])
-        order = np.argsort(np.concatenate([nkx * _KEY_MUL + nky, okx * _KEY_MUL + oky]))
-        self._pts = np.concatenate([new, old])[order]
-        self._seen = np.concatenate([np.full(first.size, float(now)), seen])[order]
-        self._kx = np.concatenate([nkx, okx])[order]
-        self._ky = np.concatenate([nky, oky])[order]
+        nk1 = nkx * _KEY_MUL + nky
+        if not old.shape[0]:
+            order = np.argsort(nk1)
+            self._pts, self._kx, self._ky = new[order], nkx[order], nky[order]
+            self._seen = np.full(first.size, float(now))
+            return
+        if nk1.size > 1 and not bool((nk1[1:] > nk1[:-1]).all()):
+            order = np.argsort(nk1)
+            new, nkx, nky, nk1 = new[order], nkx[order], nky[order], nk1[order]
+        # both sorted by key and disjoint: merge (np.insert) instead of sorting the whole memory
+        pos = np.searchsorted(okx * _KEY_MUL + oky, nk1)
+        self._pts = np.insert(old, pos, new, axis=0)
+        self._seen = np.insert(seen, pos, float(now))
+        self._kx = np.insert(okx, pos, nkx)
+        self._ky = np.insert(oky, pos, nky)
 
     # ------------------------------------------------------------------ governor
     def _local(self, pose, reach: float) -> np.ndarray:
