@@ -274,6 +274,22 @@ P3DX_CASES: dict[str, Ref] = {
 }
 
 
+_SERIES = ["t", "x", "y", "theta", "xd", "yd", "thetad", "xe", "ye", "theta_e", "s1", "s2", "v", "omega"]
+
+
+def _smc_summary(a: np.ndarray) -> dict:
+    """The common result of an SMC run from its per-step rows (columns: ``_SERIES``)."""
+    emax = np.max(np.abs(a[:, 7:10]), axis=1)
+    fin = a[-1]
+    return {
+        "final_error": [float(fin[7]), float(fin[8]), float(fin[9])],
+        "final_position_error_m": float(math.hypot(fin[1] - fin[4], fin[2] - fin[5])),
+        "t_converge_s": convergence_time(a[:, 0], emax),
+        "t_end_reached": float(fin[0]),
+        "series": {n: a[:, i] for i, n in enumerate(_SERIES)},
+    }
+
+
 def convergence_time(t: np.ndarray, err_max: np.ndarray, tol: float = 0.02) -> float | None:
     """The time after which err_max stays below tol for the rest of the run (None if never)."""
     above = np.flatnonzero(err_max >= tol)
@@ -362,18 +378,7 @@ class _Recorder:
         self.rows.append((t, x, y, th, xd, yd, thd, xe, ye, te, xe - ye, s2, vc, wc))
 
     def result(self) -> dict:
-        a = np.array(self.rows, dtype=np.float64)
-        names = ["t", "x", "y", "theta", "xd", "yd", "thetad", "xe", "ye", "theta_e", "s1", "s2", "v", "omega"]
-        series = {n: a[:, i] for i, n in enumerate(names)}
-        emax = np.max(np.abs(a[:, 7:10]), axis=1)
-        fin = a[-1]
-        return {
-            "final_error": [float(fin[7]), float(fin[8]), float(fin[9])],
-            "final_position_error_m": float(math.hypot(fin[1] - fin[4], fin[2] - fin[5])),
-            "t_converge_s": convergence_time(a[:, 0], emax),
-            "t_end_reached": float(fin[0]),
-            "series": series,
-        }
+        return _smc_summary(np.array(self.rows, dtype=np.float64))
 
 
 def simulate_smc_p3dx(ref: Ref | str, params: ControlParams | None = None, q0=(0.5, -0.5, -0.5),
@@ -412,17 +417,8 @@ def simulate_smc_p3dx(ref: Ref | str, params: ControlParams | None = None, q0=(0
             d = f(tuple(s_ + h * d_ for s_, d_ in zip(st, c)), out.v_c_mps, out.omega_c_radps)
             st = tuple(s_ + h / 6.0 * (a_ + 2 * b_ + 2 * c_ + d_) for s_, a_, b_, c_, d_ in zip(st, a, b, c, d))
         x, y, th, v, w = st
-    a = np.array(rec)
-    names = ["t", "x", "y", "theta", "xd", "yd", "thetad", "xe", "ye", "theta_e", "s1", "s2", "v", "omega"]
-    series = {nm: a[:, i] for i, nm in enumerate(names)}
-    emax = np.max(np.abs(a[:, 7:10]), axis=1)
-    fin = a[-1]
     return {
-        "final_error": [float(fin[7]), float(fin[8]), float(fin[9])],
-        "final_position_error_m": float(math.hypot(fin[1] - fin[4], fin[2] - fin[5])),
-        "t_converge_s": convergence_time(a[:, 0], emax),
-        "t_end_reached": float(fin[0]),
-        "series": series,
+        **_smc_summary(np.array(rec)),
         "law": p.law, "k1": p.k1_mps, "k2": p.k2_radps, "lam": p.lambda_per_m, "q0": list(q0), "t_end": t_end,
         "max_abs_v": max_v, "max_abs_omega": max_w, "saturated": True, "ts": ts, "tau": tau,
         "v_max_mps": p.v_max_mps, "omega_max_radps": p.omega_max_radps,
