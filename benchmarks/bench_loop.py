@@ -24,13 +24,19 @@ def lockstep_speed(seconds: float = 10.0, width: int = 640, height: int = 480) -
     return r.summary.sim_time_s / wall, wall
 
 
-def latency_ms(n: int = 200) -> tuple[float, float]:
+def latency_ms(n: int = 200, mode: str | None = None) -> tuple[float, float]:
     """Frame in -> VEL/RVEL bytes out: guidance + controller + channels + Connection.command +
-    Connection.tick, on an already connected lockstep pair (the frame is pre-rendered)."""
+    Connection.tick, on an already connected lockstep pair (the frame is pre-rendered).
+    ``mode``: guidance mode (default: the shipped config's, robust, which adds the guard)."""
+    from dataclasses import replace
+
     from hil.lockstep import Lockstep
     from cpsnav.loop import apply_decision
 
-    ls = Lockstep(load_config(), "two_boxes", seconds=5.0)
+    cfg = load_config()
+    if mode is not None:
+        cfg = cfg.replace(guidance=replace(cfg.guidance, mode=mode))
+    ls = Lockstep(cfg, "two_boxes", seconds=5.0)
     ls.connect()
     frames = [ls.camera.render((0.05 * i, 0.0, 0.0), stamp_s=0.0, seq=i) for i in range(20)]
     lat = []
@@ -151,6 +157,9 @@ def main() -> None:
     med, p99 = latency_ms()
     print(f"frame_to_command_latency_median: {med:.3f} ms (ratio {2.0 / med:.2f}x vs reference 2 ms target)")
     print(f"frame_to_command_latency_p99: {p99:.3f} ms (ratio {2.0 / p99:.2f}x vs reference 2 ms target)")
+    med, p99 = latency_ms(mode="paper")
+    print(f"frame_to_command_latency_median_paper_mode: {med:.3f} ms, p99 {p99:.3f} ms (ratio {2.0 / med:.2f}x vs "
+          f"reference 2 ms target; no collision guard)")
     from hil.paths import worlds_dir
 
     sim_url = f"sim:{worlds_dir() / 'two_boxes.yaml'}?realtime=1"
