@@ -19,8 +19,9 @@ Motion model: unicycle (paper eq. 1: xdot = v cos th, ydot = v sin th, thdot = w
 exactly over each tick, with the translational / rotational accelerations and limits set by
 SETA/SETV/SETRA/SETRV. Choices where real ARCOS behaviour is UNVERIFIED (see docs/emulator.md):
 motors off after OPEN; CLOSE stops the robot at once and disables the motors; a watchdog trip
-decelerates the wheels to 0 at the current decel (§4.1; motors stay enabled, the next motion
-command resumes); E_STOP stops
+decelerates the wheels to 0 at the current decel, after holding speed for the whole timeout
+(§4.1; motors stay enabled, the next motion command resumes; worst case in docs/emulator.md);
+E_STOP stops
 at once without latching; the e-stop *button* (:meth:`ArcosEmulator.set_estop`) sets FLAGS
 bit 5, disables the motors and makes ENABLE ineffective until released.
 """
@@ -44,7 +45,7 @@ from p2os.tables import CONFIG_FIELDS, FLAG_BITS, PacketType, cmd
 
 __all__ = [
     "ArcosEmulator", "Truth", "ClientState", "World", "SONAR_LAYOUT", "SONAR_MAX_RANGE_MM",
-    "DEFAULT_CONFIG",
+    "DEFAULT_CONFIG", "check_robot_name", "NAME_MAX",
 ]
 
 #: Sonar layout of a P3-DX (x mm forward, y mm left, heading deg), AriaCoda's table (§6.3).
@@ -85,6 +86,21 @@ _SB_FRONT_BUMPERS = tuple(1 << b for b in range(9, 14))  # 5 front segments
 _BUMPER_ANGLES_DEG = (-60.0, -30.0, 0.0, 30.0, 60.0)     # segment centres, right to left
 
 _C_PULSE, _C_OPEN, _C_CLOSE = cmd("PULSE"), cmd("OPEN"), cmd("CLOSE")
+
+
+#: Longest FLASH robot name we send (real ones: ``IIT-madras_3906``, 15). It goes into SYNC2 and
+#: CONFIG as a NUL-terminated string; 32 keeps CONFIG well under the 200-byte frame limit.
+NAME_MAX = 32
+
+
+def check_robot_name(name: Any) -> str:
+    """The robot name as sent in SYNC2/CONFIG: 1..NAME_MAX printable ASCII characters, else
+    ValueError (a NUL would end the string early, non-ASCII cannot be encoded as ARCOS does)."""
+    if not isinstance(name, str) or not 1 <= len(name) <= NAME_MAX \
+            or not all(" " <= ch <= "~" for ch in name):
+        shown = name if isinstance(name, str) and len(name) <= 40 else f"{str(name)[:40]}..."
+        raise ValueError(f"robot name must be 1..{NAME_MAX} printable ASCII characters, got {shown!r}")
+    return name
 
 
 class ClientState(str, Enum):
@@ -173,7 +189,7 @@ class ArcosEmulator:
                  sonar_noise_mm: float = 0.0, config_overrides: Mapping[str, int | str] | None = None,
                  interbyte_timeout_s: float | None = 0.5) -> None:
         self.model: RobotModel = load_model(model) if isinstance(model, str) else model
-        self.name = name
+        self.name = check_robot_name(name)
         sip_ms = self.model.sip_cycle_ms if sip_ms is None else int(sip_ms)
         watchdog_ms = self.model.watchdog_ms if watchdog_ms is None else int(watchdog_ms)
         if not 1 <= sip_ms <= 255:

@@ -47,8 +47,8 @@ class FaultConfig:
                 raise ValueError(f"fault parameter {name} = {v} is not a probability in [0, 1]")
         if self.garbage_max < 1:
             raise ValueError("garbage_max must be >= 1")
-        if self.max_chunk < 0 or self.delay_ms < 0 or self.jitter_ms < 0:
-            raise ValueError("max_chunk, delay_ms and jitter_ms must be >= 0")
+        if self.max_chunk < 0 or not all(math.isfinite(v) and v >= 0 for v in (self.delay_ms, self.jitter_ms)):
+            raise ValueError("max_chunk, delay_ms and jitter_ms must be finite and >= 0")
 
     @property
     def corrupts(self) -> bool:

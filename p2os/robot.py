@@ -224,7 +224,8 @@ class Robot:
     def _await_connect(self, timeout_s: float) -> None:
         with self._lock:
             ok = self._cond.wait_for(
-                lambda: self._conn.state in (State.READY, State.FAILED, State.CLOSED), timeout_s + 0.5)
+                lambda: self._conn.state in (State.READY, State.FAILED, State.CLOSED),
+                _wait_s(timeout_s + 0.5))
             if self._conn.state is State.READY:
                 return
             fail = self._last_failure
@@ -242,7 +243,7 @@ class Robot:
         with self._lock:
             if self._closed:
                 raise P2OSError("robot is closed")
-            if not self._cond.wait_for(lambda: self._port is not None, timeout_s):
+            if not self._cond.wait_for(lambda: self._port is not None, _wait_s(timeout_s)):
                 raise PortError(f"cannot reopen {self.url}: {self._port_error or 'device absent'}")
             self._last_failure = None
             self._conn.start(self._clock())

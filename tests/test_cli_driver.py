@@ -157,3 +157,22 @@ def test_error_bad_arguments(argv):
 def test_error_unknown_robot_override(capsys):
     rc, out, err = _run(["status", "--port", "emu://", "--robot", "no-such-robot"], capsys)
     _one_line_error(rc, err)
+
+
+def test_huge_timeout_is_clamped_not_an_overflow(capsys):
+    rc, out, err = _run(["status", "--port", "emu://", "--timeout", "1e10", "--seconds", "0.3"], capsys)
+    assert rc == 0, err
+    assert json.loads(out)["subtype"] == "p3dx-sh"
+
+
+@pytest.mark.parametrize("url,word", [
+    ("emu://?name=%00%ff", "name"), ("emu://?delay_ms=nan", "delay_ms"), ("emu://?jitter_ms=inf", "jitter_ms"),
+    ("emu://?baud=-9600", "baud"), ("emu://?unplug_at=nan", "unplug_at"), ("emu://?estop_at=-1", "estop_at"),
+    ("emu://?name=" + "x" * 300, "name"),
+])
+def test_bad_emu_url_refused_at_open(url, word, capsys):
+    t0 = time.monotonic()
+    rc, out, err = _run(["status", "--port", url], capsys)
+    _one_line_error(rc, err)
+    assert word in err and out == ""
+    assert time.monotonic() - t0 < 2.0          # refused at open, not after a handshake timeout

@@ -57,6 +57,12 @@ def run(args) -> int:
         raise CliError(f"--sip-ms must be 1..255, got {args.sip_ms}")
     if args.watchdog_ms > 65535:
         raise CliError(f"--watchdog-ms must be 0..65535, got {args.watchdog_ms}")
+    from hil.emulator import check_robot_name
+
+    try:
+        check_robot_name(args.name)
+    except ValueError as exc:
+        raise CliError(f"--name: {exc}") from None
     world = None
     if args.world:
         from hil.world import World
@@ -65,7 +71,7 @@ def run(args) -> int:
     try:
         emulator = ArcosEmulator(args.model, name=args.name, sip_ms=args.sip_ms,
                                  watchdog_ms=args.watchdog_ms, world=world)
-    except UnknownRobot as exc:
+    except (UnknownRobot, ValueError) as exc:   # unknown subtype, bad --name
         raise CliError(str(exc)) from None
     if world is not None and world.robot is not None:
         emulator.set_truth_pose(world.robot.x_m, world.robot.y_m, world.robot.theta_rad)
@@ -77,12 +83,18 @@ def run(args) -> int:
         except OSError as exc:
             raise CliError(f"cannot open --truth file {args.truth}: {exc.strerror or exc}") from None
 
+    stop = threading.Event()
+    truth_error: list[str] = []
+
     def on_truth(t) -> None:
-        if truth_file is not None:
+        if truth_file is None or truth_error:
+            return
+        try:
             truth_file.write(json.dumps(t.as_json_dict()) + "\n")
             truth_file.flush()
-
-    stop = threading.Event()
+        except OSError as exc:  # disk full (/dev/full), file system gone: stop, naming the file
+            truth_error.append(f"cannot write --truth file {args.truth}: {exc.strerror or exc}")
+            stop.set()
 
     def _on_signal(signum, frame) -> None:
         stop.set()
@@ -109,12 +121,17 @@ def run(args) -> int:
         while not stop.wait(0.2):
             if link.error is not None:
                 raise OSError(f"emulator stopped: {link.error}")
+        if truth_error:
+            raise OSError(truth_error[0])
         return 0
     finally:
         if link is not None:
             link.close()
         if truth_file is not None:
-            truth_file.close()
+            try:
+                truth_file.close()
+            except OSError:  # the write error was reported above
+                pass
         for s, h in old.items():
             signal.signal(s, h)
         sys.stdout.flush()

@@ -22,6 +22,7 @@ on a serial line: a robot left OPEN keeps streaming); a new ``serial_for_url`` i
 
 from __future__ import annotations
 
+import math
 import random
 import time
 import urllib.parse
@@ -88,13 +89,22 @@ class Serial(SerialBase):
             except ValueError:
                 raise SerialException(f"{url}: {key}={raw!r} is not a number") from None
 
+        def seconds(key):
+            v = num(key, None)
+            if v is not None and not (math.isfinite(v) and v >= 0):
+                raise SerialException(f"{url}: {key}={rest[key]!r} must be a finite number of seconds >= 0")
+            return v
+
+        baud = num("baud", 0, int)
+        if baud < 0:
+            raise SerialException(f"{url}: baud={rest['baud']!r} must be 0 (any) or a positive baud rate")
         return {
             "model": model, "name": rest.get("name") or "EMU_P3DX",
             "sip_ms": num("sip_ms", None, int), "watchdog_ms": num("watchdog_ms", None, int),
-            "seed": num("seed", 0, int), "unplug_at": num("unplug_at", None),
-            "replug_at": num("replug_at", None), "stale_open": bool(num("stale_open", 0, int)),
-            "estop_at": num("estop_at", None), "estop_release_at": num("estop_release_at", None),
-            "baud": num("baud", 0, int), "faults": faults,
+            "seed": num("seed", 0, int), "unplug_at": seconds("unplug_at"),
+            "replug_at": seconds("replug_at"), "stale_open": bool(num("stale_open", 0, int)),
+            "estop_at": seconds("estop_at"), "estop_release_at": seconds("estop_release_at"),
+            "baud": baud, "faults": faults,
         }
 
     def open(self) -> None:

@@ -188,3 +188,20 @@ def test_client_sigkill_closing_the_socket_stops_at_once(tmp_path):
     assert t_stop - t_kill < 0.5
     after = [r for r in recs if r["t"] >= t_stop]
     assert after[0]["client"] == "noconn" and after[0]["motors"] is False
+
+
+@pytest.mark.parametrize("name", ["€uro", "a" * 300, "", "nul\x00name"])
+def test_bad_name_refused_at_start(name, capsys):
+    from cpsnav.cli import main
+
+    assert main(["emulate", "--tcp", "127.0.0.1:0", "--name", name]) == 2
+    cap = capsys.readouterr()
+    assert cap.out == "" and len(cap.err.strip().splitlines()) == 1 and "--name" in cap.err
+
+
+def test_unwritable_truth_file_is_named(capsys):
+    from cpsnav.cli import main
+
+    assert main(["emulate", "--tcp", "127.0.0.1:0", "--truth", "/dev/full"]) == 1
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "/dev/full" in err and "No space" in err
