@@ -7,12 +7,21 @@ Formats (chosen by ``fmt`` or by the file name):
 ``fmt``               file name     on disk
 ====================  ============  =================================================
 ``"ros1"``            ``*.bag``     one ROS1 bag file (Noetic message definitions)
-``"mcap"``            ``*.mcap``    ROS2 bag directory ``NAME/`` holding ``NAME.mcap``
+``"mcap"``            ``*.mcap``    one MCAP file, exactly the path given (ROS2 profile)
 ``"sqlite3"``         ``*.db3``     ROS2 bag directory ``NAME/`` holding ``NAME.db3``
 ====================  ============  =================================================
 
-A path without one of these suffixes is a ROS2 bag directory in ``fmt`` (default MCAP). ROS2
-bags use the Humble message definitions, so ``ros2 bag``, rosbags and Foxglove open them.
+A path without one of these suffixes is a ROS2 bag directory (``metadata.yaml`` + storage file)
+in ``fmt`` (default MCAP): ask for a directory to get one. :attr:`Recorder.storage_file` is the
+file holding the messages, :attr:`Recorder.path` what was created. ROS2 bags use the Humble
+message definitions, so ``ros2 bag``, rosbags, Foxglove and the ``mcap`` CLI open them (a single
+MCAP file carries rosbag2's metadata in its own metadata record, as rosbag2 itself writes it).
+
+Compressed ROS1 bags use LZ4 chunks in the form the reference reader (ROS 1 ``roslz4``) accepts;
+see :func:`_roslz4_compress`. Compressed MCAP uses zstd chunks, sqlite3 zstd per message.
+
+Stamps are whatever the caller gives: recordings of ``cpsnav sim`` use the simulated clock, which
+starts at 0, so their bag times start at 1970-01-01T00:00:00 UTC (ROS tools show them as such).
 
 Topics (REP 118 depth conventions; override with ``topics=``):
 
@@ -128,7 +137,9 @@ class Recorder:
         self.fmt = format_for_path(path, fmt)
         p = Path(path).expanduser()
         self.ros1 = self.fmt == "ros1"
-        if self.ros1:
+        # a single file for .bag and .mcap; a ROS2 bag directory for .db3 and suffix-less paths
+        self.single_file = self.ros1 or (self.fmt == "mcap" and p.suffix.lower() == ".mcap")
+        if self.single_file:
             self.path = p
             self.storage_file = p
         else:
@@ -154,11 +165,16 @@ class Recorder:
                 self._writer = Writer(self.path)
                 if compress:
                     self._writer.set_compression(Writer.CompressionFormat.LZ4)
+                    # rosbags' own LZ4 frames are unreadable by ROS 1's roslz4: see _roslz4_compress
+                    self._writer.compressor = _roslz4_compress
             else:
                 from rosbags.rosbag2 import StoragePlugin, Writer
 
-                plugin = StoragePlugin.MCAP if self.fmt == "mcap" else StoragePlugin.SQLITE3
-                self._writer = Writer(self.path, version=9, storage_plugin=plugin)
+                if self.single_file:
+                    self._writer = _McapFileWriter(self.path)
+                else:
+                    plugin = StoragePlugin.MCAP if self.fmt == "mcap" else StoragePlugin.SQLITE3
+                    self._writer = Writer(self.path, version=9, storage_plugin=plugin)
                 if compress:
                     from rosbags.rosbag2 import CompressionFormat, CompressionMode
 
@@ -269,6 +285,63 @@ class Recorder:
             self.close()
         except Exception:
             pass
+
+
+def _roslz4_compress(data: bytes) -> bytes:
+    """One ROS1 chunk as an LZ4 frame that ROS 1's reference reader accepts.
+
+    rosbags writes ``lz4.frame.compress(data)``: linked blocks and the content size in the frame
+    header. ROS 1's ``roslz4`` (what ``rosbag`` / ``rqt_bag`` use) implements only the subset of
+    the LZ4 frame format it writes itself, and rejects both (``OSError: malformed data to
+    decompress``; measured against Debian's python3-roslz4 1.15.15: any frame with the content
+    size or linked blocks fails, independent blocks + content checksum + no size pass). So we
+    write exactly roslz4's own form: independent 1 MiB blocks, no block checksums, a content
+    checksum, no content size (header bytes ``64 60``). Every LZ4 frame reader (rosbags, our
+    salvage reader, lz4.frame) reads it too."""
+    import lz4.frame
+
+    return lz4.frame.compress(data, compression_level=0, block_size=lz4.frame.BLOCKSIZE_MAX1MB,
+                              block_linked=False, content_checksum=True, block_checksum=False,
+                              store_size=False)
+
+
+class _McapTarget:
+    """Stands in for the bag directory rosbags' MCAP storage expects (it opens
+    ``dir / f"{dir.name}.mcap"``) so that it opens exactly the file we were asked for."""
+
+    def __init__(self, file: Path) -> None:
+        self.file = file
+        self.name = file.stem
+
+    def __truediv__(self, _name: str) -> Path:
+        return self.file
+
+
+def _McapFileWriter(path: Path):
+    """rosbags' rosbag2 writer with MCAP storage writing the single file ``path``: no bag
+    directory and no ``metadata.yaml`` beside it (the MCAP holds the same metadata in its
+    ``rosbag2`` metadata record). rosbags (pinned < 0.12) has no option for this; the two
+    overrides below are the whole difference."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.rosbag2.storage_mcap import McapWriter
+
+    class FileWriter(Writer):
+        def open(self) -> None:
+            self.storage = McapWriter(_McapTarget(self.path), self.compression_mode)
+
+        def close(self) -> None:
+            # rosbags writes metadata.yaml last, via a temporary; put both in a hidden sibling
+            # and remove them: the MCAP file is already complete at that point
+            try:
+                super().close()
+            finally:
+                for q in (self.metapath, self.metapath.with_suffix(".yaml.tmp")):
+                    with contextlib.suppress(FileNotFoundError):
+                        q.unlink()
+
+    w = FileWriter(path, version=9, storage_plugin=StoragePlugin.MCAP)
+    w.metapath = path.with_name(f".{path.name}.metadata.yaml")
+    return w
 
 
 def _json_default(obj):

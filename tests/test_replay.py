@@ -104,12 +104,12 @@ def test_run_with_a_ground_file_and_lossy_links_replays_exactly(tmp_path, capsys
     assert main(["run", "--port", "emu://", "--depth", "sim:builtin:single_box?realtime=1", "--ground", str(gpath),
                  "--config", str(cfg), "--seconds", "1.5", "--record", str(bag), "--quiet"]) == 0
     capsys.readouterr()
-    g = read_ground(tmp_path / "run")
+    g = read_ground(tmp_path / "run.mcap")
     assert np.array_equal(g, gm.depth_m, equal_nan=True)
     assert main(["replay", str(bag), "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
     assert r["ground"] == "recorded" and r["identical"] and r["ticks"] >= 20
-    _, ticks = _tick_records(tmp_path / "run")
+    _, ticks = _tick_records(tmp_path / "run.mcap")
     assert any(t["command_lost"] for t in ticks) and any(t["frame_lost"] for t in ticks)
 
 

@@ -13,8 +13,8 @@ __all__ = ["register", "run"]
 def register(sub) -> None:
     p = sub.add_parser("record", help="record a depth source to a ROS1 .bag, ROS2 sqlite3 or MCAP bag",
                        description="Record depth frames and CameraInfo from a depth source URL. The format "
-                                   "follows --out (.bag = ROS1, .mcap = ROS2 MCAP, .db3 = ROS2 sqlite3, "
-                                   "anything else = ROS2 bag directory in --format). Never overwrites. "
+                                   "follows --out (.bag = one ROS1 file, .mcap = one MCAP file, .db3 = ROS2 bag directory NAME/ "
+                                   "holding NAME.db3, anything else = ROS2 bag directory in --format). Never overwrites. "
                                    "Ctrl-C stops cleanly and leaves a complete bag.")
     p.add_argument("--depth", required=True, metavar="URL", help="depth source URL")
     p.add_argument("--out", required=True, type=Path, metavar="PATH", help="output bag")
@@ -26,7 +26,8 @@ def register(sub) -> None:
     p.add_argument("--encoding", choices=("32FC1", "16UC1"), default="32FC1",
                    help="depth encoding: 32FC1 metres on /camera/depth/image (default, exact) or "
                         "16UC1 millimetres on /camera/depth/image_raw")
-    p.add_argument("--compress", action="store_true", help="compress (ROS1: lz4 chunks; ROS2: zstd)")
+    p.add_argument("--compress", action="store_true", help="compress (ROS1: lz4 chunks in the form ROS 1's rosbag reads; MCAP: zstd chunks; "
+                        "sqlite3: zstd per message)")
     p.set_defaults(func=run)
 
 
@@ -90,7 +91,8 @@ def run(args) -> int:
                 print(("\n" if tty else "") + f"cpsnav record: stopped after {n} frames; {rec.path} closed",
                       file=sys.stderr, flush=True)
                 raise
-    print(("\n" if tty else "") + f"cpsnav record: wrote {n} frames to {rec.path}"
+    what = "" if rec.single_file else f" (ROS 2 bag directory: metadata.yaml + {rec.storage_file.name})"
+    print(("\n" if tty else "") + f"cpsnav record: wrote {n} frames to {rec.path}{what}"
           + (" (interrupted)" if stop.requested else ""), file=sys.stderr, flush=True)
     # Ctrl-C still leaves a complete bag, but the exit code says the run was cut short
     # (130, like every other command), so scripts do not take it for a finished recording.

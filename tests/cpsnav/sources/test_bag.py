@@ -64,9 +64,15 @@ def test_16uc1_rounds_sub_millimetre_depth(tmp_path, real_frames):
 
 
 def test_ros2_paths_resolve_both_ways(tmp_path, real_frames):
-    rec = _write(tmp_path / "a.mcap", real_frames[:1])
+    # NAME.mcap is exactly that one file; a suffix-less name is a ROS2 bag directory
+    rec = _write(tmp_path / "f.mcap", real_frames[:1])
+    assert rec.path == rec.storage_file == tmp_path / "f.mcap" and rec.storage_file.is_file()
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["f.mcap"]
+    assert len(list(open_source(f"bag:{tmp_path / 'f.mcap'}"))) == 1
+    rec = _write(tmp_path / "a", real_frames[:1], fmt="mcap")
     assert rec.path == tmp_path / "a" and rec.storage_file == tmp_path / "a" / "a.mcap"
-    for url in (f"bag:{tmp_path / 'a'}", f"bag:{tmp_path / 'a.mcap'}", f"bag:{tmp_path / 'a' / 'a.mcap'}"):
+    assert (tmp_path / "a" / "metadata.yaml").is_file()
+    for url in (f"bag:{tmp_path / 'a'}", f"bag:{tmp_path / 'a' / 'a.mcap'}"):
         assert len(list(open_source(url))) == 1
     rec = Recorder(tmp_path / "plain", "sqlite3")
     rec.close()
@@ -89,9 +95,12 @@ def test_recorder_never_overwrites_and_checks_format(tmp_path):
     (tmp_path / "x.bag").write_bytes(b"")
     with pytest.raises(RecordError, match="not overwriting"):
         Recorder(tmp_path / "x.bag")
-    (tmp_path / "y").mkdir()
+    (tmp_path / "y.mcap").write_bytes(b"")
     with pytest.raises(RecordError, match="not overwriting"):
         Recorder(tmp_path / "y.mcap")
+    (tmp_path / "w").mkdir()
+    with pytest.raises(RecordError, match="not overwriting"):
+        Recorder(tmp_path / "w.db3")
     with pytest.raises(RecordError, match="says ros1"):
         Recorder(tmp_path / "z.bag", "mcap")
     with pytest.raises(RecordError, match="does not exist"):
