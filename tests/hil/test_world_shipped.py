@@ -81,3 +81,23 @@ def test_shipped_world_renders(name):
     z = cam.depth(w.robot)
     assert z.shape == (480, 640) and z.dtype == np.float32
     assert np.isfinite(z).mean() > 0.3
+
+
+#: shipped worlds whose goal is deliberately unreachable for the P3-DX disc
+UNREACHABLE = {"narrow_passage", "unreachable_goal"}
+
+
+@pytest.mark.parametrize("name", builtin_world_names())
+def test_shipped_goal_reachability_is_as_intended(name):
+    from hil.reach import goal_reachable
+
+    w = World.load(builtin_world_path(name))
+    r = goal_reachable(w, radius_m=P3DX_RADIUS_M)
+    assert r is None if w.goal is None else r == (name not in UNREACHABLE)
+
+
+def test_at_least_30_shipped_worlds_with_the_issue_10_kinds():
+    names = set(builtin_world_names())
+    assert len(names) >= 30
+    assert {"thin_legs", "low_step", "zigzag_corridor", "close_wall_start", "u_trap", "clutter_field",
+            "pillared_hall", "funnel", "thin_partitions", "box_row_gap"} <= names
