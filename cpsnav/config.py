@@ -473,11 +473,19 @@ class CpsnavConfig:
         }
 
 
-def default_config_path() -> Path:
-    """``<config dir>/cpsnav.yaml`` (``$CPSNAV_CONFIG_DIR`` overrides the config dir)."""
-    from hil.paths import config_dir
+CONFIG_ENV = "CPSNAV_CONFIG_DIR"
 
-    return config_dir() / "cpsnav.yaml"
+
+def default_config_path() -> Path:
+    """``$CPSNAV_CONFIG_DIR/cpsnav.yaml`` if that variable is set, else the shipped
+    ``cpsnav/defaults/cpsnav.yaml`` (package data; ``config/cpsnav.yaml`` in a checkout)."""
+    import os
+    from importlib import resources
+
+    env = os.environ.get(CONFIG_ENV)
+    if env:
+        return Path(env).expanduser() / "cpsnav.yaml"
+    return Path(str(resources.files("cpsnav") / "defaults" / "cpsnav.yaml"))
 
 
 def load_config(path: str | Path | None = None) -> CpsnavConfig:

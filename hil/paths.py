@@ -1,11 +1,14 @@
-"""Where the shipped configuration lives (``config/`` at the repository root).
+"""Where the shipped worlds live: package data ``hil/worlds/`` (read with :mod:`importlib.resources`,
+so an installed wheel has them; a checkout also shows them as ``config/worlds/``).
 
-``CPSNAV_CONFIG_DIR`` overrides the location, e.g. for an installed package or a test fixture.
+``CPSNAV_CONFIG_DIR`` overrides the config directory: its ``worlds/`` replaces the shipped
+worlds and its ``cpsnav.yaml`` the shipped default configuration (see :mod:`cpsnav.config`).
 """
 
 from __future__ import annotations
 
 import os
+from importlib import resources
 from pathlib import Path
 
 from cpsnav.errors import ConfigError
@@ -15,21 +18,22 @@ __all__ = ["config_dir", "worlds_dir", "builtin_world_path", "builtin_world_name
 CONFIG_ENV = "CPSNAV_CONFIG_DIR"
 
 
-def config_dir() -> Path:
-    """The config directory: ``$CPSNAV_CONFIG_DIR`` if set, else ``<repo root>/config``."""
+def config_dir() -> Path | None:
+    """The override config directory ``$CPSNAV_CONFIG_DIR``, or None (use the package data)."""
     env = os.environ.get(CONFIG_ENV)
-    if env:
-        return Path(env).expanduser()
-    return Path(__file__).resolve().parents[1] / "config"
+    return Path(env).expanduser() if env else None
 
 
 def worlds_dir() -> Path:
-    """The directory of built-in worlds (``<config>/worlds``)."""
-    return config_dir() / "worlds"
+    """The directory of built-in worlds: ``$CPSNAV_CONFIG_DIR/worlds`` or the package's ``hil/worlds``."""
+    d = config_dir()
+    if d is not None:
+        return d / "worlds"
+    return Path(str(resources.files("hil") / "worlds"))
 
 
 def builtin_world_names() -> list[str]:
-    """Sorted names of the built-in worlds (file stems of ``<config>/worlds/*.yaml``)."""
+    """Sorted names of the built-in worlds (file stems of ``<worlds dir>/*.yaml``)."""
     d = worlds_dir()
     if not d.is_dir():
         return []

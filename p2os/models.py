@@ -1,7 +1,9 @@
 """Robot models (conversion factors and limits) loaded from YAML, selected by SYNC2 subclass.
 
-Models live in ``config/robots/<subtype>.yaml`` at the repository root; set
-``P2OS_ROBOTS_DIR`` to use another directory. ``RobotModel.replace`` gives overrides.
+Models ship as package data, ``p2os/robots/<subtype>.yaml`` (read with
+:mod:`importlib.resources`, so an installed wheel has them; a checkout also shows them as
+``config/robots/``); set ``P2OS_ROBOTS_DIR`` to use another directory.
+``RobotModel.replace`` gives overrides.
 """
 
 from __future__ import annotations
@@ -10,6 +12,7 @@ import dataclasses
 import math
 import os
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 
 import yaml
@@ -56,10 +59,11 @@ class RobotModel:
 
 
 def robots_dir() -> Path:
+    """``$P2OS_ROBOTS_DIR`` if set, else the package's own ``p2os/robots`` directory."""
     env = os.environ.get("P2OS_ROBOTS_DIR")
     if env:
         return Path(env)
-    return Path(__file__).resolve().parents[1] / "config" / "robots"
+    return Path(str(resources.files("p2os") / "robots"))
 
 
 def known_subtypes() -> list[str]:

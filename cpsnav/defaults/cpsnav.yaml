@@ -1,0 +1,78 @@
+# cpsnav closed-loop configuration (loaded by `cpsnav run`, `cpsnav sim`, `cpsnav replay`).
+# Every key is optional; unknown keys are errors. Units are in the names. See docs/loop.md.
+
+robot:
+  model: p3dx-sh              # config/robots/<model>.yaml (the SYNC2 subclass of a P3-DX SH)
+
+loop:
+  rate_hz: 30                 # tick = depth rate (Kinect 30 Hz)
+  stale_s: 0.3                # depth or odometry older than this ramps the command to zero ...
+  ramp_s: 0.3                 # ... over this long
+  depth_gap_s: 1.0            # no depth for this long: STOP
+  lease_s: 0.5                # every command is a lease; dead loop / dead link -> robot stops
+  v_max_mps: 0.5              # final safety clamp (below the P3-DX 1.2 m/s)
+  omega_max_radps: 1.5
+  predict_odometry: true      # SIPs at 10 Hz: propagate the pose to the tick time
+  reanchor_on_resume: true
+  allow_reverse: false        # the camera cannot see behind: never reverse
+  goal_gain_radps: 0.3        # robust: open-space turn bias towards a goal (sim: the world's goal)
+
+guidance:                     # cpsnav.params.GuidanceParams (paper.md §5.2, §5.3, §5.5, §6.5)
+  mode: robust                # robust on the robot; `paper` reproduces the paper's centroid law
+  kappa1_radps: 0.8           # facing-mode turn rate: radius v/kappa1 <= 0.375 m at 0.3 m/s, well
+                              # inside the reaction range below, so the turn clears the obstacle
+  react_range_m: 0.0          # robust: only obstacles nearer than this make it "facing"/"narrow";
+                              # 0 = stop_depth + sqrt(h^2 + 2 r h) (r = v_top/kappa1, h = half
+                              # width + margin) = 1.33 m here; side walls 2 m away no longer count
+  kappa2_radps: 0.3           # open-space steering gain
+  threshold_m: 0.05           # low obstacles (0.12 m kerbs) need a small tau
+  max_range_m: 4.5            # Kinect v2 range
+  roi_top_frac: 0.25
+  roi_bottom_frac: 0.75
+  roi_width_frac: 0.8
+  center_region: roi
+  center_patch_px: 5
+  robot_width_m: 0.425
+  passage_margin_m: 0.15
+  latch: true
+  latch_deadband: 0.02
+  latch_release_frames: 5
+  latch_default: 1
+  robust_weight: inverse
+  stop_depth_m: 0.7           # stop (keep turning); the safety guard below covers the 0.5 m blind zone
+  fuzzy:
+    shape: R
+    v_peaks_mps: [0.1, 0.2, 0.3]   # 0.3 m/s top speed (paper.md §5.2)
+
+control:                      # cpsnav.params.ControlParams (paper.md §5.1, §6.4)
+  law: R
+  k1_mps: 0.6
+  k2_radps: 1.0
+  lambda_per_m: 2.0           # lambda * vd_max <= k2
+  omega_in_v: command
+  v_max_mps: 0.5
+  omega_max_radps: 1.5
+
+channels:                     # paper.md §5.4, §6.3
+  sensor: {kind: ideal}
+  command: {kind: ideal}
+  on_command_loss: hold       # hold the last command; the driver lease stops a dead link
+
+camera:                       # synthetic camera of `cpsnav sim` (Kinect v1 intrinsics, scaled)
+  width: 640
+  height: 480
+  height_m: 0.5
+  tilt_deg: 15.0
+  forward_m: 0.1
+  min_range_m: 0.5
+  max_range_m: 4.5
+  noise: true
+
+sim:
+  world: two_boxes            # config/worlds/<name>.yaml or a path
+  seconds: 40
+  seed: 0
+  robot_radius_m: 0.26
+  link_latency_s: 0.0
+  stop_at_goal: true
+  stop_on_collision: true
