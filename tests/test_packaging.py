@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import os
 import selectors
+import shutil
 import signal
 import subprocess
 import sys
@@ -49,8 +50,15 @@ def _setuptools_major() -> int:
 
 
 def test_wheel_installs_and_runs_from_another_directory(tmp_path):
+    # build from a copy of the sources so the checkout gets no build/ or egg-info litter
+    src = tmp_path / "src"
+    skip = shutil.ignore_patterns("__pycache__", "*.egg-info", "build", "*.pyc")
+    for name in ("p2os", "cpsnav", "hil"):
+        shutil.copytree(ROOT / name, src / name, ignore=skip)
+    for name in ("pyproject.toml", "README.md", "LICENSE"):
+        shutil.copy2(ROOT / name, src / name)
     wheels = tmp_path / "wheels"
-    build = [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(wheels), str(ROOT)]
+    build = [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(wheels), str(src)]
     if _setuptools_major() >= 77:  # the test extra brings it: build offline, no isolated env
         build.insert(4, "--no-build-isolation")
     r = _run(build, cwd=tmp_path, timeout=300)
