@@ -23,6 +23,7 @@ COMMAND_MODULES = [
     "analyze", "guide", "calibrate",               # paper guidance/control
     "frames", "record",                            # depth sources
     "run", "sim", "replay",                        # closed loop
+    "ros",                                         # ROS 1 nodes (needs Debian's ROS 1)
 ]
 
 

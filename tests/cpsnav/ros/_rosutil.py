@@ -1,0 +1,127 @@
+"""Helpers of the ROS tests: roscore on a free port, the emulator process, polling."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[3]
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def poll(pred, timeout_s: float, what: str, every_s: float = 0.05):
+    """Wait for ``pred()`` to be truthy; fail naming ``what`` after ``timeout_s``."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        v = pred()
+        if v:
+            return v
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+        time.sleep(every_s)
+
+
+def stop_process(p: subprocess.Popen, sig=signal.SIGINT, timeout_s: float = 10.0) -> int | None:
+    """Signal the process group we started, escalate to SIGKILL; always reaped."""
+    if p.poll() is None:
+        try:
+            os.killpg(p.pid, sig)
+        except ProcessLookupError:
+            pass
+        try:
+            p.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait(10)
+    return p.returncode
+
+
+def _roscore(tmp_path_factory):
+    pytest.importorskip("rospy", reason="Debian's ROS 1 (python3-rospy) not importable: "
+                                        "run tools/bootstrap.sh as root on Debian")
+    import shutil
+
+    if shutil.which("roscore") is None:
+        pytest.skip("roscore not on PATH (Debian ros-core not installed)")
+    import rosgraph
+
+    port = _free_port()
+    uri = f"http://127.0.0.1:{port}"
+    home = tmp_path_factory.mktemp("ros_home")
+    env = dict(os.environ, ROS_MASTER_URI=uri, ROS_HOME=str(home), ROS_LOG_DIR=str(home / "log"),
+               ROS_IP="127.0.0.1")
+    env.pop("ROS_HOSTNAME", None)
+    proc = subprocess.Popen(["roscore", "-p", str(port)], env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, start_new_session=True)
+    old = {k: os.environ.get(k) for k in ("ROS_MASTER_URI", "ROS_HOME", "ROS_LOG_DIR", "ROS_IP")}
+    os.environ.update({k: env[k] for k in old})
+    try:
+        poll(lambda: rosgraph.is_master_online(uri) or proc.poll() is not None, 30, "roscore to come up")
+        if proc.poll() is not None:
+            raise AssertionError(f"roscore exited: {proc.stderr.read().decode(errors='replace')[-500:]}")
+        yield env
+    finally:
+        stop_process(proc)
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+class Emulator:
+    """``cpsnav emulate --tcp 127.0.0.1:0 --truth FILE`` in its own process group."""
+
+    def __init__(self, tmp: Path, *extra: str) -> None:
+        self.truth_path = tmp / "truth.jsonl"
+        self.proc = subprocess.Popen([sys.executable, "-m", "cpsnav", "emulate", "--tcp", "127.0.0.1:0",
+                                      "--truth", str(self.truth_path), *extra], cwd=ROOT,
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                     start_new_session=True)
+        line = self.proc.stdout.readline().strip()
+        assert line.startswith("listening tcp://"), (line, self.proc.stderr.read() if self.proc.poll() else "")
+        self.url = "socket://" + line.removeprefix("listening tcp://")
+
+    def truth(self) -> list[dict]:
+        if not self.truth_path.exists():
+            return []
+        out = []
+        for line in self.truth_path.read_text().splitlines():
+            try:
+                out.append(json.loads(line))
+            except ValueError:   # the line being written right now
+                pass
+        return out
+
+    def close(self) -> None:
+        stop_process(self.proc)
+
+
+def _emulator(tmp_path):
+    e = Emulator(tmp_path)
+    try:
+        yield e
+    finally:
+        e.close()
+
+
+def start_node(env, *ros_args: str, role: str = "robot") -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "cpsnav", "ros", "--role", role, *ros_args], cwd=ROOT, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+
+
+def ros_cli(env, *argv: str, timeout: float = 30) -> subprocess.CompletedProcess:
+    return subprocess.run(list(argv), env=env, capture_output=True, text=True, timeout=timeout)
