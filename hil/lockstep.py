@@ -185,6 +185,16 @@ class SimSummary:
     bytes_from_robot: int
     loss_cmd: tuple[float, float] | None = None
     loss_sensor: tuple[float, float] | None = None
+    # navigation metrics (hil.metrics; None where they do not apply, e.g. no goal / unreachable)
+    goal_reachable: bool | None = None
+    shortest_path_m: float | None = None
+    path_length_m: float | None = None
+    time_to_goal_s: float | None = None
+    spl: float | None = None
+    stalled_s: float | None = None
+    max_stall_s: float | None = None
+    omega_reversals: int | None = None
+    omega_reversals_per_min: float | None = None
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -396,6 +406,10 @@ class Lockstep:
         last_xy = None
         rec = self.recorder
         robot_stopped = False
+        mt: list[float] = []   # what the navigation metrics need, kept even without a trace
+        mx: list[float] = []
+        my: list[float] = []
+        mw: list[float] = []
         try:
             self.connect()
             if rec is not None:
@@ -438,6 +452,10 @@ class Lockstep:
                     dist += math.hypot(x - last_xy[0], y - last_xy[1])
                 last_xy = (x, y)
                 abs_w_sum += abs(truth.omega_radps)
+                mt.append(t - t0)
+                mx.append(x)
+                my.append(y)
+                mw.append(d.omega_radps if d is not None else math.nan)
                 if keep:
                     dg = d.diagnostics if d is not None else {}
                     rows["t"].append(t - t0)
@@ -487,10 +505,12 @@ class Lockstep:
         sim_time = (t_last - t0) if n_ticks else 0.0
         tr = self.emu.truth
         st = self.loop.stats
+        wall_time = round(time.perf_counter() - wall0, 3)
+        nav = self._nav_metrics(mt, mx, my, mw, reached, t_goal, collided, min_clear)
         summary = SimSummary(
             world=world.name, guidance_mode=cfg.guidance.mode, control_law=cfg.control.law, seed=self.seed,
             collided=collided, collision_time_s=_r(t_coll), min_clearance_m=_r(min_clear), distance_m=_r(dist),
-            sim_time_s=_r(sim_time), wall_time_s=round(time.perf_counter() - wall0, 3),
+            sim_time_s=_r(sim_time), wall_time_s=wall_time,
             mean_abs_omega=_r(abs_w_sum / n_ticks if n_ticks else 0.0),
             commands_lost=st.commands_lost, frames_lost=st.frames_lost, reached_goal=reached,
             goal_time_s=_r(t_goal), end_reason=end_reason, ticks=n_ticks, stale_ticks=st.stale_ticks,
@@ -498,9 +518,21 @@ class Lockstep:
             final_pose=(_r(tr.x_m), _r(tr.y_m), _r(tr.theta_rad)),
             bytes_to_robot=self.pump.bytes_up, bytes_from_robot=self.pump.bytes_down,
             loss_cmd=self.loss_labels[0], loss_sensor=self.loss_labels[1],
+            **{k: v for k, v in nav.items() if k != "min_clearance_m"},
         )
         trace = Trace.from_rows(rows) if keep else Trace()
         return SimResult(summary, trace, world, cfg, st.to_dict())
+
+
+    def _nav_metrics(self, t, x, y, w, reached, t_goal, collided, min_clear) -> dict:
+        """hil.metrics over the run's ticks, from the start pose (the trace starts one tick later)."""
+        from hil.metrics import nav_metrics, world_goal_field
+
+        field = world_goal_field(self.world, self.config.sim.robot_radius_m)
+        x0, y0 = self.start_pose[0], self.start_pose[1]
+        m = nav_metrics([0.0] + t, [x0] + x, [y0] + y, [math.nan] + w, field=field, start=(x0, y0),
+                        reached_goal=reached, goal_time_s=t_goal, collided=collided)
+        return m.to_dict()
 
 
 def _r(v: float | None, nd: int = 6) -> float | None:

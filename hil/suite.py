@@ -21,7 +21,8 @@ from typing import Any, Sequence
 
 from cpsnav.config import CameraParams, ChannelSpec, CpsnavConfig
 
-__all__ = ["LOSS_SETTINGS", "SuiteRow", "run_suite", "format_table", "run_suite_cli", "SUITE_CAMERA"]
+__all__ = ["LOSS_SETTINGS", "SuiteRow", "run_one", "run_suite", "format_table", "format_metrics",
+           "generated_worlds", "run_suite_cli", "SUITE_CAMERA", "GENERATED_DEFAULT", "GENERATED_SEED0"]
 
 #: (label, loss, mean burst) — "none" has no channel.
 LOSS_SETTINGS: tuple[tuple[str, float, float], ...] = (
@@ -30,6 +31,9 @@ LOSS_SETTINGS: tuple[tuple[str, float, float], ...] = (
 QUICK_LOSS = (LOSS_SETTINGS[0], LOSS_SETTINGS[4])
 SUITE_CAMERA = (320, 240)
 MODES = ("paper", "robust")
+#: fresh generated worlds the suite adds (nobody tuned for them): kinds cycle clutter, maze, office
+GENERATED_DEFAULT = 20
+GENERATED_SEED0 = 1000
 
 
 @dataclass(frozen=True)
@@ -47,34 +51,71 @@ class SuiteRow:
     mean_abs_omega: float
     sim_time_s: float
     wall_time_s: float
+    seed: int = 0
+    generated: bool = False
+    # hil.metrics (None where they do not apply: no goal, unreachable goal)
+    goal_reachable: bool | None = None
+    shortest_path_m: float | None = None
+    path_length_m: float | None = None
+    time_to_goal_s: float | None = None
+    spl: float | None = None
+    stalled_s: float | None = None
+    max_stall_s: float | None = None
+    omega_reversals_per_min: float | None = None
 
 
-def _one(job: tuple) -> tuple[SuiteRow, Any]:
-    cfg, world_path, mode, (label, loss, burst), seed, seconds, keep = job
+def run_one(config: CpsnavConfig, world: Any, mode: str, loss: tuple[str, float, float], seed: int,
+            seconds: float | None = None, keep_trace: bool = False) -> tuple[SuiteRow, Any]:
+    """One suite run: ``world`` (path, name or World) in guidance ``mode`` with the command-link
+    ``loss`` setting (label, loss, mean burst) and ``seed``. Returns the row and, with
+    ``keep_trace``, (trace, summary, world) for plotting."""
     from hil.lockstep import Lockstep
+    from hil.world import World
 
-    c = cfg.with_guidance_mode(mode)
-    if loss > 0:
-        c = c.with_channels(command=ChannelSpec.for_target(loss, burst, seed=seed))
-    res = Lockstep(c, world_path, seed=seed, seconds=seconds, keep_trace=keep).run()
+    label, p_loss, burst = loss
+    c = config.with_guidance_mode(mode)
+    if p_loss > 0:
+        c = c.with_channels(command=ChannelSpec.for_target(p_loss, burst, seed=seed))
+    res = Lockstep(c, world, seed=seed, seconds=seconds, keep_trace=keep_trace).run()
     s = res.summary
     row = SuiteRow(s.world, mode, label, s.collided, s.collision_time_s, s.min_clearance_m, s.distance_m,
-                   s.reached_goal, s.end_reason, s.commands_lost, s.mean_abs_omega, s.sim_time_s, s.wall_time_s)
-    if keep:
+                   s.reached_goal, s.end_reason, s.commands_lost, s.mean_abs_omega, s.sim_time_s, s.wall_time_s,
+                   seed=seed, generated=isinstance(world, World) and s.world.startswith("gen_"),
+                   goal_reachable=s.goal_reachable, shortest_path_m=s.shortest_path_m, path_length_m=s.path_length_m,
+                   time_to_goal_s=s.time_to_goal_s, spl=s.spl, stalled_s=s.stalled_s, max_stall_s=s.max_stall_s,
+                   omega_reversals_per_min=s.omega_reversals_per_min)
+    if keep_trace:
         res.config = None  # not needed for plotting; keeps the pickle small
         res.loop_stats = {}
         return row, (res.trace, res.summary, res.world)
     return row, None
 
 
-def run_suite(config: CpsnavConfig, worlds: Sequence[str | Path], *, modes: Sequence[str] = MODES,
-              losses: Sequence[tuple[str, float, float]] = LOSS_SETTINGS, seed: int = 0,
+def _one(job: tuple) -> tuple[SuiteRow, Any]:
+    cfg, world, mode, loss, seed, seconds, keep = job
+    return run_one(cfg, world, mode, loss, seed, seconds, keep)
+
+
+def generated_worlds(n: int = GENERATED_DEFAULT, seed0: int = GENERATED_SEED0) -> list:
+    """``n`` fresh worlds from :mod:`hil.worldgen`, seeds ``seed0`` … ``seed0 + n - 1``, kinds
+    cycling clutter, maze, office."""
+    from hil.worldgen import KINDS, generate_world
+
+    return [generate_world(KINDS[k % len(KINDS)], seed0 + k) for k in range(n)]
+
+
+def run_suite(config: CpsnavConfig, worlds: Sequence[Any], *, modes: Sequence[str] = MODES,
+              losses: Sequence[tuple[str, float, float]] = LOSS_SETTINGS, seed: int = 0, seeds: int = 1,
               seconds: float | None = None, workers: int | None = None, keep_traces: bool = False,
               camera: tuple[int, int] | None = SUITE_CAMERA, progress: Any = None) -> list[tuple[SuiteRow, Any]]:
-    """Run the suite; returns (row, (trace, summary, world) or None) in job order."""
+    """Run the suite over ``worlds`` (paths, names or World objects) x modes x losses x seeds
+    ``seed`` … ``seed + seeds - 1``; returns (row, (trace, summary, world) or None) in job order."""
+    from hil.world import World
+
     if camera is not None:
         config = config.replace(camera=replace(config.camera, width=camera[0], height=camera[1]))
-    jobs = [(config, str(w), m, l, seed, seconds, keep_traces) for w in worlds for m in modes for l in losses]
+    jobs = [(config, w if isinstance(w, World) else str(w), m, l, sd, seconds, keep_traces)
+            for w in worlds for m in modes for l in losses for sd in range(seed, seed + seeds)]
     workers = workers or min(len(jobs), os.cpu_count() or 1)
     out: list = []
     if workers <= 1 or len(jobs) <= 1:
@@ -96,9 +137,14 @@ def run_suite(config: CpsnavConfig, worlds: Sequence[str | Path], *, modes: Sequ
 
 def format_table(rows: Sequence[SuiteRow], losses: Sequence[str]) -> str:
     """World rows × (mode, loss) columns: 'ok 0.32' (min clearance) or 'HIT 12.3s'."""
-    worlds = list(dict.fromkeys(r.world for r in rows))
+    multi = len({r.seed for r in rows}) > 1
+
+    def wname(r):
+        return f"{r.world}#{r.seed}" if multi else r.world
+
+    worlds = list(dict.fromkeys(wname(r) for r in rows))
     modes = list(dict.fromkeys(r.mode for r in rows))
-    cell = {(r.world, r.mode, r.loss): r for r in rows}
+    cell = {(wname(r), r.mode, r.loss): r for r in rows}
     cols = [(m, l) for m in modes for l in losses]
     w0 = max(8, max(len(w) for w in worlds))
     head = f"{'world':<{w0}} " + " ".join(f"{m[:6] + ' ' + l:>15}" for m, l in cols)
@@ -126,6 +172,65 @@ def format_table(rows: Sequence[SuiteRow], losses: Sequence[str]) -> str:
     return "\n".join(lines)
 
 
+def _agg(rs: Sequence[SuiteRow]) -> dict:
+    reach = [r for r in rs if r.goal_reachable]
+    spls = [r.spl for r in reach if r.spl is not None]
+    stalls = [r.max_stall_s for r in reach if r.max_stall_s is not None]
+    revs = [r.omega_reversals_per_min for r in rs if r.omega_reversals_per_min is not None]
+    return {
+        "runs": len(rs),
+        "reachable": len(reach),
+        "reached": sum(r.reached_goal for r in reach),
+        "unreachable": sum(r.goal_reachable is False for r in rs),
+        "no_goal": sum(r.goal_reachable is None for r in rs),
+        "collisions": sum(r.collided for r in rs),
+        "min_clearance_m": min((r.min_clearance_m for r in rs), default=math.inf),
+        "max_stall_s": max(stalls, default=None),
+        "stalled_s": sum(r.stalled_s or 0.0 for r in reach),
+        "reversals_per_min_mean": sum(revs) / len(revs) if revs else None,
+        "reversals_per_min_max": max(revs, default=None),
+        "mean_spl": sum(spls) / len(spls) if spls else None,
+    }
+
+
+def _f(v: Any, fmt: str, none: str = "-") -> str:
+    return none if v is None else (("inf" if v > 0 else "-inf") if isinstance(v, float) and math.isinf(v) else fmt % v)
+
+
+def format_metrics(rows: Sequence[SuiteRow]) -> str:
+    """Per (world, mode) over loss settings and seeds, then totals per mode (shipped and generated
+    worlds apart): goals reached of reachable, collisions, min clearance, max stall, ω reversals
+    per minute (mean / max), mean SPL. Unreachable goals are counted apart."""
+    keys = list(dict.fromkeys((r.world, r.mode) for r in rows))
+    w0 = max(8, max((len(w) for w, _ in keys), default=8))
+    head = (f"{'world':<{w0}} {'mode':>6} {'goals':>7} {'coll':>4} {'min clr':>8} {'max stall':>9} "
+            f"{'rev/min':>11} {'SPL':>5}")
+    lines = [head, "-" * len(head)]
+    for w, m in keys:
+        a = _agg([r for r in rows if r.world == w and r.mode == m])
+        goals = (f"{a['reached']}/{a['reachable']}" if a["reachable"] else
+                 ("unreach" if a["unreachable"] else "no goal"))
+        rev = f"{_f(a['reversals_per_min_mean'], '%.1f')}/{_f(a['reversals_per_min_max'], '%.0f')}"
+        lines.append(f"{w:<{w0}} {m:>6} {goals:>7} {a['collisions']:>4} {_f(a['min_clearance_m'], '%.3f'):>8} "
+                     f"{_f(a['max_stall_s'], '%.1f s'):>9} {rev:>11} {_f(a['mean_spl'], '%.2f'):>5}")
+    lines.append("")
+    for m in dict.fromkeys(r.mode for r in rows):
+        for label, sel in (("shipped", False), ("generated", True), ("all", None)):
+            rs = [r for r in rows if r.mode == m and (sel is None or r.generated == sel)]
+            if not rs or (sel is None and len({r.generated for r in rows if r.mode == m}) < 2):
+                continue
+            a = _agg(rs)
+            lines.append(
+                f"{m:>6} {label:>9}: {a['runs']} runs, goals {a['reached']}/{a['reachable']} reachable "
+                f"({a['unreachable']} unreachable, {a['no_goal']} without goal apart), {a['collisions']} collisions, "
+                f"min clearance {_f(a['min_clearance_m'], '%.3f')} m, max stall {_f(a['max_stall_s'], '%.1f')} s, "
+                f"reversals {_f(a['reversals_per_min_mean'], '%.1f')}/min (max {_f(a['reversals_per_min_max'], '%.1f')}), "
+                f"mean SPL {_f(a['mean_spl'], '%.3f')}")
+    lines.append("goals = reached/reachable runs; max stall = longest stretch without 0.1 m of shortest-path "
+                 "progress; rev/min = omega sign reversals per minute, mean/max; SPL over reachable runs")
+    return "\n".join(lines)
+
+
 def run_suite_cli(args: Any, config: CpsnavConfig) -> int:
     from cpsnav.cli import CliError
 
@@ -139,13 +244,23 @@ def run_suite_cli(args: Any, config: CpsnavConfig) -> int:
     modes = (args.mode,) if getattr(args, "mode", None) else MODES
     seed = config.sim.seed if args.seed is None else args.seed
     keep = args.plot is not None
+    n_gen = getattr(args, "generated", None)
+    if n_gen is None:   # --quick stays quick: generated worlds only when asked for
+        n_gen = 0 if getattr(args, "quick", False) else GENERATED_DEFAULT
+    seeds = getattr(args, "seeds", None) or 1
+    if not (0 <= n_gen <= 1000):
+        raise CliError(f"--generated: must be between 0 and 1000, got {n_gen}")
+    if not (1 <= seeds <= 100):
+        raise CliError(f"--seeds: must be between 1 and 100, got {seeds}")
+    gen_seed = getattr(args, "gen_seed", None)
+    worlds = list(worlds) + generated_worlds(n_gen, GENERATED_SEED0 if gen_seed is None else gen_seed)
 
     def progress(row, i, n):
         if not args.json:
             print(f"\r  {i}/{n} {row.world} {row.mode} {row.loss}".ljust(60), end="", file=sys.stderr, flush=True)
 
-    results = run_suite(config, worlds, modes=modes, losses=losses, seed=seed, seconds=args.seconds,
-                        keep_traces=keep, progress=progress)
+    results = run_suite(config, worlds, modes=modes, losses=losses, seed=seed, seeds=seeds,
+                        seconds=args.seconds, keep_traces=keep, progress=progress)
     if not args.json:
         print("\r".ljust(62) + "\r", end="", file=sys.stderr)
     rows = [r for r, _ in results]
@@ -155,6 +270,8 @@ def run_suite_cli(args: Any, config: CpsnavConfig) -> int:
         print(json.dumps([r.__dict__ for r in rows], sort_keys=True))
     else:
         print(format_table(rows, [l for l, _, _ in losses]))
+        print()
+        print(format_metrics(rows))
         if args.plot is not None:
             print(f"grid: {args.plot}")
     return 0

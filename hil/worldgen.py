@@ -248,7 +248,8 @@ def generate(kind: str, seed: int, options: GenOptions | None = None) -> dict:
             sp = goal_field(w, radius_m=o.radius_m).shortest_path_m(w.robot.x_m, w.robot.y_m)
         # about 3.3x the shortest path at the 0.3 m/s top speed, at least 60 s
         limit = o.time_limit_s or float(max(60.0, 10.0 * math.ceil(sp)))
-        m["description"] = (f"Generated: cpsnav worlds generate --kind {kind} --seed {seed} (attempt {attempt}). "
+        m["description"] = (f"Generated: cpsnav worlds generate --kind {kind} --seed {seed}{_cli_options(o)} "
+                            f"(attempt {attempt}). "
                             f"{what}. Goal reachable, shortest collision-free path about {sp:.1f} m for a "
                             f"{o.radius_m:.2f} m disc.")
         m["time_limit_s"] = _r(limit)
@@ -263,6 +264,18 @@ def generate_world(kind: str, seed: int, options: GenOptions | None = None):
 
     m = generate(kind, seed, options)
     return World.from_mapping(m, name=m["name"], source=f"<generated {kind} seed {seed}>")
+
+
+def _cli_options(o: GenOptions) -> str:
+    """The non-default options as ``cpsnav worlds generate`` flags (for the description)."""
+    d = GenOptions()
+    out = []
+    for key, flag in (("width_m", "--width"), ("height_m", "--height"), ("density", "--density"),
+                      ("cell_m", "--cell"), ("radius_m", "--radius"), ("time_limit_s", "--time-limit")):
+        v = getattr(o, key)
+        if v != getattr(d, key):
+            out.append(f" {flag} {v:g}")
+    return "".join(out)
 
 
 def to_yaml(m: dict) -> str:

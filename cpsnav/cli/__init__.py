@@ -24,6 +24,7 @@ COMMAND_MODULES = [
     "frames", "record",                            # depth sources
     "run", "sim", "replay",                        # closed loop
     "ros",                                         # ROS 1 nodes (needs Debian's ROS 1)
+    "worlds",                                      # world generator, reachability
 ]
 
 

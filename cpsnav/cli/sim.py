@@ -63,6 +63,12 @@ def register(sub) -> None:
     p.add_argument("--suite", type=Path, default=None, metavar="DIR",
                    help="run every world in DIR x guidance modes x loss settings")
     p.add_argument("--quick", action="store_true", help="with --suite: fewer loss settings, shorter runs")
+    p.add_argument("--generated", type=int, default=None, metavar="N",
+                   help="with --suite: also run N fresh generated worlds (default 20, with --quick 0)")
+    p.add_argument("--gen-seed", type=int, default=None, metavar="S",
+                   help="with --suite: seed of the first generated world (default 1000)")
+    p.add_argument("--seeds", type=int, default=None, metavar="N",
+                   help="with --suite: run seeds SEED .. SEED+N-1 (default 1)")
     p.set_defaults(func=run)
 
 

@@ -1,0 +1,178 @@
+"""Navigation metrics of one run, as pure functions over its tick trace.
+
+Inputs are per-tick arrays of the robot's TRUE pose and the commanded turn rate, and the world's
+:class:`hil.reach.GoalField` (shortest collision-free paths on the true geometry inflated by the
+robot radius). Definitions:
+
+- ``path_length_m``: the length of the true path, Σ |p_k − p_(k−1)| over the ticks of the run
+  (a run that reaches the goal ends there).
+- ``time_to_goal_s``: the time the robot centre entered the goal disc; None if it never did.
+- ``shortest_path_m``: the shortest collision-free path from the start to the goal disc; +inf
+  (and ``goal_reachable`` False) if there is none. Runs with an unreachable goal are counted apart:
+  their ``spl``, ``stalled_s`` and ``max_stall_s`` are None.
+- ``spl`` (success weighted by path length, Anderson et al. 2018): S · L* / max(L, L*) with S = 1
+  if the goal was reached without a collision, L* = ``shortest_path_m``, L = ``path_length_m``.
+- **Progress and stalls.** D(t) is the shortest-path distance from the robot's true position to
+  the goal disc. A *progress event* happens at the first tick where D falls at least
+  ``progress_m`` (0.10 m) below its value at the previous progress event (the run start is the
+  first event). So moving back and forth, turning in place, or wandering away and back is not
+  progress; only getting closer to the goal along a collision-free path than before is. The time
+  between two consecutive events (and from the last event to the end of the run) is a
+  *no-progress stretch*. ``stalled_s`` is the total duration of the stretches longer than
+  ``window_s`` (2 s: slower than 0.05 m/s of progress), ``max_stall_s`` the longest stretch.
+  Only while a reachable goal remains: None without a goal or with an unreachable one.
+- ``omega_reversals``: sign changes of the commanded turn rate ω, ignoring |ω| ≤ ``deadband``
+  (0.05 rad/s) and missing ticks (NaN): the sign of each command outside the dead band is
+  compared with the previous such command. ``omega_reversals_per_min`` divides by the run time.
+- ``min_clearance_m``: the smallest clearance between the robot disc and any obstacle surface
+  (world clearance at the centre minus the radius); +inf in a world without obstacles.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import asdict, dataclass
+from typing import Any, Sequence
+
+import numpy as np
+
+__all__ = ["NavMetrics", "nav_metrics", "world_goal_field", "path_length", "omega_reversals", "no_progress_stretches",
+           "spl", "PROGRESS_M", "STALL_WINDOW_S", "OMEGA_DEADBAND_RADPS"]
+
+PROGRESS_M = 0.10
+STALL_WINDOW_S = 2.0
+OMEGA_DEADBAND_RADPS = 0.05
+
+
+@dataclass(frozen=True)
+class NavMetrics:
+    """The metrics of one run (see the module docstring for the definitions)."""
+
+    goal_reachable: bool | None
+    shortest_path_m: float | None
+    path_length_m: float
+    time_to_goal_s: float | None
+    spl: float | None
+    stalled_s: float | None
+    max_stall_s: float | None
+    omega_reversals: int
+    omega_reversals_per_min: float
+    min_clearance_m: float
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def path_length(x: Sequence[float], y: Sequence[float]) -> float:
+    """Length [m] of the polyline through the points."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if x.size < 2:
+        return 0.0
+    return float(np.hypot(np.diff(x), np.diff(y)).sum())
+
+
+def omega_reversals(omega: Sequence[float], deadband: float = OMEGA_DEADBAND_RADPS) -> int:
+    """Number of sign changes of ω outside the dead band |ω| <= ``deadband`` (NaN ignored)."""
+    w = np.asarray(omega, dtype=float)
+    w = w[np.isfinite(w)]
+    s = np.sign(w[np.abs(w) > deadband])
+    if s.size < 2:
+        return 0
+    return int(np.count_nonzero(s[1:] != s[:-1]))
+
+
+def no_progress_stretches(t: Sequence[float], d: Sequence[float],
+                          progress_m: float = PROGRESS_M) -> list[tuple[float, float]]:
+    """(start, end) times of the no-progress stretches of a distance-to-goal series ``d``
+    sampled at times ``t`` (see the module docstring). Non-finite distances are never progress."""
+    t = np.asarray(t, dtype=float)
+    d = np.asarray(d, dtype=float)
+    if t.size == 0:
+        return []
+    out = []
+    t_ev = float(t[0])
+    anchor = float(d[0]) if math.isfinite(d[0]) else math.inf
+    for k in range(1, t.size):
+        dk = float(d[k])
+        if not math.isfinite(dk):
+            continue
+        if not math.isfinite(anchor):     # the first finite distance is the reference
+            anchor = dk
+            continue
+        if dk <= anchor - progress_m:
+            out.append((t_ev, float(t[k])))
+            t_ev, anchor = float(t[k]), dk
+    if float(t[-1]) > t_ev or not out:
+        out.append((t_ev, float(t[-1])))
+    return out
+
+
+def spl(success: bool, shortest_m: float, path_m: float) -> float:
+    """Success weighted by (normalised inverse) path length: S · L* / max(L, L*)."""
+    if not success:
+        return 0.0
+    if not (math.isfinite(shortest_m) and shortest_m >= 0):
+        raise ValueError("spl needs a finite shortest path")
+    den = max(path_m, shortest_m)
+    return 1.0 if den <= 0.0 else float(shortest_m / den)
+
+
+def nav_metrics(t: Sequence[float], x: Sequence[float], y: Sequence[float], omega_cmd: Sequence[float],
+                *, field: Any = None, start: tuple[float, float] | None = None, reached_goal: bool = False,
+                goal_time_s: float | None = None, collided: bool = False,
+                clearance: Sequence[float] | None = None, progress_m: float = PROGRESS_M,
+                window_s: float = STALL_WINDOW_S, deadband: float = OMEGA_DEADBAND_RADPS) -> NavMetrics:
+    """All metrics of one run. ``t, x, y, omega_cmd``: per-tick time [s], true position [m] and
+    commanded ω [rad/s]; ``field``: the world's :class:`hil.reach.GoalField` (None: no goal);
+    ``start``: where the shortest path starts (default: the first trace point);
+    ``clearance``: per-tick disc clearance [m] (default: not given, min_clearance_m = +inf)."""
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    L = path_length(x, y)
+    dur = float(t[-1] - t[0]) if t.size >= 2 else 0.0
+    nrev = omega_reversals(omega_cmd, deadband)
+    rev_pm = nrev / (dur / 60.0) if dur > 0 else 0.0
+    min_c = math.inf
+    if clearance is not None and len(clearance):
+        c = np.asarray(clearance, dtype=float)
+        c = c[~np.isnan(c)]
+        if c.size:
+            min_c = float(c.min())
+    reachable = shortest = s = stalled = max_stall = None
+    if field is not None:
+        if start is None:
+            start = (float(x[0]), float(y[0])) if x.size else None
+        shortest = field.shortest_path_m(*start) if start is not None else math.inf
+        reachable = bool(math.isfinite(shortest))
+        if reachable:
+            s = spl(bool(reached_goal) and not collided, shortest, L)
+            if t.size:
+                d = field.distances_along(x, y)
+                st = no_progress_stretches(t, d, progress_m)
+                lens = [b - a for a, b in st]
+                max_stall = float(max(lens))
+                stalled = float(sum(v for v in lens if v > window_s))
+            else:
+                max_stall = stalled = 0.0
+    return NavMetrics(goal_reachable=reachable, shortest_path_m=None if shortest is None else _r(shortest),
+                      path_length_m=_r(L), time_to_goal_s=_r(goal_time_s) if reached_goal else None,
+                      spl=_r(s), stalled_s=_r(stalled), max_stall_s=_r(max_stall), omega_reversals=nrev,
+                      omega_reversals_per_min=_r(rev_pm), min_clearance_m=_r(min_c))
+
+
+@functools.lru_cache(maxsize=16)
+def world_goal_field(world: Any, radius_m: float):
+    """:func:`hil.reach.goal_field` of a world, cached per (world, radius) in this process (the
+    suite runs each world in several settings); None if the world has no goal."""
+    from hil.reach import goal_field
+
+    return goal_field(world, radius_m=radius_m)
+
+
+def _r(v: float | None, nd: int = 4) -> float | None:
+    if v is None or not math.isfinite(v):
+        return v
+    return round(float(v), nd)
