@@ -13,10 +13,12 @@ ticks - any monotonic unit, as long as the delay is given in the same unit):
   tick_s)`` builds it from a number of loop ticks).
 - :class:`GilbertElliott`: two-state Markov burst loss, one chain step per packet; p = P(G→B),
   r = P(B→G), loss probability ``loss_good`` in Good and ``loss_bad`` in Bad; the chain starts in
-  its stationary state; randomness from a seeded ``numpy.random.Generator``. ``deliver()`` decides
-  one packet (advancing the chain); an optional ``delay`` is added to delivered packets. With
-  loss 0/1: mean loss p/(p+r), mean burst 1/r packets. ``GilbertElliott.for_target(loss,
-  mean_burst)`` solves for p and r.
+  its stationary state; randomness from a seeded ``numpy.random.Generator`` (or any generator
+  with a ``random()`` method, e.g. ``random.Random``). ``deliver()`` decides one packet
+  (advancing the chain); an optional ``delay`` is added to delivered packets. With loss 0/1:
+  mean loss p/(p+r), mean burst 1/r packets. ``GilbertElliott.for_target(loss, mean_burst)``
+  solves for p and r. This is the one Gilbert–Elliott model of the project: the emulator's
+  per-frame link faults (:mod:`hil.faults`) use it too.
 
 What the receiver does on a missing packet (hold the last command, or zero it) is the loop's
 choice, not the channel's.
@@ -25,13 +27,17 @@ choice, not the channel's.
 from __future__ import annotations
 
 from collections import deque
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
 __all__ = ["Channel", "Ideal", "FixedDelay", "GilbertElliott"]
 
 _EPS = 1e-9
+
+
+class _Uniform(Protocol):
+    def random(self) -> float: ...  # uniform in [0, 1)
 
 
 class Channel:
@@ -110,7 +116,7 @@ class GilbertElliott(Channel):
     """Gilbert–Elliott burst loss with per-state loss probabilities and an optional fixed delay."""
 
     def __init__(self, p: float, r: float, loss_good: float = 0.0, loss_bad: float = 1.0,
-                 seed: int | np.random.Generator | None = 0, delay: float = 0.0) -> None:
+                 seed: int | np.random.Generator | _Uniform | None = 0, delay: float = 0.0) -> None:
         for name, v in (("p", p), ("r", r), ("loss_good", loss_good), ("loss_bad", loss_bad)):
             if not 0.0 <= v <= 1.0:
                 raise ValueError(f"GilbertElliott: {name} must be in [0, 1], got {v!r}")
@@ -123,7 +129,8 @@ class GilbertElliott(Channel):
         self.loss_good, self.loss_bad = float(loss_good), float(loss_bad)
         self.delay = float(delay)
         self._seed = seed
-        self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        # a generator is used as given (numpy's, or random.Random); anything else seeds numpy's
+        self.rng: _Uniform = seed if hasattr(seed, "random") else np.random.default_rng(seed)
         self.bad = bool(self.rng.random() < self.stationary_bad)  # stationary start
         self.bursts = 0        # number of loss runs seen
         self._in_burst = False
@@ -154,7 +161,8 @@ class GilbertElliott(Channel):
 
     def deliver(self) -> bool:
         """Advance the chain one packet and decide whether that packet gets through."""
-        u_state, u_loss = self.rng.random(2)
+        u_state = self.rng.random()  # two draws, the same stream as numpy's ``random(2)``
+        u_loss = self.rng.random()
         if self.bad:
             if u_state < self.r:
                 self.bad = False

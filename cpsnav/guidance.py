@@ -38,7 +38,7 @@ from typing import Iterable
 import numpy as np
 
 from cpsnav.depth import DepthFrame, Intrinsics
-from cpsnav.errors import ConfigError
+from cpsnav.errors import ConfigError, FrameError
 from cpsnav.fuzzy import fuzzy_speed
 from cpsnav.params import GuidanceParams
 
@@ -117,7 +117,7 @@ class GroundModel:
     def __init__(self, depth_m: np.ndarray, n_frames: int = 1):
         d = np.asarray(depth_m, dtype=np.float32)
         if d.ndim != 2 or d.size == 0:
-            raise ConfigError(f"ground model: expected a 2-D depth map, got shape {d.shape}")
+            raise FrameError(f"ground model: expected a 2-D depth map, got shape {d.shape}")
         d = d.copy()
         d[~(d > 0) | ~np.isfinite(d)] = np.nan
         self.depth_m = d
@@ -133,12 +133,12 @@ class GroundModel:
         for f in frames:
             d = f.depth_m if isinstance(f, DepthFrame) else np.asarray(f, dtype=np.float32)
             if stack and d.shape != stack[0].shape:
-                raise ConfigError(f"ground model: frame {len(stack)} is {d.shape}, the first was {stack[0].shape}")
+                raise FrameError(f"ground model: frame {len(stack)} is {d.shape}, the first was {stack[0].shape}")
             d = d.astype(np.float32, copy=True)
             d[~(d > 0) | ~np.isfinite(d)] = np.nan
             stack.append(d)
         if not stack:
-            raise ConfigError("ground model: no frames")
+            raise FrameError("ground model: no frames")
         a = np.stack(stack)
         valid = np.isfinite(a)
         nvalid = valid.sum(axis=0)
@@ -166,6 +166,8 @@ class GroundModel:
                 if "format" not in z or str(z["format"]) != _GROUND_FORMAT or "depth_m" not in z:
                     raise ConfigError(f"{p}: not a cpsnav ground model (expected {_GROUND_FORMAT})")
                 return cls(z["depth_m"], int(z["n_frames"]))
+        except FrameError as exc:  # a stored map that is no 2-D image: a bad file, not a bad frame
+            raise ConfigError(f"{p}: not a cpsnav ground model ({exc})") from None
         except (OSError, ValueError, EOFError) as exc:
             if isinstance(exc, FileNotFoundError):
                 raise ConfigError(f"{p}: ground model not found") from exc
@@ -312,7 +314,7 @@ class Guidance:
         p = self.params
         depth = frame.depth_m
         if depth.ndim != 2:
-            raise ConfigError(f"guidance: expected a 2-D depth image, got shape {depth.shape}")
+            raise FrameError(f"guidance: expected a 2-D depth image, got shape {depth.shape}")
         if depth.dtype != np.float32:
             depth = depth.astype(np.float32)
         self._prepare(depth.shape)

@@ -44,7 +44,7 @@ from p2os.parser import FrameParser
 from p2os.tables import CONFIG_FIELDS, FLAG_BITS, PacketType, cmd
 
 __all__ = [
-    "ArcosEmulator", "Truth", "ClientState", "World", "SONAR_LAYOUT", "SONAR_MAX_RANGE_MM",
+    "ArcosEmulator", "Truth", "ClientState", "Collider", "SONAR_LAYOUT", "SONAR_MAX_RANGE_MM",
     "DEFAULT_CONFIG", "check_robot_name", "NAME_MAX",
 ]
 
@@ -113,9 +113,9 @@ class ClientState(str, Enum):
     OPEN = "open"
 
 
-class World(Protocol):
-    """What the emulator needs from a world: disc collision (``clearance`` is optional and makes
-    sonar ray casting fast)."""
+class Collider(Protocol):
+    """What the emulator needs from a world (e.g. a :class:`hil.world.World`): disc collision
+    (``clearance`` is optional and makes sonar ray casting fast)."""
 
     def collides(self, x: float, y: float, radius: float) -> bool: ...
 
@@ -185,7 +185,7 @@ class ArcosEmulator:
 
     def __init__(self, model: str | RobotModel = "p3dx-sh", *, name: str = "EMU_P3DX",
                  sip_ms: int | None = None, watchdog_ms: int | None = None, seed: int = 0,
-                 world: Any = None, tick_ms: int = 10, battery_v: float = 12.5,
+                 world: Collider | None = None, tick_ms: int = 10, battery_v: float = 12.5,
                  sonar_noise_mm: float = 0.0, config_overrides: Mapping[str, int | str] | None = None,
                  interbyte_timeout_s: float | None = 0.5) -> None:
         self.model: RobotModel = load_model(model) if isinstance(model, str) else model

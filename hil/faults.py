@@ -3,7 +3,8 @@
 A :class:`FaultModel` applies, to one direction of a link:
 
 - per-*frame* burst loss, Gilbert–Elliott (p = P(G->B), r = P(B->G), a frame is lost with
-  probability 1 - k in Good and 1 - h in Bad; ``netem loss gemodel p r 1-h 1-k``);
+  probability 1 - k in Good and 1 - h in Bad; ``netem loss gemodel p r 1-h 1-k``), drawn by
+  :class:`cpsnav.channel.GilbertElliott` (stationary start, one chain step per frame);
 - per-*byte* faults: drop (``p_drop``), duplicate (``p_dup``), garbage bursts of 1-40 random
   bytes inserted before a byte (``p_garbage``), i.i.d. bit flips (``ber``);
 - fragmentation: :meth:`FaultModel.chunk` gives read sizes 1..``max_chunk``;
@@ -22,7 +23,9 @@ import random
 from dataclasses import dataclass, fields
 from typing import Iterable, Mapping
 
-__all__ = ["FaultConfig", "FaultModel", "GilbertElliott", "parse_fault_params"]
+from cpsnav.channel import GilbertElliott
+
+__all__ = ["FaultConfig", "FaultModel", "parse_fault_params"]
 
 
 @dataclass(frozen=True)
@@ -105,25 +108,6 @@ class _Gaps:
         return out
 
 
-class GilbertElliott:
-    """Two-state burst-loss channel; :meth:`lost` is called once per frame."""
-
-    def __init__(self, p: float, r: float, h: float, k: float, rng: random.Random) -> None:
-        self.p, self.r, self.h, self.k = p, r, h, k
-        self.rng = rng
-        self.bad = False
-
-    def lost(self) -> bool:
-        keep = self.h if self.bad else self.k
-        lost = self.rng.random() >= keep
-        if self.bad:
-            if self.rng.random() < self.r:
-                self.bad = False
-        elif self.rng.random() < self.p:
-            self.bad = True
-        return lost
-
-
 class FaultModel:
     """Faults for one direction of a link. ``stream`` names the direction so two directions with
     the same seed draw independent faults."""
@@ -135,7 +119,11 @@ class FaultModel:
         def rng(tag: str) -> random.Random:
             return random.Random(f"cpsnav-faults:{seed}:{stream}:{tag}")
 
-        self._ge = GilbertElliott(c.ge_p, c.ge_r, c.ge_h, c.ge_k, rng("ge")) if (c.ge_p > 0 or c.ge_k < 1) else None
+        self._ge: GilbertElliott | None = None
+        if c.ge_p > 0 or c.ge_k < 1:
+            # with p = 0 the chain never leaves Good, whatever r is (r = 0 would leave π_B undefined)
+            self._ge = GilbertElliott(c.ge_p, c.ge_r if c.ge_p > 0 else 1.0, loss_good=1.0 - c.ge_k,
+                                      loss_bad=1.0 - c.ge_h, seed=rng("ge"))
         self._drop = _Gaps(c.p_drop, rng("drop"))
         self._dup = _Gaps(c.p_dup, rng("dup"))
         self._garbage = _Gaps(c.p_garbage, rng("garbage"))
@@ -149,7 +137,7 @@ class FaultModel:
         """Apply burst loss per frame, then the byte faults to what survives."""
         kept = []
         for f in frames:
-            if self._ge is not None and self._ge.lost():
+            if self._ge is not None and not self._ge.deliver():
                 self.stats["frames_lost"] += 1
                 continue
             kept.append(f)

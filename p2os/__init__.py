@@ -6,8 +6,8 @@ then the sans-I/O connection core and the threaded wrapper.
 """
 
 from p2os.errors import (
-    ConnectionLost, ConnectTimeout, DecodeError, EncodeError, EStopActive, MotorsNotEnabled,
-    P2OSError, PortError, ProtocolError, UnknownRobot,
+    ConnectError, ConnectionLostError, ConnectTimeout, DecodeError, EncodeError, EStopActive,
+    MotorsNotEnabled, P2OSError, PortError, ProtocolError, UnknownRobot,
 )
 from p2os.models import RobotModel, load_model
 from p2os.parser import FrameParser
@@ -16,8 +16,8 @@ from p2os.connection import Connection, ConnectionConfig, State
 from p2os.robot import Robot, connect
 
 __all__ = [
-    "P2OSError", "ProtocolError", "DecodeError", "EncodeError", "ConnectTimeout", "ConnectionLost",
-    "MotorsNotEnabled", "EStopActive", "UnknownRobot", "PortError",
+    "P2OSError", "ProtocolError", "DecodeError", "EncodeError", "ConnectError", "ConnectTimeout",
+    "ConnectionLostError", "MotorsNotEnabled", "EStopActive", "UnknownRobot", "PortError",
     "RobotModel", "load_model", "FrameParser",
     "Odometry", "Connection", "ConnectionConfig", "State", "Robot", "connect",
 ]

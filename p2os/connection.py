@@ -37,7 +37,7 @@ from enum import Enum
 from typing import Any
 
 from p2os.codec import SyncInfo, decode_config, decode_sip, decode_sync2, encode_command
-from p2os.errors import ConnectionLost as ConnectionLostError
+from p2os.errors import ConnectionLostError
 from p2os.errors import DecodeError, EStopActive, MotorsNotEnabled, P2OSError, UnknownRobot
 from p2os.models import RobotModel, load_model
 from p2os.odometry import Odometry, OdometryTracker, PlausibilityGates

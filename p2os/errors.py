@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 __all__ = [
-    "P2OSError", "ProtocolError", "DecodeError", "EncodeError", "ConnectionError_", "ConnectTimeout",
-    "ConnectionLost", "MotorsNotEnabled", "EStopActive", "UnknownRobot", "PortError",
+    "P2OSError", "ProtocolError", "DecodeError", "EncodeError", "ConnectError", "ConnectTimeout",
+    "ConnectionLostError", "MotorsNotEnabled", "EStopActive", "UnknownRobot", "PortError",
 ]
 
 
@@ -24,24 +24,27 @@ class EncodeError(ProtocolError, ValueError):
     """A command or argument cannot be encoded (e.g. -32768, a string over 199 bytes)."""
 
 
-class ConnectionError_(P2OSError):
+class ConnectError(P2OSError):
     """Connecting to the robot failed."""
 
 
-class ConnectTimeout(ConnectionError_):
-    """The robot did not answer the handshake within the timeout."""
+class ConnectTimeout(ConnectError, TimeoutError):
+    """The robot did not answer the handshake within the timeout (also a builtin TimeoutError)."""
 
 
-class UnknownRobot(ConnectionError_):
+class UnknownRobot(ConnectError):
     """The SYNC2 subtype names no known robot model."""
 
 
-class PortError(ConnectionError_):
+class PortError(ConnectError):
     """The serial port / URL could not be opened (no such device, permission, refused)."""
 
 
-class ConnectionLost(P2OSError):
-    """No SIP arrived within the lost-link timeout."""
+class ConnectionLostError(P2OSError):
+    """An operation needs the link, but it is lost (no SIP within the lost-link timeout).
+
+    Not to be confused with :class:`p2os.connection.ConnectionLost`, the *event* the connection
+    core emits when the link goes down."""
 
 
 class MotorsNotEnabled(P2OSError):

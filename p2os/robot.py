@@ -26,7 +26,7 @@ from typing import Callable
 import serial
 
 from p2os.connection import BaudChange, ConnectFailed, Connection, ConnectionConfig, Event, State
-from p2os.errors import ConnectionLost as ConnectionLostError
+from p2os.errors import ConnectionLostError
 from p2os.errors import ConnectTimeout, EStopActive, MotorsNotEnabled, P2OSError, PortError
 from p2os.models import RobotModel
 from p2os.odometry import Odometry

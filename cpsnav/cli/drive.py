@@ -64,7 +64,7 @@ def run(args) -> int:
             nxt += period
             robot.wait_for(lambda r: not r.connected, max(0.0, min(nxt, t_end) - time.monotonic()))
             if not robot.connected:
-                raise p2os.ConnectionLost("link lost while driving")
+                raise p2os.ConnectionLostError("link lost while driving")
         robot.stop()
         # let the robot come to rest so the printed pose is final
         robot.wait_for(lambda r: r.odometry is not None and r.odometry.stamp_s > now + 0.05

@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 from cpsnav.depth import DepthFrame, Intrinsics
-from cpsnav.errors import SourceError, SourceUnavailable
+from cpsnav.errors import SourceError, SourceTimeout, SourceUnavailable
 from cpsnav.sources._common import BaseSource, missing_library, parse_source_url
 
 __all__ = ["Freenect2Source", "open_url", "depth_mm_to_m", "WIDTH", "HEIGHT", "PIPELINES"]
@@ -96,7 +96,7 @@ class Freenect2Source(BaseSource):
         except Exception as exc:
             raise SourceError(f"{self.label}: no frame ({_msg(exc)})") from None
         if not frames:
-            raise SourceError(f"{self.label}: no depth frame within {self.timeout_ms} ms")
+            raise SourceTimeout(f"{self.label}: no depth frame within {self.timeout_ms} ms")
         try:
             f = frames["depth"]
             mm = np.array(f.asarray(np.float32), dtype=np.float32, copy=True).reshape(HEIGHT, WIDTH)

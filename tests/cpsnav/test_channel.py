@@ -71,3 +71,26 @@ def test_ideal_and_lossy_delay():
     assert ge.receive(1.05) == [] and ge.receive(1.1) == ["x"]
     with pytest.raises(ValueError):
         GilbertElliott(1.5, 0.2)
+
+
+def test_gilbert_elliott_stream_is_pinned():
+    """The per-packet outcomes for a seed are part of the contract (runs stay reproducible across
+    releases): these are the outcomes of the original implementation."""
+    cases = [((0.1, 0.2), {"seed": 3},
+              "000111111111111000000001111111111111111111110000111111111000000000110001111111111110000000111111"),
+             ((0.05, 0.3), {"loss_good": 0.1, "loss_bad": 0.8, "seed": 12345},
+              "111111111011101111111110111111111111111110110111011111010111101111111011100011111111111001111111")]
+    for args, kw, want in cases:
+        ch = GilbertElliott(*args, **kw)
+        assert "".join("1" if ch.deliver() else "0" for _ in range(len(want))) == want
+
+
+def test_gilbert_elliott_takes_any_uniform_generator():
+    import random
+
+    a = GilbertElliott(0.1, 0.3, loss_good=0.05, seed=random.Random("x"))
+    b = GilbertElliott(0.1, 0.3, loss_good=0.05, seed=random.Random("x"))
+    c = GilbertElliott(0.1, 0.3, loss_good=0.05, seed=random.Random("y"))
+    sa, sb, sc = ([ch.deliver() for _ in range(2000)] for ch in (a, b, c))
+    assert sa == sb and sa != sc
+    assert 1 - sum(sa) / len(sa) == pytest.approx(a.mean_loss, abs=0.05)

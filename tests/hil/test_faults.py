@@ -119,3 +119,23 @@ def test_rescan_parser_recovers_every_intact_sip_under_garbage():
     assert len(intact) > 1500
     got = set(FrameParser(None).feed(garbled))
     assert intact <= got                           # garbage never hides an intact frame
+
+
+def test_frame_loss_is_the_shared_gilbert_elliott_model():
+    """hil's per-frame loss is cpsnav.channel.GilbertElliott (loss = 1 - survival), drawn from
+    the model's own seeded stream."""
+    from cpsnav.channel import GilbertElliott
+
+    p, r, h, k = 0.05, 0.3, 0.2, 0.95
+    fm = FaultModel(FaultConfig(ge_p=p, ge_r=r, ge_h=h, ge_k=k), seed=4, stream="tx")
+    ge = GilbertElliott(p, r, loss_good=1 - k, loss_bad=1 - h, seed=random.Random("cpsnav-faults:4:tx:ge"))
+    got = [bool(fm.frames([b"x"])) for _ in range(3000)]
+    assert got == [ge.deliver() for _ in range(3000)]
+    assert fm.stats["frames_lost"] == got.count(False)
+
+
+def test_iid_frame_loss_without_bursts():
+    """p = 0 (never Bad) with k < 1: i.i.d. loss; r does not matter, even r = 0."""
+    fm = FaultModel(FaultConfig(ge_p=0.0, ge_r=0.0, ge_k=0.9), seed=2)
+    lost = sum(not fm.frames([b"x"]) for _ in range(20_000))
+    assert lost / 20_000 == pytest.approx(0.1, abs=0.01)

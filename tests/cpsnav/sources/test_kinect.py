@@ -274,3 +274,16 @@ def test_freenect2_errors(monkeypatch):
     with pytest.raises(SourceUnavailable, match="pylibfreenect2") as ei:
         open_source("freenect2://")
     assert "\n" not in str(ei.value)
+
+
+def test_freenect2_no_frame_in_time_is_a_timeout_error(monkeypatch):
+    from cpsnav.depth import open_source
+    from cpsnav.errors import SourceTimeout
+
+    m = _fake_pylibfreenect2()
+    m.SyncMultiFrameListener.waitForNewFrame = lambda self, ms=None: {}  # nothing within timeout_ms
+    monkeypatch.setitem(sys.modules, "pylibfreenect2", m)
+    with open_source("freenect2://?timeout_ms=50") as src:
+        with pytest.raises(TimeoutError, match="within 50 ms") as ei:
+            src.read()
+    assert isinstance(ei.value, SourceTimeout)
