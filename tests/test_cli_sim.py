@@ -51,7 +51,11 @@ def test_sim_plot_writes_png(tmp_path, capsys, cfg):
     (["sim", "/nonexistent/w.yaml"], "not found"),
 ])
 def test_sim_bad_input_is_one_line_exit_2(capsys, argv, msg):
-    assert main(argv) == 2
+    try:
+        rc = main(argv)
+    except SystemExit as exc:  # rejected by an argparse type (--seconds): same exit code, one line
+        rc = exc.code
+    assert rc == 2
     err = capsys.readouterr().err
     assert msg in err and err.count("\n") == 1
 

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import math
+
+from cpsnav.cli._args import finite, positive
 
 __all__ = ["add_port_args", "prepare_url", "positive", "finite"]
 
@@ -24,26 +25,6 @@ def prepare_url(url: str) -> str:
     if url.startswith("emu://"):
         import hil  # noqa: F401  - registers emu:// with pyserial
     return url
-
-
-def positive(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
-    return v
-
-
-def finite(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
-    return v
 
 
 def load_robot_model(name: str | None):

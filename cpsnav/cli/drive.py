@@ -7,6 +7,7 @@ import json
 import time
 
 from cpsnav.cli import CliError
+from cpsnav.cli._args import seconds
 from cpsnav.cli._robotport import add_port_args, finite, load_robot_model, positive, prepare_url
 
 
@@ -40,7 +41,7 @@ def register(sub) -> None:
     add_port_args(p)
     p.add_argument("--v", type=finite, required=True, metavar="MPS", help="translational velocity, m/s")
     p.add_argument("--w", type=finite, required=True, metavar="RADPS", help="rotational velocity, rad/s (+ = CCW)")
-    p.add_argument("--seconds", type=positive, required=True, metavar="S", help="how long to drive")
+    p.add_argument("--seconds", type=seconds, required=True, metavar="S", help="how long to drive")
     p.add_argument("--rate", type=_rate, default=10.0, metavar="HZ",
                    help=f"command (lease renewal) rate, {RATE_HZ[0]:g}..{RATE_HZ[1]:g} Hz (default 10)")
     p.set_defaults(func=run)

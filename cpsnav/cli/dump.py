@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import sys
 
-from cpsnav.cli._robotport import add_port_args, load_robot_model, positive, prepare_url
+from cpsnav.cli._args import seconds
+from cpsnav.cli._robotport import add_port_args, load_robot_model, prepare_url
 
 
 def register(sub) -> None:
     p = sub.add_parser("dump", help="print every packet both ways, decoded, one line each")
     add_port_args(p)
-    p.add_argument("--seconds", type=positive, default=5.0, metavar="S", help="how long to listen (default 5)")
+    p.add_argument("--seconds", type=seconds, default=5.0, metavar="S", help="how long to listen (default 5)")
     p.set_defaults(func=run)
 
 

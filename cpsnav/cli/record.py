@@ -7,6 +7,8 @@ import sys
 import time
 from pathlib import Path
 
+from cpsnav.cli._args import seconds
+
 __all__ = ["register", "run"]
 
 
@@ -19,7 +21,7 @@ def register(sub) -> None:
     p.add_argument("--depth", required=True, metavar="URL", help="depth source URL")
     p.add_argument("--out", required=True, type=Path, metavar="PATH", help="output bag")
     stop = p.add_mutually_exclusive_group()
-    stop.add_argument("--seconds", type=float, default=None, metavar="S", help="stop after S seconds")
+    stop.add_argument("--seconds", type=seconds, default=None, metavar="S", help="stop after S seconds")
     stop.add_argument("--frames", type=int, default=None, metavar="N", help="stop after N frames")
     p.add_argument("--format", choices=("ros1", "mcap", "sqlite3"), default=None,
                    help="bag format (default: from the --out suffix, else mcap)")
@@ -53,47 +55,83 @@ class _Stop:
             signal.signal(sig, old)
 
 
+class _Progress:
+    """``recording PATH: N frames, T s`` on stderr: refreshed in place on a terminal (else one
+    line every ``every_s``), and brought up to date before the closing line, so the last count
+    shown is the number of frames written."""
+
+    def __init__(self, stream, every_s: float = 0.5, clock=time.monotonic) -> None:
+        self.stream, self.every_s, self.clock = stream, every_s, clock
+        self.tty = stream.isatty()
+        self.path: Path | str = ""
+        self.t0 = clock()
+        self._last_t = -float("inf")
+        self._n = 0              # frames written so far
+        self._shown = 0          # the count the visible progress line gives
+        self._open = False       # a tty line without its newline yet
+
+    def elapsed(self) -> float:
+        return self.clock() - self.t0
+
+    def _show(self, n: int) -> None:
+        line = f"recording {self.path}: {n} frames, {self.elapsed():.1f} s"
+        if self.tty:
+            self.stream.write("\r" + line + "\x1b[K")
+            self._open = True
+        else:
+            self.stream.write(line + "\n")
+        self.stream.flush()
+        self._shown = n
+
+    def update(self, n: int) -> None:
+        self._n = n
+        now = self.clock()
+        if n == 1 or now - self._last_t >= self.every_s:
+            self._last_t = now
+            self._show(n)
+
+    def done(self, message: str) -> None:
+        if self._shown != self._n:  # the line on screen is behind: give the final count
+            self._show(self._n)
+        if self._open:
+            self.stream.write("\n")
+            self._open = False
+        self.stream.write(message + "\n")
+        self.stream.flush()
+
+
 def run(args) -> int:
     from cpsnav.cli import CliError
 
     if args.frames is not None and args.frames < 1:
         raise CliError("--frames must be >= 1")
-    if args.seconds is not None and not args.seconds > 0:
-        raise CliError("--seconds must be > 0")
     from cpsnav.depth import open_source
     from cpsnav.record import Recorder
 
-    tty = sys.stderr.isatty()
+    progress = _Progress(sys.stderr)
     n = 0
-    t0 = time.monotonic()
-    last = -1.0
     with _Stop() as stop:
         with open_source(args.depth) as src, \
                 Recorder(args.out, args.format, depth_encoding=args.encoding, compress=args.compress) as rec:
+            progress.path = rec.path
             try:
                 while not stop.requested:
-                    if args.seconds is not None and time.monotonic() - t0 >= args.seconds:
+                    if args.seconds is not None and progress.elapsed() >= args.seconds:
                         break
                     frame = src.read()
                     if frame is None:
                         break
                     rec.write_depth(frame)
                     n += 1
-                    now = time.monotonic()
-                    if now - last >= 0.5 or n == 1:
-                        last = now
-                        line = f"recording {rec.path}: {n} frames, {now - t0:.1f} s"
-                        print(("\r" + line) if tty else line, end="" if tty else "\n", file=sys.stderr, flush=True)
+                    progress.update(n)
                     if args.frames is not None and n >= args.frames:
                         break
             except BaseException:
                 rec.close()
-                print(("\n" if tty else "") + f"cpsnav record: stopped after {n} frames; {rec.path} closed",
-                      file=sys.stderr, flush=True)
+                progress.done(f"cpsnav record: stopped after {n} frames; {rec.path} closed")
                 raise
     what = "" if rec.single_file else f" (ROS 2 bag directory: metadata.yaml + {rec.storage_file.name})"
-    print(("\n" if tty else "") + f"cpsnav record: wrote {n} frames to {rec.path}{what}"
-          + (" (interrupted)" if stop.requested else ""), file=sys.stderr, flush=True)
+    progress.done(f"cpsnav record: wrote {n} frames to {rec.path}{what}" + (" (interrupted)" if stop.requested else ""))
     # Ctrl-C still leaves a complete bag, but the exit code says the run was cut short
     # (130, like every other command), so scripts do not take it for a finished recording.
     return 130 if stop.requested else 0

@@ -27,6 +27,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from cpsnav.cli._args import seconds
+
 __all__ = ["register", "run", "RealtimeLoop", "parse_goal"]
 
 #: default ``--goal-radius`` [m]
@@ -52,7 +54,7 @@ def register(sub) -> None:
     p.add_argument("--goal-radius", type=float, default=GOAL_RADIUS_M, metavar="M",
                    help=f"goal reached within this distance (default {GOAL_RADIUS_M} m)")
     p.add_argument("--record", type=Path, default=None, metavar="PATH", help="record everything to a bag")
-    p.add_argument("--seconds", type=float, default=None, metavar="S", help="stop after S seconds")
+    p.add_argument("--seconds", type=seconds, default=None, metavar="S", help="stop after S seconds")
     p.add_argument("--baud", type=int, default=9600, help="serial baud (default 9600)")
     p.add_argument("--quiet", action="store_true", help="no live status line")
     p.set_defaults(func=run)
@@ -311,8 +313,6 @@ def run(args) -> int:
     from cpsnav.depth import open_source
 
     cfg = load_config(args.config)
-    if args.seconds is not None and not (args.seconds > 0 and math.isfinite(args.seconds)):
-        raise CliError(f"--seconds: must be a positive number, got {args.seconds}")
     goal = None
     if args.goal is not None:
         try:

@@ -13,6 +13,8 @@ import json
 import sys
 from pathlib import Path
 
+from cpsnav.cli._args import seconds
+
 __all__ = ["register", "run", "parse_loss"]
 
 
@@ -45,7 +47,7 @@ def register(sub) -> None:
     p.add_argument("world", nargs="?", default=None, metavar="WORLD.yaml",
                    help="world file or built-in world name (default: config sim.world)")
     p.add_argument("--config", type=Path, default=None, metavar="FILE", help="config (default config/cpsnav.yaml)")
-    p.add_argument("--seconds", type=float, default=None, metavar="S",
+    p.add_argument("--seconds", type=seconds, default=None, metavar="S",
                    help="simulated duration (default: the world's time limit, else config sim.seconds)")
     p.add_argument("--seed", type=int, default=None, metavar="N", help="seed (default config sim.seed)")
     p.add_argument("--mode", choices=("paper", "robust"), default=None, help="guidance mode (default: config)")
@@ -78,8 +80,6 @@ def _config(args):
     from cpsnav.params import ControlParams
 
     cfg = load_config(args.config)
-    if args.seconds is not None and not (args.seconds > 0 and args.seconds < 1e5):
-        raise CliError(f"--seconds: must be a positive number, got {args.seconds}")
     if args.seed is not None and args.seed < 0:
         raise CliError(f"--seed: must be >= 0, got {args.seed}")
     if args.mode:

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import json
 
-from cpsnav.cli._robotport import add_port_args, load_robot_model, positive, prepare_url
+from cpsnav.cli._args import seconds
+from cpsnav.cli._robotport import add_port_args, load_robot_model, prepare_url
 
 
 def register(sub) -> None:
     p = sub.add_parser("status", help="connect to the robot and print its state as one JSON object")
     add_port_args(p)
-    p.add_argument("--seconds", type=positive, default=1.0, metavar="S",
+    p.add_argument("--seconds", type=seconds, default=1.0, metavar="S",
                    help="how long to listen to SIPs for sip_hz (default 1)")
     p.set_defaults(func=run)
 
