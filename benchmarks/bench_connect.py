@@ -1,6 +1,6 @@
 """Connect time of p2os.connect (handshake through the first SIP) to the emulated ARCOS:
 in-process (emu://), over TCP (socket://) and over a pty; median of several runs, compared
-with ARIA's measured ~0.4 s (p2os-protocol.md §7: 375-409 ms over TCP, median 381 ms)."""
+with ARIA's measured ~0.4 s (docs/protocol.md §7: 375-409 ms over TCP, median 381 ms)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Reproductions of the paper's analyses (paper.md §6, §7): the infinite wall (Sec. IV, Fig. 11)
+"""Reproductions of the paper's analyses (docs/paper.md §6, §7): the infinite wall (Sec. IV, Fig. 11)
 and the SMC simulation cases (Sec. VII, Figs. 12-15), plus the P3-DX-feasible variants.
 
 Everything here is pure numpy/math; the ``plot_*`` functions import matplotlib lazily (the
@@ -59,7 +59,7 @@ class PlotUnavailable(CpsnavError):
 
 @dataclass(frozen=True)
 class WallGeometry:
-    """Kinect v1 analysis constants (paper.md §2): f [px], b [m], α [rad], x0 [m]."""
+    """Kinect v1 analysis constants (docs/paper.md §2): f [px], b [m], α [rad], x0 [m]."""
 
     f_px: float = 580.0
     b_m: float = 0.075
@@ -72,7 +72,7 @@ class WallGeometry:
 
 
 def centroid_eq16(theta: float, x_rel: float, g: WallGeometry = WallGeometry(), variant: str = "base") -> float:
-    """Best reading of (16) in px (paper.md §3.3): xc = −F for |θ| < 90° − α/2, else ±(−f ln cos(α/2)).
+    """Best reading of (16) in px (docs/paper.md §3.3): xc = −F for |θ| < 90° − α/2, else ±(−f ln cos(α/2)).
     ``variant`` "cos2" uses ln cos², "exp" uses e^α in the denominator (other readings, §6.2)."""
     a = g.fov_rad
     lim = math.pi / 2 - a / 2
@@ -96,7 +96,7 @@ def _integrate(fun: Callable[[np.ndarray], np.ndarray], a: float, b: float) -> f
 
 
 def centroid_eq13(theta: float, x_rel: float, g: WallGeometry = WallGeometry()) -> float:
-    """(13) with the disparity depth of (9)/(10), numerically (paper.md §7.1), in px;
+    """(13) with the disparity depth of (9)/(10), numerically (docs/paper.md §7.1), in px;
     NaN where the model is singular (its denominator reaches 0 inside the field of view)."""
     k = g.x0_m * x_rel / (g.f_px * g.b_m)
     h = g.fov_rad / 2

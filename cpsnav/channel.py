@@ -1,4 +1,4 @@
-"""Communication channels for the closed loop (paper.md §6.3), sans-I/O.
+"""Communication channels for the closed loop (docs/paper.md §6.3), sans-I/O.
 
 Every channel has the same tiny API, driven by the caller's clock ``now`` (seconds, or integer
 ticks - any monotonic unit, as long as the delay is given in the same unit):

@@ -181,7 +181,7 @@ class LoopParams:
 class ChannelSpec:
     """One link: ``ideal``; ``delay`` by ``delay_s`` (rounded to whole ticks); or
     ``gilbert_elliott`` burst loss with p = P(G→B), r = P(B→G) per packet and loss
-    probabilities ``loss_good`` / ``loss_bad`` in the two states (paper.md §6.3), seeded."""
+    probabilities ``loss_good`` / ``loss_bad`` in the two states (docs/paper.md §6.3), seeded."""
 
     kind: str = "ideal"
     delay_s: float = 0.0

@@ -1,6 +1,6 @@
 """The paper's sliding-mode tracking controller (Sec. V) as printed (`paper`) and corrected (`R`).
 
-Conventions (paper.md §2, §3.4): error convention "P", (xe, ye) = R(θ)·(x − xd, y − yd),
+Conventions (docs/paper.md §2, §3.4): error convention "P", (xe, ye) = R(θ)·(x − xd, y − yd),
 θe = θ − θd (third row of the transform 0 0 1); ω positive counter-clockwise.
 
 - (19) reference: ẋd = vd cos θd, ẏd = vd sin θd, θ̇d = ω_d;
@@ -16,7 +16,7 @@ Conventions (paper.md §2, §3.4): error convention "P", (xe, ye) = R(θ)·(x �
 pose, integrates (19) exactly over each step with the (v_d, ω_d) of that step (zero-order hold)
 and unwraps the odometry heading so that the un-wrapped `paper` law sees a continuous θ.
 
-The `paper` law does not converge (paper.md §1): keep it for reproduction; use `R` on the robot.
+The `paper` law does not converge (docs/paper.md §1): keep it for reproduction; use `R` on the robot.
 """
 
 from __future__ import annotations

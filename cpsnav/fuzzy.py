@@ -1,4 +1,4 @@
-"""Fuzzy linear-velocity guidance (paper Sec. III-D, Tables I/II, eq. 4; paper.md §5.2).
+"""Fuzzy linear-velocity guidance (paper Sec. III-D, Tables I/II, eq. 4; docs/paper.md §5.2).
 
 Input: the depth of the image centre [m], clamped to [0, max_input_m]. Three rules, Near -> Slow,
 Closer -> Medium, Far -> Fast, and eq. (4) v_d = Σ µ_i·v_i with v_i the peak of output set i (an

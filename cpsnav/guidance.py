@@ -1,4 +1,4 @@
-"""The paper's vision guidance (Sec. III), as printed and corrected (paper.md §3.2, §5.2, §5.3).
+"""The paper's vision guidance (Sec. III), as printed and corrected (docs/paper.md §3.2, §5.2, §5.3).
 
 Per depth frame (float32 metres, NaN = no data):
 
@@ -14,7 +14,7 @@ Per depth frame (float32 metres, NaN = no data):
    open -> passage-width check (pinhole, from the intrinsics) against robot width + margin:
    wide -> law (3), narrow -> law (2);
 6. laws (2) ω_d = κ1·(sign(xc_n) − tanh(xc_n)) and (3) ω_d = κ2·tanh(xc_n), with an optional
-   turn-direction latch in facing mode (paper.md §5.2);
+   turn-direction latch in facing mode (docs/paper.md §5.2);
 7. fuzzy linear velocity (:mod:`cpsnav.fuzzy`) of the centre depth: the segmented centre if it
    is an obstacle, else the raw depth there, else ``fuzzy.open_space_depth_m``.
 

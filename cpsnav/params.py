@@ -1,7 +1,7 @@
 """Parameters of the paper's guidance and sliding-mode controller as frozen dataclasses.
 
-Every parameter the paper leaves open (paper.md §5.5) is exposed here with the defaults of
-paper.md §6.5. ``X.from_mapping(dict)`` validates a (YAML-loaded) mapping: unknown keys, wrong
+Every parameter the paper leaves open (docs/paper.md §5.5) is exposed here with the defaults of
+docs/paper.md §6.5. ``X.from_mapping(dict)`` validates a (YAML-loaded) mapping: unknown keys, wrong
 types and out-of-range values raise :class:`cpsnav.errors.ConfigError` naming the key, e.g.
 ``guidance.fuzzy.v_peaks_mps: expected 3 numbers``. ``load_yaml(path, cls)`` reads a file.
 
@@ -150,7 +150,7 @@ class FuzzyParams(_Params):
 
 @dataclass(frozen=True)
 class GuidanceParams(_Params):
-    """Guidance (paper Sec. III) and the open parameters of paper.md §5.5."""
+    """Guidance (paper Sec. III) and the open parameters of docs/paper.md §5.5."""
 
     mode: str = _spec("paper", choices=("paper", "robust"))
     kappa1_radps: float = _spec(0.09, lo=0.0)        # law (2)
@@ -200,7 +200,7 @@ P3DX_LIMITS = RobotLimits()
 
 @dataclass(frozen=True)
 class ControlParams(_Params):
-    """Sliding-mode controller (paper Sec. V, law (30)) and variant R (paper.md §5.1)."""
+    """Sliding-mode controller (paper Sec. V, law (30)) and variant R (docs/paper.md §5.1)."""
 
     law: str = _spec("R", choices=("R", "paper"))
     k1_mps: float = _spec(0.6, lo=0.0)

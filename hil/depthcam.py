@@ -26,7 +26,7 @@ the projected bounding rectangle. :func:`reference_depth` is a straightforward p
 
 Sensor model (``noise=True``)
 -----------------------------
-Kinect v1 measures disparity; depth-sources.md gives the inverse-linear fit
+Kinect v1 measures disparity; docs/depth-sources.md gives the inverse-linear fit
 1/Z = a·raw + b (a = -0.0030711016, b = 3.3309495161). The model converts the exact inverse depth to
 raw disparity units, adds Gaussian disparity noise (``sigma_raw``, default 0.4 raw units), rounds
 to an integer raw step and converts back. So σ_Z ≈ |a|·σ_raw·Z² (grows with Z²) and neighbouring
@@ -59,7 +59,7 @@ __all__ = [
     "load_world_spec", "KINECT_RAW_A", "KINECT_RAW_B",
 ]
 
-#: Kinect v1 inverse-linear fit 1/Z[m] = A·raw + B (depth-sources.md §1.1).
+#: Kinect v1 inverse-linear fit 1/Z[m] = A·raw + B (docs/depth-sources.md, Kinect v1 raw disparity).
 KINECT_RAW_A = -0.0030711016
 KINECT_RAW_B = 3.3309495161
 #: Kinect v1 baseline between IR projector and IR camera [m].

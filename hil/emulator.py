@@ -1,4 +1,4 @@
-"""Emulated ARCOS controller (robot side of p2os-protocol.md §4, §5, §7, §8): a sans-I/O core.
+"""Emulated ARCOS controller (robot side of docs/protocol.md §4, §5, §7, §8): a sans-I/O core.
 
 :class:`ArcosEmulator` is a pure state machine over bytes and an injected time ``now``
 (seconds, any monotonic origin). It knows nothing of ports, threads or clocks; the transports

@@ -1,4 +1,4 @@
-"""Seeded, deterministic link faults for byte streams (p2os-protocol.md §10).
+"""Seeded, deterministic link faults for byte streams (docs/protocol.md §10).
 
 A :class:`FaultModel` applies, to one direction of a link:
 

@@ -1,7 +1,7 @@
 """Real-time transports around the sans-I/O :class:`hil.emulator.ArcosEmulator`.
 
 - :class:`TcpEmulatorServer`: a MobileSim-style TCP server (default 127.0.0.1:8101), one
-  client at a time, the next one accepted after a disconnect; peer EOF counts as CLOSE (§4.1).
+  client at a time, the next one accepted after a disconnect; peer EOF counts as CLOSE (docs/protocol.md §4.1).
 - :class:`PtyEmulator`: a pseudo-terminal whose slave (``device_path``) a serial client opens.
   The slave is made raw when created and held open for the emulator's lifetime, so a client
   that closes and reopens the device (ARIA does) never makes master reads fail (§8).

@@ -1,6 +1,6 @@
 """The scenario suite: every world × guidance mode × loss setting, in lockstep.
 
-Loss settings (paper.md §6.3), Gilbert–Elliott with loss 0 in Good and 1 in Bad on the
+Loss settings (docs/paper.md §6.3), Gilbert–Elliott with loss 0 in Good and 1 in Bad on the
 **command** link (one packet per loop tick), robot side holding the last command (config
 ``channels.on_command_loss``): none, 10 % and 30 % loss with mean bursts of 5 and 20 packets.
 

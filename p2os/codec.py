@@ -1,4 +1,4 @@
-"""P2OS/ARCOS packet codec: pure functions over bytes (p2os-protocol.md §1, §2, §5).
+"""P2OS/ARCOS packet codec: pure functions over bytes (docs/protocol.md §1, §2, §5).
 
 A *frame* is ``FA FB N body ck_hi ck_lo``; a *body* is the type byte plus payload. Encoders
 return whole frames, decoders take bodies (what :class:`p2os.parser.FrameParser` yields).

@@ -9,7 +9,7 @@ Nothing here touches a port, a thread or a clock. Drive it with::
         port.write(conn.tick(now))          # everything due now
         for ev in conn.events(): ...
 
-Lifecycle (p2os-protocol.md §4): SYNC0 -> SYNC1 -> SYNC2 (each answer must carry its step id;
+Lifecycle (docs/protocol.md §4): SYNC0 -> SYNC1 -> SYNC2 (each answer must carry its step id;
 a wrong id or a timeout restarts at SYNC0), ``OPEN 1``, ``CONFIG 1`` (re-sent until answered or
 given up), the limits ``SETV, SETA +, SETA -, SETRV, SETRA +, SETRA -`` from the robot model
 and CONFIG, optionally ``SONAR``; the first SIP baselines odometry at (0, 0, 0) and completes

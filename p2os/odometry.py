@@ -1,6 +1,6 @@
 """Odometry from SIPs (sans-I/O): 15-bit x/y unwrap, 4096-unit heading, SI output.
 
-p2os-protocol.md §6.1. Each counter is unwrapped modulo its width and the deltas accumulate
+docs/protocol.md §6.1. Each counter is unwrapped modulo its width and the deltas accumulate
 as exact integers, so the pose never drifts from the counters however many wraps occur. The
 pose starts at the origin (default (0, 0, 0)) on the first SIP after connect, *in the robot's
 start frame*: counter deltas are rotated by ``origin_theta - heading_at_baseline`` so that

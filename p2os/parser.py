@@ -1,6 +1,6 @@
 """Incremental P2OS frame parser (sans-I/O): ``feed(bytes) -> [body, ...]``.
 
-Receiver rules of p2os-protocol.md §1: sliding-window header search (``FA FA FB`` syncs),
+Receiver rules of docs/protocol.md §1: sliding-window header search (``FA FA FB`` syncs),
 junk skipped, N < 3 rejected, N up to 255 accepted (unsigned), and a bad checksum rescans from
 the byte after the rejected ``FA`` so a corrupted frame costs only itself. The retained buffer
 never exceeds one maximal frame (258 bytes).

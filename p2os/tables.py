@@ -1,6 +1,6 @@
 """Protocol tables as data: command numbers and argument kinds, packet types, SIP and CONFIG
 layouts. Used by the encoder, the decoders, the driver and the emulated ARCOS alike
-(p2os-protocol.md §2, §3, §5)."""
+(docs/protocol.md §2, §3, §5)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-# Sliding-mode controller defaults (cpsnav.params.ControlParams; paper.md §5.1, §6.4, §6.5).
+# Sliding-mode controller defaults (cpsnav.params.ControlParams; docs/paper.md §5.1, §6.4, §6.5).
 law: R                     # R (converges) | paper (law (30) as printed, for reproduction)
 k1_mps: 0.6                # P3-DX tuning; the paper's simulations use k1 = 5, k2 = 2, lambda = 1
 k2_radps: 1.0

@@ -17,7 +17,7 @@ loop:
   allow_reverse: false        # the camera cannot see behind: never reverse
   goal_gain_radps: 0.3        # robust: open-space turn bias towards a goal (sim: the world's goal)
 
-guidance:                     # cpsnav.params.GuidanceParams (paper.md §5.2, §5.3, §5.5, §6.5)
+guidance:                     # cpsnav.params.GuidanceParams (docs/paper.md §5.2, §5.3, §5.5, §6.5)
   mode: robust                # robust on the robot; `paper` reproduces the paper's centroid law
   kappa1_radps: 0.8           # facing-mode turn rate: radius v/kappa1 <= 0.375 m at 0.3 m/s, well
                               # inside the reaction range below, so the turn clears the obstacle
@@ -42,9 +42,9 @@ guidance:                     # cpsnav.params.GuidanceParams (paper.md §5.2, §
   stop_depth_m: 0.7           # stop (keep turning); the safety guard below covers the 0.5 m blind zone
   fuzzy:
     shape: R
-    v_peaks_mps: [0.1, 0.2, 0.3]   # 0.3 m/s top speed (paper.md §5.2)
+    v_peaks_mps: [0.1, 0.2, 0.3]   # 0.3 m/s top speed (docs/paper.md §5.2)
 
-control:                      # cpsnav.params.ControlParams (paper.md §5.1, §6.4)
+control:                      # cpsnav.params.ControlParams (docs/paper.md §5.1, §6.4)
   law: R
   k1_mps: 0.6
   k2_radps: 1.0
@@ -53,7 +53,7 @@ control:                      # cpsnav.params.ControlParams (paper.md §5.1, §6
   v_max_mps: 0.5
   omega_max_radps: 1.5
 
-channels:                     # paper.md §5.4, §6.3
+channels:                     # docs/paper.md §5.4, §6.3
   sensor: {kind: ideal}
   command: {kind: ideal}
   on_command_loss: hold       # hold the last command; the driver lease stops a dead link

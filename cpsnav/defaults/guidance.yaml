@@ -1,4 +1,4 @@
-# Guidance defaults (cpsnav.params.GuidanceParams; paper.md §5.5, §6.5). Every key is optional;
+# Guidance defaults (cpsnav.params.GuidanceParams; docs/paper.md §5.5, §6.5). Every key is optional;
 # unknown keys are an error. Units are in the names.
 mode: paper                # paper (as printed, normalised centroid) | robust (proximity, steer away, stop)
 kappa1_radps: 0.09         # law (2), facing an obstacle (0.0876 reproduces Fig. 11)
@@ -13,14 +13,14 @@ center_patch_px: 5         # odd side of the centre patch; facing if >= half of 
 robot_width_m: 0.425       # P3-DX
 passage_margin_m: 0.15     # passage must be >= robot width + margin for law (3)
 column_blocked_frac: 0.02  # an ROI column bounds the passage if this share of it is obstacle
-latch: true                # turn-direction hysteresis in facing mode (paper.md §5.2)
+latch: true                # turn-direction hysteresis in facing mode (docs/paper.md §5.2)
 latch_deadband: 0.02       # delta: below |xc_n| < delta keep the last direction (or the default)
 latch_release_frames: 5    # N frames outside facing mode release the latch
 latch_default: 1           # +1 turn left, -1 turn right when head-on with no history
 robust_weight: inverse     # robust mode weights: inverse (1/Z) | range (R_max - Z)
 stop_depth_m: 0.6          # robust mode: v_d = 0 when an ROI obstacle is nearer
 min_valid_frac: 0.01       # fewer valid ROI pixels -> safe output (v_d = omega_d = 0)
-fuzzy:                     # Tables I/II, eq. (4), shape R of paper.md §5.2
+fuzzy:                     # Tables I/II, eq. (4), shape R of docs/paper.md §5.2
   shape: R                 # R (Far is a right shoulder) | triangles (comparison only)
   centers_m: [0.75, 1.5, 2.25]
   half_width_m: 0.75

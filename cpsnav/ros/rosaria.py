@@ -54,7 +54,7 @@ from cpsnav.ros import require_ros
 __all__ = ["RosAriaParams", "RosAriaNode", "SONAR_LAYOUT_P3DX", "POSE_COV", "bumpers_from_stallbump"]
 
 #: P3-DX sonar transducers (x mm forward, y mm left, heading deg), the published AriaCoda
-#: geometry (p2os-protocol reference §6.3); index = SIP sonar number.
+#: geometry (docs/protocol.md §6.3); index = SIP sonar number.
 SONAR_LAYOUT_P3DX: tuple[tuple[int, int, int], ...] = (
     (69, 136, 90), (114, 119, 50), (148, 78, 30), (166, 27, 10),
     (166, -27, -10), (148, -78, -30), (114, -119, -50), (69, -136, -90),

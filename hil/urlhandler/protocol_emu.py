@@ -35,7 +35,7 @@ from hil.faults import FaultModel, parse_fault_params
 
 __all__ = ["Serial", "HOSTBAUD_RATES"]
 
-HOSTBAUD_RATES = (9600, 19200, 38400, 57600, 115200)  # HOSTBAUD 0..4 (§3)
+HOSTBAUD_RATES = (9600, 19200, 38400, 57600, 115200)  # HOSTBAUD 0..4 (docs/protocol.md §3)
 _EMU_KEYS = {"model", "name", "sip_ms", "watchdog_ms", "seed", "unplug_at", "replug_at",
              "stale_open", "estop_at", "estop_release_at", "baud"}
 

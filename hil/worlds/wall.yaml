@@ -1,5 +1,5 @@
 description: >-
-  Fig. 11 infinite wall (paper Sec. IV, cleaned-up §6.2): a straight wall 60 m long at
+  Fig. 11 infinite wall (paper Sec. IV, docs/paper.md §6.2): a straight wall 60 m long at
   perpendicular distance x_rel = 5 m ahead of the robot, robot heading 2 deg off the wall normal
   (counter-clockwise). The wall is far longer than the 4.5 m sensor range, so it looks infinite.
   The run ends on collision or after the time limit (the paper's run lasts about 20 s).

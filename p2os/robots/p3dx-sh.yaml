@@ -1,5 +1,5 @@
 # Pioneer 3-DX with the SH2 ARCOS controller (SYNC2 subclass "p3dx-sh").
-# Sources: p2os-protocol.md §6.2 (AriaCoda params/p3dx-sh.p facts), §5.3 CONFIG.
+# Sources: docs/protocol.md §6.2 (AriaCoda params/p3dx-sh.p facts), §5.3 CONFIG.
 subtype: p3dx-sh
 robot_class: Pioneer
 dist_conv_mm_per_unit: 1.0        # XPOS/YPOS units -> mm

@@ -1,5 +1,5 @@
 # Pioneer 3-DX with the H8 AROS/P2OS controller, and MobileSim/AMRISim (subclass "p3dx").
-# Sources: p2os-protocol.md §6.2 (AriaCoda params/p3dx-sh.p facts), §5.3 CONFIG.
+# Sources: docs/protocol.md §6.2 (AriaCoda params/p3dx-sh.p facts), §5.3 CONFIG.
 subtype: p3dx
 robot_class: Pioneer
 dist_conv_mm_per_unit: 0.485      # H8 AROS/P2OS and MobileSim

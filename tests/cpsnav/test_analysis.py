@@ -1,4 +1,4 @@
-"""Wall analysis: paper.md §7.3 vectors and §6.2 trajectories."""
+"""Wall analysis: docs/paper.md §7.3 vectors and §6.2 trajectories."""
 
 from __future__ import annotations
 

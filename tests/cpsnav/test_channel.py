@@ -1,4 +1,4 @@
-"""Channels: paper.md §6.3 / §7.6 Gilbert–Elliott statistics, fixed delay, ideal."""
+"""Channels: docs/paper.md §6.3 / §7.6 Gilbert–Elliott statistics, fixed delay, ideal."""
 
 from __future__ import annotations
 

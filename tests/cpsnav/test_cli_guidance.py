@@ -100,7 +100,7 @@ def test_guide_all_zero_image_is_safe(tmp_path, capsys):
 def test_guide_real_frames(capsys, tmp_path, name, opts):
     path = REAL / name
     if not path.is_file():
-        pytest.skip(f"real depth fixture {path} not present (needs /work/shared next to the repo)")
+        pytest.skip(f"real depth fixture {path} not present (the real frames named in the README are not next to the repo)")
     for mode in ("paper", "robust"):
         rc, out, _ = _run(capsys, "guide", str(path), *opts, "--mode", mode, "--debug", str(tmp_path / "d.png"))
         j = json.loads(out)

@@ -70,7 +70,7 @@ def test_empty_file_gives_defaults(tmp_path):
 
 
 def test_channel_targets_follow_paper_table():
-    # paper.md §6.3: (p, r) for 10 % / 30 % loss with mean bursts 5 and 20
+    # docs/paper.md §6.3: (p, r) for 10 % / 30 % loss with mean bursts 5 and 20
     for loss, burst, p, r in [(0.1, 5, 0.0222, 0.2), (0.3, 5, 0.0857, 0.2), (0.1, 20, 0.00556, 0.05),
                               (0.3, 20, 0.0214, 0.05)]:
         s = ChannelSpec.for_target(loss, burst)

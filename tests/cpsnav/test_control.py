@@ -1,4 +1,4 @@
-"""SMC: paper.md §7.4 (initial values, the paper law's steady errors) and §7.5 (law R)."""
+"""SMC: docs/paper.md §7.4 (initial values, the paper law's steady errors) and §7.5 (law R)."""
 
 from __future__ import annotations
 

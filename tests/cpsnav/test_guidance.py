@@ -1,4 +1,4 @@
-"""Guidance: paper.md §7.2 vectors (fuzzy, laws), §7.3 ray-cast centroid, the Guidance block."""
+"""Guidance: docs/paper.md §7.2 vectors (fuzzy, laws), §7.3 ray-cast centroid, the Guidance block."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Audit of paper.md §7 against the code: the vectors the other test files check only partly.
+"""Audit of docs/paper.md §7 against the code: the vectors the other test files check only partly.
 
 - §7.4/§7.5 SMC rows under the exact §7.1 scheme (RK4, h = 5e-4 s; the other files use 1e-3);
   s1(t) closed form for every case, not only the circle; the closed-form case-3 equilibrium.

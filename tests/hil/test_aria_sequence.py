@@ -1,4 +1,4 @@
-"""Replays of stock clients' wire sequences and timing against the emulator (§4.2, §7, §8).
+"""Replays of stock clients' wire sequences and timing against the emulator (docs/protocol.md §4.2, §7, §8).
 
 We cannot build ARIA here, so an ARIA-like client replays what ArRobotConnector sends (WMS2
 junk on serial, bare SYNC0/1/2, OPEN 1, CONFIG 1, BATTERYINFO 1, the six limits echoing

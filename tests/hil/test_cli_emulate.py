@@ -171,7 +171,7 @@ def _drive_and_kill(tmp_path: Path, hold: bool, sip_ms: str) -> tuple[float, flo
 def test_watchdog_stops_wheels_after_client_sigkill_with_link_held_open(tmp_path):
     # The link stays open (no EOF): only the 2000 ms watchdog can stop the robot.
     t_kill, t_stop, recs = _drive_and_kill(tmp_path, hold=True, sip_ms="50")
-    # the watchdog trips 2.0 s after the last command and decelerates to 0 (spec §4.1) at the
+    # the watchdog trips 2.0 s after the last command and decelerates to 0 (docs/protocol.md §4.1) at the
     # decel the client set (SETA -300 from CONFIG): 0.5 m/s -> 0 in ~1.67 s
     t_ramp = [r for r in recs if r["t"] > t_kill and r["v_mps"] < 0.499][0]["t"]
     assert 1.8 <= t_ramp - t_kill <= 2.15

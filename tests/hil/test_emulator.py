@@ -265,7 +265,7 @@ def test_watchdog_stops_wheels_and_pulse_feeds_it():
         if stopped_at is None and emu.truth.v_mps == 0.0 and s.t > t_cmd + 0.5:
             stopped_at = emu.truth.t
     assert stopped_at is not None
-    # the watchdog trips after 2.0 s without a command and decelerates to 0 (spec §4.1) at the
+    # the watchdog trips after 2.0 s without a command and decelerates to 0 (docs/protocol.md §4.1) at the
     # SETA- decel, 1000 mm/s^2: 500 mm/s -> 0 in 0.5 s
     assert v_at[1.99] == pytest.approx(0.5)
     assert v_at[2.25] == pytest.approx(0.25, abs=0.011)

@@ -1,4 +1,4 @@
-"""Protocol-compliance checks of the emulated ARCOS against p2os-protocol.md, row by row where
+"""Protocol-compliance checks of the emulated ARCOS against docs/protocol.md, row by row where
 the other emulator tests leave a gap (§3 units and signs, §4.1 states, §5.2 SIP fields)."""
 
 from __future__ import annotations

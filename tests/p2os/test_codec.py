@@ -1,4 +1,4 @@
-"""Golden vectors of p2os-protocol.md §1.1 and codec round trips."""
+"""Golden vectors of docs/protocol.md §1.1 and codec round trips."""
 
 import pytest
 from hypothesis import given, strategies as st

@@ -1,4 +1,4 @@
-"""Incremental frame parser: resync, rescan, bounded buffer, noise soak (p2os-protocol.md §1, §9, §10)."""
+"""Incremental frame parser: resync, rescan, bounded buffer, noise soak (docs/protocol.md §1, §9, §10)."""
 
 import random
 import time
@@ -99,7 +99,7 @@ def test_interbyte_timeout_abandons_partial_frame():
 
 def test_noise_soak_one_million_bytes():
     """10^6 random bytes with 10^4 embedded SIPs: every SIP recovered, nothing else accepted,
-    no exception, buffer bounded (p2os-protocol.md §10)."""
+    no exception, buffer bounded (docs/protocol.md §10)."""
     rng = random.Random(20261213)
     sips = [sip_frame(i) for i in range(10_000)]
     noise_total = 1_000_000 - sum(map(len, sips))

@@ -1,4 +1,4 @@
-"""Driver against the emulated ARCOS, lockstep on a simulated clock: p2os-protocol.md §9
+"""Driver against the emulated ARCOS, lockstep on a simulated clock: docs/protocol.md §9
 guards not covered elsewhere (#13 deadman at 500 mm/s, #16 configurable deadman) and §5.3
 CONFIG echo from the real emulator."""
 
