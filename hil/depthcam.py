@@ -21,7 +21,11 @@ runs of all box/wall faces (back faces culled) and box tops are computed at once
 run mask, masked maximum into an inverse-depth buffer) inside its tight bounding rectangle.
 The floor's inverse depth depends on the row only and is precomputed. Cylinders use the
 analytic ray-circle solution in the same row/column-separable form (plus the top cap) inside
-the projected bounding rectangle. :func:`reference_depth` is a straightforward per-obstacle
+the projected bounding rectangle. With numba installed (a dependency), the span set-up, the
+rasterisation and the sensor model run as fused one-pass kernels (:mod:`hil._kernels`, ~1 ms
+per noisy 640x480 frame instead of ~4-9 ms); the numpy code below is their documented fallback
+(no numba, or ``CPSNAV_NUMBA=0``) and gives bit-identical images (tested on every shipped
+world and on random scenes). :func:`reference_depth` is a straightforward per-obstacle
 3-D slab/quadratic ray caster used by the tests and the benchmark as an independent check.
 
 Sensor model (``noise=True``)
@@ -52,6 +56,7 @@ import numpy as np
 from cpsnav.depth import DepthFrame, Intrinsics
 from cpsnav.errors import ConfigError, SourceError
 
+from . import _kernels
 from .world import Pose2D, World
 
 __all__ = [
@@ -181,6 +186,8 @@ class SimDepthCamera:
         self._m1 = np.empty((H, W), bool)
         self._m2 = np.empty((H, W), bool)
         self._bank: np.ndarray | None = None
+        self._no_noise = np.zeros((0, 0), f32)
+        self._nbuf = np.empty(W, np.int32)      # shadow widths of one row (numba kernel)
         # world geometry in a form cheap to transform per frame
         boxes = world.solid_boxes()
         self._nb = len(boxes)
@@ -192,6 +199,12 @@ class SimDepthCamera:
         self._box_half = np.array([(b.length_m / 2, b.width_m / 2) for b in boxes], dtype=float).reshape(-1, 2)
         self._ucol = np.arange(W, dtype=np.int32)
         self._cyls = list(world.cylinders)
+        self._no_spans = (np.zeros((0, H), f32), np.zeros(0, f32), np.zeros((0, H), np.int32),
+                          np.zeros((0, H), np.int32))
+        self._wbuf = np.empty((H, W), f32)      # inverse depth of the frame being rendered
+        nprim = 6 * self._nb                    # 4 side faces, a top and a bottom per box
+        self._span_bufs = (np.empty((nprim, H), f32), np.empty(nprim, f32), np.empty((nprim, H), np.int32),
+                           np.empty((nprim, H), np.int32))
 
     # ---- public ---------------------------------------------------------------------------
     def camera_pose(self, pose: Any) -> tuple[float, float, float]:
@@ -203,36 +216,47 @@ class SimDepthCamera:
 
     def inverse_depth(self, pose: Any) -> np.ndarray:
         """Exact geometric inverse depth 1/Z [1/m] (0 = nothing hit), float32 [H, W]."""
+        return self._inverse_depth_into(np.empty(self._buf_shape, np.float32), pose)
+
+    def _inverse_depth_into(self, buf: np.ndarray, pose: Any) -> np.ndarray:
         cx_, cy_, th = self.camera_pose(pose)
         c, s = math.cos(th), math.sin(th)
-        H, W = self._buf_shape
-        buf = np.empty((H, W), np.float32)
-        if self.world.floor:
-            buf[...] = self._wfloor[:, None]
+        spans = self._box_spans(cx_, cy_, c, s, th) if self._nb else None
+        if _kernels.ENABLED:
+            if spans is None:
+                spans = self._no_spans
+            _kernels.fill_spans(buf, self._wfloor, bool(self.world.floor), *spans, self._xc)
         else:
-            buf.fill(0.0)
-
-        def to_level(px: float, py: float) -> tuple[float, float]:
-            dx, dy = px - cx_, py - cy_
-            return dx * c + dy * s, -dx * s + dy * c
-
-        if self._nb:
-            self._boxes_render(buf, cx_, cy_, c, s, th)
+            if self.world.floor:
+                buf[...] = self._wfloor[:, None]
+            else:
+                buf.fill(0.0)
+            if spans is not None:
+                self._raster_spans(buf, *spans)
         for cyl in self._cyls:
-            lx, ly = to_level(cyl.x_m, cyl.y_m)
-            self._cylinder(buf, lx, ly, cyl.radius_m, cyl.height_m)
+            dx, dy = cyl.x_m - cx_, cyl.y_m - cy_
+            self._cylinder(buf, dx * c + dy * s, -dx * s + dy * c, cyl.radius_m, cyl.height_m)
         return buf
 
-    def _boxes_render(self, buf: np.ndarray, cx_: float, cy_: float, c: float, s: float, th: float) -> None:
+    def _box_spans(self, cx_: float, cy_: float, c: float, s: float, th: float):
         """All box side faces and tops, vectorised: each primitive's hits form, in every image
         row, one contiguous run of columns where 1/Z = A[v] + beta·xc[u]. The runs come from
         linear inequalities in xc per row (wedge, height, range), computed for all primitives at
-        once; only the rasterisation into the buffer loops over primitives."""
+        once. Returns (A float32 [n, H], beta float32 [n], ulo, uhi int32 [n, H]: the run is
+        ulo <= u < uhi) or None if no primitive is seen."""
         hc = self._hc
+        wmin = 1.0 / (self.max_range_m * 1.05 + 0.05)
+        cos_psi, sin_psi = np.cos(self._box_yaw - th), np.sin(self._box_yaw - th)
+        if _kernels.ENABLED:
+            K = self.intrinsics
+            A, beta, ulo, uhi = self._span_bufs
+            n = _kernels.box_spans(self._box_corners, self._box_h, self._box_xy, self._box_half, cos_psi, sin_psi,
+                                   cx_, cy_, c, s, hc, wmin, bool(self.world.floor), self._g64, self._dz64,
+                                   self._wfloor64, float(K.fx), float(K.cx), float(K.width), A, beta, ulo, uhi)
+            return (A[:n], beta[:n], ulo[:n], uhi[:n]) if n else None
         g = self._g64[None, :]
         dz = self._dz64[None, :]
         wfloor = self._wfloor64[None, :]
-        wmin = 1.0 / (self.max_range_m * 1.05 + 0.05)
         P = self._box_corners
         dx = P[..., 0] - cx_
         dy = P[..., 1] - cy_
@@ -285,10 +309,9 @@ class SimDepthCamera:
             ox = self._box_xy[sel, 0] - cx_
             oy = self._box_xy[sel, 1] - cy_
             lx, ly = ox * c + oy * s, -ox * s + oy * c
-            psi = self._box_yaw[sel] - th
+            cp, sp = cos_psi[sel], sin_psi[sel]
             conds = []
-            for (ex, ey), half in (((np.cos(psi), np.sin(psi)), self._box_half[sel, 0]),
-                                   ((-np.sin(psi), np.cos(psi)), self._box_half[sel, 1])):
+            for (ex, ey), half in (((cp, sp), self._box_half[sel, 0]), ((-sp, cp), self._box_half[sel, 1])):
                 ce = (lx * ex + ly * ey)[:, None]
                 exc, hf = ex[:, None], half[:, None]
                 conds.append((-ey, (ce - hf) * wt - g * exc))
@@ -301,7 +324,7 @@ class SimDepthCamera:
         else:
             A_all, beta_all, xlo, xhi = A_f, beta_f, xlo_f, xhi_f
         if A_all.shape[0] == 0:
-            return
+            return None
         # xc[u] = (u - cx)/fx is increasing: x >= xlo  <=>  u >= ceil(xlo fx + cx)
         K = self.intrinsics
         Wd = K.width
@@ -310,6 +333,13 @@ class SimDepthCamera:
             uhi = np.clip(np.floor((xhi + 1e-9) * K.fx + K.cx) + 1.0, 0, Wd)
         ulo = np.nan_to_num(ulo, nan=Wd).astype(np.int32)
         uhi = np.nan_to_num(uhi, nan=0).astype(np.int32)
+        return (np.ascontiguousarray(A_all, dtype=np.float32), beta_all.astype(np.float32), ulo, uhi)
+
+    def _raster_spans(self, buf: np.ndarray, A32: np.ndarray, beta32: np.ndarray, ulo: np.ndarray,
+                      uhi: np.ndarray) -> None:
+        """The numpy rasterisation of :meth:`_box_spans` (used without numba): per primitive, a
+        run mask and a masked maximum inside the primitive's bounding rectangle."""
+        Wd = self._buf_shape[1]
         valid = ulo < uhi
         any_rows = valid.any(axis=1)
         if not any_rows.any():
@@ -319,11 +349,10 @@ class SimDepthCamera:
         v1s = Hn - np.argmax(valid[:, ::-1], axis=1)
         u0s = np.where(valid, ulo, Wd).min(axis=1)
         u1s = np.where(valid, uhi, 0).max(axis=1)
-        A32 = A_all.astype(np.float32)
         xc32, ucol = self._xc, self._ucol
         for i, v0, v1, u0, u1, b in zip(np.flatnonzero(any_rows).tolist(), v0s[any_rows].tolist(),
                                         v1s[any_rows].tolist(), u0s[any_rows].tolist(), u1s[any_rows].tolist(),
-                                        beta_all[any_rows].tolist()):
+                                        beta32[any_rows].tolist()):
             lo_i, hi_i = ulo[i, v0:v1], uhi[i, v0:v1]
             m = self._m1[v0:v1, u0:u1]
             t = self._m2[v0:v1, u0:u1]
@@ -340,9 +369,13 @@ class SimDepthCamera:
 
     def depth(self, pose: Any) -> np.ndarray:
         """One depth image [m], float32 [H, W], NaN = no data (noise per ``self.noise``)."""
-        w = self.inverse_depth(pose)
+        w = self._inverse_depth_into(self._wbuf, pose)
         if self.noise:
             return self._apply_noise(w)
+        if _kernels.ENABLED:
+            z = np.empty(self._buf_shape, np.float32)
+            _kernels.exact_depth(w, np.float32(self.min_range_m), np.float32(self.max_range_m), z)
+            return z
         with np.errstate(divide="ignore"):
             z = np.divide(np.float32(1.0), w)
         self._range_limit(z)
@@ -521,9 +554,18 @@ class SimDepthCamera:
     def _apply_noise(self, w: np.ndarray) -> np.ndarray:
         nm = self.noise_model
         a, b = np.float32(KINECT_RAW_A), np.float32(KINECT_RAW_B)
+        use_noise = nm.sigma_raw > 0 or nm.dropout > 0
+        if _kernels.ENABLED:
+            z = np.empty(self._buf_shape, np.float32)
+            noise = self._noise_block() if use_noise else self._no_noise
+            _kernels.noisy_depth(w, noise, use_noise, bool(nm.quantise), np.float32(1.0 / KINECT_RAW_A), a, b,
+                                 bool(nm.shadows), np.float32(self.intrinsics.fx * KINECT_BASELINE_M),
+                                 np.float32(max(nm.shadow_min_px, 0.5)), np.int32(nm.shadow_max_px),
+                                 np.float32(self.min_range_m), np.float32(self.max_range_m), z, self._nbuf)
+            return z
         raw = np.subtract(w, b)
         raw *= np.float32(1.0 / KINECT_RAW_A)            # raw disparity units
-        if nm.sigma_raw > 0 or nm.dropout > 0:
+        if use_noise:
             raw += self._noise_block()
         if nm.quantise:
             np.rint(raw, out=raw)
