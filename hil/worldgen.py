@@ -111,7 +111,7 @@ def _maze(rng: np.random.Generator, o: GenOptions) -> dict:
     c = o.cell_m
     W = o.width_m or float(rng.choice([5.2, 6.5, 7.8]))
     H = o.height_m or float(rng.choice([3.9, 5.2]))
-    nc, nr = max(2, int(W // c)), max(2, int(H // c))
+    nc, nr = max(2, int(W / c + 1e-9)), max(2, int(H / c + 1e-9))   # 5.2 // 1.3 is 3.0 in floats
     W, H = nc * c, nr * c
     # recursive backtracker over cells; walls between cells that were not carved
     seen = np.zeros((nr, nc), dtype=bool)
