@@ -71,12 +71,12 @@ class DepthSource(Protocol):
 
 
 # scheme -> "module:callable". The callable takes the full URL string and returns a DepthSource.
+# Packages above cpsnav add their own: ``import hil`` registers ``sim:`` (the synthetic camera).
 SCHEMES: dict[str, str] = {
     "freenect": "cpsnav.sources.freenect1:open_url",
     "freenect2": "cpsnav.sources.freenect2:open_url",
     "openni2": "cpsnav.sources.openni2:open_url",
     "bag": "cpsnav.sources.bag:open_url",
-    "sim": "hil.depthcam:open_url",
     "file": "cpsnav.sources.files:open_url",
 }
 

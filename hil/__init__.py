@@ -28,3 +28,8 @@ _LAZY = {
 }
 
 __getattr__, __dir__ = lazy_exports(__name__, globals(), _LAZY)
+
+# Register the synthetic camera as the depth URL scheme sim: (cpsnav.depth knows nothing of hil).
+from cpsnav.depth import register_scheme as _register_scheme  # noqa: E402
+
+_register_scheme("sim", "hil.depthcam:open_url")

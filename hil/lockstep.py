@@ -35,6 +35,8 @@ import numpy as np
 
 from cpsnav.config import CpsnavConfig
 from cpsnav.errors import ConfigError, CpsnavError
+from cpsnav.runtime import (ConnectionDriver, Referee, RecordingSink, RunInfo, Runner, SimClock, TruePose,
+                            build_stack, ground_from_floor)
 
 __all__ = [
     "Lockstep", "SimResult", "SimSummary", "Trace", "simulate", "BytePump", "default_world",
@@ -255,25 +257,11 @@ class SimResult:
 # ------------------------------------------------------------------------------- building blocks
 def make_ground(camera: Any):
     """The ground model of a synthetic camera: its analytic floor depth within range."""
-    from cpsnav.guidance import GroundModel
-
-    fd = camera.floor_depth().astype(np.float32)
-    with np.errstate(invalid="ignore"):
-        fd[~((fd >= camera.min_range_m) & (fd <= camera.max_range_m))] = np.nan
-    return GroundModel(fd)
+    return ground_from_floor(camera.floor_depth(), camera.min_range_m, camera.max_range_m)
 
 
-def build_loop(config: CpsnavConfig, *, ground: Any = None, intrinsics: Any = None, seed: int | None = None,
-               guidance: Any = None, channels: Any = None):
-    """A :class:`cpsnav.loop.Loop` with the config's guidance, controller and channels."""
-    from cpsnav.control import SlidingModeController
-    from cpsnav.guidance import Guidance
-    from cpsnav.loop import Channels, Loop
-
-    g = guidance if guidance is not None else Guidance(config.guidance, intrinsics=intrinsics, ground=ground)
-    ctl = SlidingModeController(config.control)
-    ch = channels if channels is not None else Channels.from_config(config, seed=seed)
-    return Loop(config, g, ctl, ch)
+#: the stack builder lives in the runtime layer (cpsnav.runtime.build_stack); kept under this name
+build_loop = build_stack
 
 
 def make_camera(config: CpsnavConfig, world: Any, seed: int):
@@ -293,12 +281,15 @@ class Lockstep:
     frames), ``guidance`` and ``channels`` (replace the config's), ``hang_at_s`` (the loop stops
     ticking at that time while the driver's I/O keeps running: the deadman case),
     ``on_tick(t, lockstep, decision)`` (called after every tick; may raise to simulate a fault),
-    ``recorder`` (a :class:`cpsnav.record.Recorder`; everything the loop sees and decides)."""
+    ``recorder`` (a :class:`cpsnav.record.Recorder`; everything the loop sees and decides),
+    ``sinks`` (more :class:`cpsnav.runtime.TickSink` observers; one with ``on_summary(summary)``
+    also gets the :class:`SimSummary`). The run itself is a :class:`cpsnav.runtime.Runner`."""
 
     def __init__(self, config: CpsnavConfig | None = None, world: Any = None, *, seed: int | None = None,
                  seconds: float | None = None, frame_filter: Callable | None = None, guidance: Any = None,
                  channels: Any = None, hang_at_s: float | None = None, on_tick: Callable | None = None,
-                 recorder: Any = None, keep_trace: bool = True, loss_labels: tuple = (None, None)):
+                 recorder: Any = None, keep_trace: bool = True, loss_labels: tuple = (None, None),
+                 sinks: tuple = ()):
         from hil.emulator import ArcosEmulator
         from p2os.connection import Connection, ConnectionConfig
         from p2os.models import load_model
@@ -318,6 +309,8 @@ class Lockstep:
         self.emu.set_truth_pose(*self.start_pose)
         self.conn = Connection(ConnectionConfig(lease_s=cfg.loop.lease_s), model=None)
         self.pump = BytePump(self.emu, self.conn, cfg.sim.link_latency_s)
+        self.driver = ConnectionDriver(self.conn, self.pump, cfg.loop.lease_s, on_events=self._on_events,
+                                       stopped=lambda: self.emu.truth.v_mps == 0.0 and self.emu.truth.omega_radps == 0.0)
         self.camera = make_camera(cfg, self.world, self.seed)
         self.loop = build_loop(cfg, ground=make_ground(self.camera), intrinsics=self.camera.intrinsics,
                                seed=self.seed, guidance=guidance, channels=channels)
@@ -332,196 +325,120 @@ class Lockstep:
         self.recorder = recorder
         self.keep_trace = keep_trace
         self.loss_labels = loss_labels
+        self.sinks = tuple(sinks)
         self.events: list = []
-        self.t = 0.0
+        self._t0 = 0.0
 
     # ------------------------------------------------------------------ pieces
-    def _drain_events(self) -> None:
+    def _on_events(self, evs) -> None:
         from p2os import connection as pc
 
-        for ev in self.conn.events():
+        for ev in evs:
             self.events.append(ev)
             if isinstance(ev, (pc.ConnectFailed, pc.ConnectionLost)):
                 raise SimFault(f"emulated robot link: {getattr(ev, 'reason', ev)}")
 
-    def _pump_until(self, cond: Callable[[], bool], t_max: float, step: float = 0.01) -> bool:
-        while self.t < t_max:
-            self.t = round(self.t + step, 9)
-            self.pump.advance(self.t)
-            self._drain_events()
-            if cond():
-                return True
-        return cond()
+    @property
+    def t(self) -> float:
+        return self.driver.t
+
+    @t.setter
+    def t(self, value: float) -> None:
+        self.driver.t = value
 
     def connect(self) -> None:
         """Handshake, odometry origin at the world start pose, motors enabled."""
+        drv = self.driver
         self.conn.start(self.t)
         self.pump.flush_driver(self.t)
-        if not self._pump_until(lambda: self.conn.connected, self.t + 6.0):
+        if not drv.pump_until(lambda: self.conn.connected, self.t + 6.0):
             raise SimFault("emulated robot did not connect")
         self.conn.reset_odometry(*self.start_pose)
         self.conn.enable(self.t)
         self.pump.flush_driver(self.t)
-        if not self._pump_until(lambda: self.conn.motors_enabled and self.conn.odometry is not None
-                                and abs(self.conn.odometry.x_m - self.start_pose[0]) < 1e-3
-                                and abs(self.conn.odometry.y_m - self.start_pose[1]) < 1e-3,
-                                self.t + 2.0):
+        if not drv.pump_until(lambda: self.conn.motors_enabled and self.conn.odometry is not None
+                              and abs(self.conn.odometry.x_m - self.start_pose[0]) < 1e-3
+                              and abs(self.conn.odometry.y_m - self.start_pose[1]) < 1e-3,
+                              self.t + 2.0):
             raise SimFault("emulated robot did not enable its motors")
 
     def safe_stop(self, max_wait_s: float = 2.0) -> bool:
         """STOP through the protocol and pump until the emulator reports zero velocity."""
-        try:
-            self.conn.stop(self.t)
-            self.pump.flush_driver(self.t)
-        except Exception:  # the connection may be in any state after a fault
-            pass
-        stopped = lambda: self.emu.truth.v_mps == 0.0 and self.emu.truth.omega_radps == 0.0  # noqa: E731
-        t_end = self.t + max_wait_s
-        while self.t < t_end and not stopped():
-            self.t = round(self.t + 0.01, 9)
-            self.pump.advance(self.t)
-            self.conn.events()
-        return stopped()
+        return self.driver.stop_safely(max_wait_s)
+
+    def _truth(self) -> TruePose:
+        tr = self.emu.truth
+        return TruePose(tr.x_m, tr.y_m, tr.theta_rad, tr.v_mps, tr.omega_radps)
+
+    def _frame(self, t: float, k: int, truth: TruePose):
+        frame = self.camera.render((truth.x_m, truth.y_m, truth.theta_rad), stamp_s=t, seq=k - 1)
+        if self.frame_filter is not None:
+            frame = self.frame_filter(t - self._t0, frame)
+        return frame
+
+    def referee(self) -> Referee:
+        """The world's referee: collision at the true pose, goal, bounds (``sim.*`` switches)."""
+        cfg, w = self.config, self.world
+        g, b = w.goal, w.bounds
+        return Referee(clearance=w.clearance, radius_m=cfg.sim.robot_radius_m,
+                       goal=None if g is None else (g.x_m, g.y_m), goal_radius_m=0.0 if g is None else g.radius_m,
+                       inside=None if b is None else b.contains, stop_on_collision=cfg.sim.stop_on_collision,
+                       stop_at_goal=cfg.sim.stop_at_goal)
 
     # ------------------------------------------------------------------ run
     def run(self) -> SimResult:
-        from cpsnav.loop import REASONS
-
         cfg = self.config
         wall0 = time.perf_counter()
         world = self.world
-        radius = cfg.sim.robot_radius_m
-        reason_idx = {r: i for i, r in enumerate(REASONS)}
-        rows: dict[str, list] = {k: [] for k in _TRACE_FIELDS}
-        keep = self.keep_trace
-        collided = False
-        t_coll = None
-        reached = False
-        t_goal = None
-        min_clear = math.inf
-        dist = 0.0
-        abs_w_sum = 0.0
-        n_ticks = 0
-        end_reason = "time"
-        last_xy = None
-        rec = self.recorder
-        robot_stopped = False
-        mt: list[float] = []   # what the navigation metrics need, kept even without a trace
-        mx: list[float] = []
-        my: list[float] = []
-        mw: list[float] = []
+        trace = _TraceSink() if self.keep_trace else None
+        sinks: list = list(self.sinks)
+        if self.recorder is not None:
+            sinks.insert(0, RecordingSink(self.recorder))
+        if trace is not None:
+            sinks.append(trace)
+        if self.on_tick is not None:
+            sinks.append(_HookSink(self.on_tick, self))
+        nav = _NavSink()   # what the navigation metrics need, kept even without a trace
+        sinks.append(nav)
+        referee = self.referee()
         try:
             self.connect()
-            if rec is not None:
-                rec.write_diagnostics(self.t, {"kind": "config", "config": cfg.to_dict(), "seed": self.seed,
-                                               "world": world.name, "start_pose": list(self.start_pose)})
-            period = cfg.loop.period_s
-            t0 = self.t
-            k_end = int(math.floor(self.seconds / period + 1e-9))
-            goal = world.goal
-            bounds = world.bounds
-            last_od_stamp = None
-            t_last = t0
-            for k in range(1, k_end + 1):
-                t = t0 + k * period
-                self.t = t
-                t_last = t
-                self.pump.advance(t)
-                self._drain_events()
-                truth = self.emu.truth
-                x, y = truth.x_m, truth.y_m
-                if self.hang_at_s is not None and t - t0 >= self.hang_at_s:
-                    d = None  # the loop is hung: no tick, no command; the driver runs on
-                else:
-                    frame = self.camera.render((x, y, truth.theta_rad), stamp_s=t, seq=k - 1)
-                    if self.frame_filter is not None:
-                        frame = self.frame_filter(t - t0, frame)
-                    od = self.conn.odometry
-                    d = self.loop.tick(t, frame, od)
-                    from cpsnav.loop import apply_decision
-
-                    apply_decision(self.conn, d, t, cfg.loop.lease_s)
-                    self.pump.flush_driver(t)
-                    if rec is not None:
-                        last_od_stamp = _record_tick(rec, t, frame, od, d, last_od_stamp)
-                n_ticks += 1
-                clear = float(world.clearance(x, y)) - radius
-                if clear < min_clear:
-                    min_clear = clear
-                if last_xy is not None:
-                    dist += math.hypot(x - last_xy[0], y - last_xy[1])
-                last_xy = (x, y)
-                abs_w_sum += abs(truth.omega_radps)
-                mt.append(t - t0)
-                mx.append(x)
-                my.append(y)
-                mw.append(d.omega_radps if d is not None else math.nan)
-                if keep:
-                    dg = d.diagnostics if d is not None else {}
-                    rows["t"].append(t - t0)
-                    rows["x"].append(x)
-                    rows["y"].append(y)
-                    rows["theta"].append(truth.theta_rad)
-                    rows["v_true"].append(truth.v_mps)
-                    rows["omega_true"].append(truth.omega_radps)
-                    od = self.conn.odometry
-                    rows["odo_x"].append(od.x_m if od is not None else math.nan)
-                    rows["odo_y"].append(od.y_m if od is not None else math.nan)
-                    rows["v_cmd"].append(d.v_mps if d is not None else math.nan)
-                    rows["omega_cmd"].append(d.omega_radps if d is not None else math.nan)
-                    rows["v_d"].append(dg.get("v_d", math.nan))
-                    rows["omega_d"].append(dg.get("omega_d", math.nan))
-                    rows["xe"].append(dg.get("xe", math.nan))
-                    rows["ye"].append(dg.get("ye", math.nan))
-                    rows["theta_e"].append(dg.get("theta_e", math.nan))
-                    rows["clearance"].append(clear)
-                    rows["reason"].append(reason_idx.get(d.reason, -1) if d is not None else -1)
-                    rows["command_lost"].append(bool(d.command_lost) if d is not None else False)
-                    rows["frame_lost"].append(bool(dg.get("frame_lost", False)))
-                if self.on_tick is not None:
-                    self.on_tick(t - t0, self, d)
-                if clear < 0.0 and not collided:
-                    collided = True
-                    t_coll = t - t0
-                    if cfg.sim.stop_on_collision:
-                        end_reason = "collision"
-                        break
-                if goal is not None and not reached and math.hypot(x - goal.x_m, y - goal.y_m) <= goal.radius_m:
-                    reached = True
-                    t_goal = t - t0
-                    if cfg.sim.stop_at_goal:
-                        end_reason = "goal"
-                        break
-                if bounds is not None and not bool(bounds.contains(x, y)):
-                    end_reason = "left_bounds"
-                    break
-            robot_stopped = self.safe_stop()
-            self.conn.close(self.t)
-            self.pump.flush_driver(self.t)
-            self.pump.advance(self.t + 0.05)
+            self._t0 = t0 = self.t
+            runner = Runner(self.loop, self.driver, self._frame, SimClock(t0, cfg.loop.period_s, self.seconds),
+                            t0=t0, referee=referee, sinks=sinks, truth=self._truth, hang_at_s=self.hang_at_s)
+            runner.start(RunInfo(self.t, cfg, self.seed, world.name, self.start_pose, goal=self.loop._goal,
+                                 goal_radius_m=None if world.goal is None else world.goal.radius_m,
+                                 ground=getattr(self.loop.guidance, "ground", None)))
+            out = runner.run()
+            self.driver.close()
         except BaseException:
             self.safe_stop()
             raise
-        sim_time = (t_last - t0) if n_ticks else 0.0
+        n_ticks = out.ticks
+        sim_time = (out.t_last - t0) if n_ticks else 0.0
         tr = self.emu.truth
         st = self.loop.stats
         wall_time = round(time.perf_counter() - wall0, 3)
-        nav = self._nav_metrics(mt, mx, my, mw, reached, t_goal, collided, min_clear)
+        nav_m = self._nav_metrics(nav.t, nav.x, nav.y, nav.w, referee.reached, referee.goal_t, referee.collided,
+                                  referee.min_clearance)
         summary = SimSummary(
             world=world.name, guidance_mode=cfg.guidance.mode, control_law=cfg.control.law, seed=self.seed,
-            collided=collided, collision_time_s=_r(t_coll), min_clearance_m=_r(min_clear), distance_m=_r(dist),
+            collided=referee.collided, collision_time_s=_r(referee.collision_t),
+            min_clearance_m=_r(referee.min_clearance), distance_m=_r(referee.distance),
             sim_time_s=_r(sim_time), wall_time_s=wall_time,
-            mean_abs_omega=_r(abs_w_sum / n_ticks if n_ticks else 0.0),
-            commands_lost=st.commands_lost, frames_lost=st.frames_lost, reached_goal=reached,
-            goal_time_s=_r(t_goal), end_reason=end_reason, ticks=n_ticks, stale_ticks=st.stale_ticks,
-            gap_stops=st.gap_stops, robot_stopped=robot_stopped,
+            mean_abs_omega=_r(referee.abs_omega_sum / n_ticks if n_ticks else 0.0),
+            commands_lost=st.commands_lost, frames_lost=st.frames_lost, reached_goal=referee.reached,
+            goal_time_s=_r(referee.goal_t), end_reason=out.end_reason, ticks=n_ticks, stale_ticks=st.stale_ticks,
+            gap_stops=st.gap_stops, robot_stopped=out.robot_stopped,
             final_pose=(_r(tr.x_m), _r(tr.y_m), _r(tr.theta_rad)),
             bytes_to_robot=self.pump.bytes_up, bytes_from_robot=self.pump.bytes_down,
             loss_cmd=self.loss_labels[0], loss_sensor=self.loss_labels[1],
-            **{k: v for k, v in nav.items() if k != "min_clearance_m"},
+            **{k: v for k, v in nav_m.items() if k != "min_clearance_m"},
         )
-        trace = Trace.from_rows(rows) if keep else Trace()
-        return SimResult(summary, trace, world, cfg, st.to_dict())
+        for s in sinks:
+            if hasattr(s, "on_summary"):
+                s.on_summary(summary)
+        return SimResult(summary, trace.trace() if trace is not None else Trace(), world, cfg, st.to_dict())
 
 
     def _nav_metrics(self, t, x, y, w, reached, t_goal, collided, min_clear) -> dict:
@@ -535,33 +452,74 @@ class Lockstep:
         return m.to_dict()
 
 
+class _NavSink:
+    """The per-tick true positions and commanded turn rates :mod:`hil.metrics` needs."""
+
+    def __init__(self) -> None:
+        self.t: list[float] = []
+        self.x: list[float] = []
+        self.y: list[float] = []
+        self.w: list[float] = []
+
+    def on_tick(self, r) -> None:
+        self.t.append(r.t_rel)
+        self.x.append(r.truth.x_m)
+        self.y.append(r.truth.y_m)
+        self.w.append(r.decision.omega_radps if r.decision is not None else math.nan)
+
+
+class _HookSink:
+    """The ``on_tick(t_rel, lockstep, decision)`` test hook as a sink."""
+
+    def __init__(self, fn: Callable, owner: Any):
+        self.fn, self.owner = fn, owner
+
+    def on_tick(self, r) -> None:
+        self.fn(r.t_rel, self.owner, r.decision)
+
+
+class _TraceSink:
+    """Per-tick arrays for plots and tests (:class:`Trace`)."""
+
+    def __init__(self) -> None:
+        from cpsnav.loop import REASONS
+
+        self.reason_idx = {r: i for i, r in enumerate(REASONS)}
+        self.rows: dict[str, list] = {k: [] for k in _TRACE_FIELDS}
+
+    def on_tick(self, r) -> None:
+        rows, d, tr, od = self.rows, r.decision, r.truth, r.odometry
+        dg = d.diagnostics if d is not None else {}
+        rows["t"].append(r.t_rel)
+        rows["x"].append(tr.x_m)
+        rows["y"].append(tr.y_m)
+        rows["theta"].append(tr.theta_rad)
+        rows["v_true"].append(tr.v_mps)
+        rows["omega_true"].append(tr.omega_radps)
+        rows["odo_x"].append(od.x_m if od is not None else math.nan)
+        rows["odo_y"].append(od.y_m if od is not None else math.nan)
+        rows["v_cmd"].append(d.v_mps if d is not None else math.nan)
+        rows["omega_cmd"].append(d.omega_radps if d is not None else math.nan)
+        rows["v_d"].append(dg.get("v_d", math.nan))
+        rows["omega_d"].append(dg.get("omega_d", math.nan))
+        rows["xe"].append(dg.get("xe", math.nan))
+        rows["ye"].append(dg.get("ye", math.nan))
+        rows["theta_e"].append(dg.get("theta_e", math.nan))
+        rows["clearance"].append(r.clearance_m)
+        rows["reason"].append(self.reason_idx.get(d.reason, -1) if d is not None else -1)
+        rows["command_lost"].append(bool(d.command_lost) if d is not None else False)
+        rows["frame_lost"].append(bool(dg.get("frame_lost", False)))
+
+    def trace(self) -> "Trace":
+        return Trace.from_rows(self.rows)
+
+
 def _r(v: float | None, nd: int = 6) -> float | None:
     if v is None:
         return None
     if not math.isfinite(v):
         return v
     return round(float(v), nd)
-
-
-def _record_tick(rec: Any, t: float, frame: Any, od: Any, d: Any, last_od_stamp: float | None) -> float | None:
-    """Write one tick: depth, new odometry, the command and the diagnostics. The diagnostics
-    carry the exact (unrounded) tick time and odometry so a replay reproduces the run."""
-    if frame is not None:
-        rec.write_depth(frame)
-    od_rec = None
-    if od is not None:
-        od_rec = {"stamp_s": od.stamp_s, "x_m": od.x_m, "y_m": od.y_m, "theta_rad": od.theta_rad,
-                  "v_mps": od.v_mps, "omega_radps": od.omega_radps}
-        if od.stamp_s != last_od_stamp:
-            rec.write_odometry(od.stamp_s, od.x_m, od.y_m, od.theta_rad, od.v_mps, od.omega_radps)
-            last_od_stamp = od.stamp_s
-    rec.write_command(t, d.v_mps, d.omega_radps)
-    dg = d.diagnostics
-    if "v_d" in dg:
-        rec.write_command(t, dg["v_d"], dg["omega_d"], topic="/cpsnav/cmd_desired")
-    rec.write_diagnostics(t, {"kind": "tick", "t_exact": t, "frame_seq": None if frame is None else frame.seq,
-                              "odometry": od_rec, **{k: v for k, v in dg.items() if k != "t"}})
-    return last_od_stamp
 
 
 def simulate(config: CpsnavConfig | None = None, world: Any = None, **kw) -> SimResult:

@@ -10,7 +10,7 @@ this runs the same pieces on the wall clock across a process boundary:
   pose on ``CLOCK_MONOTONIC``.
 * the real driver, :func:`p2os.connect`, opens that pty; odometry is reset to the world start
   pose and the motors are enabled, as in lockstep.
-* the real-time loop of ``cpsnav run`` (:class:`cpsnav.cli.run.RealtimeLoop`) ticks at
+* the real-time runner (:class:`cpsnav.runtime.RealtimeLoop`, as in ``cpsnav run``) ticks at
   ``loop.rate_hz`` on ``time.monotonic``; its depth source (:class:`TruthCameraSource`) tails the
   truth file and renders the synthetic camera at the newest true pose, extrapolated (constant
   v, ω, at most :data:`MAX_EXTRAPOLATION_S`) from the truth stamp to the render time.
@@ -45,7 +45,8 @@ from typing import Any, Callable
 from cpsnav.config import CpsnavConfig
 from cpsnav.depth import DepthFrame
 from cpsnav.errors import ConfigError
-from hil.lockstep import SimFault, SimSummary, build_loop, make_camera, make_ground, resolve_world
+from cpsnav.runtime import RealtimeLoop, Referee, RunInfo, build_stack, stop_on_signals
+from hil.lockstep import SimFault, SimSummary, make_camera, make_ground, resolve_world
 
 __all__ = ["run_realtime", "EmulatorProcess", "TruthTail", "TruthCameraSource", "TruthMonitor",
            "MAX_EXTRAPOLATION_S"]
@@ -284,64 +285,29 @@ class TruthTail:
             self._f.close()
 
 
-class TruthMonitor:
-    """Judges the run on truth lines stamped in [t_start, t_end]: clearance, collision,
-    distance, mean |ω|, goal and bounds. ``on_end(reason)`` is called once when the run
-    must end (``collision``, ``goal``, ``left_bounds``)."""
+class TruthMonitor(Referee):
+    """The world's :class:`cpsnav.runtime.Referee` fed with truth lines: only lines stamped in
+    [t_start, t_end] count (times relative to ``t_start``). ``on_end(reason)`` is called once
+    when the run must end (``collision``, ``goal``, ``left_bounds``)."""
 
     def __init__(self, world: Any, config: CpsnavConfig, on_end: Callable[[str], None] | None = None):
+        g, b = world.goal, world.bounds
+        super().__init__(clearance=world.clearance, radius_m=config.sim.robot_radius_m,
+                         goal=None if g is None else (g.x_m, g.y_m), goal_radius_m=0.0 if g is None else g.radius_m,
+                         inside=None if b is None else b.contains, stop_on_collision=config.sim.stop_on_collision,
+                         stop_at_goal=config.sim.stop_at_goal)
         self.world = world
-        self.radius = config.sim.robot_radius_m
-        self.stop_on_collision = config.sim.stop_on_collision
-        self.stop_at_goal = config.sim.stop_at_goal
+        self.radius = self.radius_m
         self.on_end = on_end
         self.t_start: float | None = None
         self.t_end: float | None = None
-        self.collided = False
-        self.collision_t: float | None = None
-        self.reached = False
-        self.goal_t: float | None = None
-        self.end_reason: str | None = None
-        self.min_clearance = math.inf
-        self.distance = 0.0
-        self.abs_omega_sum = 0.0
-        self.samples = 0
-        self._last_xy: tuple[float, float] | None = None
-        self._lock = threading.Lock()
-
-    def _end(self, reason: str) -> None:
-        if self.end_reason is None:
-            self.end_reason = reason
-            if self.on_end is not None:
-                self.on_end(reason)
 
     def feed(self, lines: list[dict]) -> None:
-        with self._lock:
-            for d in lines:
-                t = float(d["t"])
-                if self.t_start is None or t < self.t_start or (self.t_end is not None and t > self.t_end):
-                    continue
-                x, y = float(d["x_m"]), float(d["y_m"])
-                clear = float(self.world.clearance(x, y)) - self.radius
-                self.min_clearance = min(self.min_clearance, clear)
-                if self._last_xy is not None:
-                    self.distance += math.hypot(x - self._last_xy[0], y - self._last_xy[1])
-                self._last_xy = (x, y)
-                self.abs_omega_sum += abs(float(d.get("omega_radps") or 0.0))
-                self.samples += 1
-                rel = t - self.t_start
-                if clear < 0.0 and not self.collided:
-                    self.collided, self.collision_t = True, rel
-                    if self.stop_on_collision:
-                        self._end("collision")
-                goal = self.world.goal
-                if goal is not None and not self.reached and math.hypot(x - goal.x_m, y - goal.y_m) <= goal.radius_m:
-                    self.reached, self.goal_t = True, rel
-                    if self.stop_at_goal:
-                        self._end("goal")
-                bounds = self.world.bounds
-                if bounds is not None and not bool(bounds.contains(x, y)):
-                    self._end("left_bounds")
+        for d in lines:
+            t = float(d["t"])
+            if self.t_start is None or t < self.t_start or (self.t_end is not None and t > self.t_end):
+                continue
+            self.observe(t - self.t_start, float(d["x_m"]), float(d["y_m"]), float(d.get("omega_radps") or 0.0))
 
 
 class TruthCameraSource:
@@ -425,7 +391,6 @@ def run_realtime(config: CpsnavConfig | None = None, world: Any = None, *, secon
     ``truth_out``: keep a copy of the emulator's truth file there. ``on_started(emulator)`` is
     called once the child is listening (tests)."""
     import p2os
-    from cpsnav.cli.run import RealtimeLoop
 
     wall0 = time.perf_counter()
     cfg = config or CpsnavConfig()
@@ -439,7 +404,7 @@ def run_realtime(config: CpsnavConfig | None = None, world: Any = None, *, secon
     start_pose = (start.x_m, start.y_m, start.theta_rad) if start is not None else (0.0, 0.0, 0.0)
     wfile = _world_file(w)
     camera = make_camera(cfg, w, seed)
-    loop = build_loop(cfg, ground=make_ground(camera), intrinsics=camera.intrinsics, seed=seed)
+    loop = build_stack(cfg, ground=make_ground(camera), intrinsics=camera.intrinsics, seed=seed)
 
     rec = None
     own_rec = False
@@ -451,7 +416,6 @@ def run_realtime(config: CpsnavConfig | None = None, world: Any = None, *, secon
     robot_stopped = False
     final = None
     t_run0 = t_run1 = None
-    old_handler = None
     try:
         pty_path = emu.start()
         if on_started is not None:
@@ -469,32 +433,26 @@ def run_realtime(config: CpsnavConfig | None = None, world: Any = None, *, secon
                     from cpsnav.record import Recorder
 
                     rec, own_rec = Recorder(record), True
-                rec.write_diagnostics(time.monotonic(), {"kind": "config", "config": cfg.to_dict(), "seed": seed,
-                                                         "world": w.name, "start_pose": list(start_pose),
-                                                         "realtime": True})
             robot.enable()
             source = TruthCameraSource(camera, tail, monitor, cfg.loop.rate_hz)
-            g = w.goal
-            if g is not None and cfg.sim.stop_at_goal:  # odometry starts at the world start pose
-                rt = RealtimeLoop(cfg, robot, source, loop, rec, None, goal=(g.x_m, g.y_m),
-                                  goal_radius_m=g.radius_m)
-            else:
-                if g is not None:
-                    loop.set_goal((g.x_m, g.y_m))  # bias only: the run does not end there
-                rt = RealtimeLoop(cfg, robot, source, loop, rec, None)
+            if w.goal is not None:  # odometry starts at the world start pose: the goal bias
+                loop.set_goal((w.goal.x_m, w.goal.y_m))
+            info = RunInfo(0.0, cfg, seed, w.name, start_pose, extra={"realtime": True})
+            rt = RealtimeLoop(cfg, robot, source, loop, rec, None, info=info)  # the monitor ends the run
             monitor.on_end = lambda reason: rt.stop_requested.set()
-            if handle_sigint and threading.current_thread() is threading.main_thread():
-                def on_sigint(signum, frame):
-                    if rt.stop_requested.is_set():
-                        raise KeyboardInterrupt
-                    if monitor.end_reason is None:
-                        monitor.end_reason = "interrupted"
-                    rt.stop_requested.set()
 
-                old_handler = signal.signal(signal.SIGINT, on_sigint)
+            def first_signal():
+                if monitor.end_reason is None:
+                    monitor.end_reason = "interrupted"
+
+            sig = stop_on_signals(rt.stop_requested, on_first=first_signal) if handle_sigint else None
             monitor.t_start = t_run0 = time.monotonic()
             try:
-                why = rt.run(seconds)
+                if sig is not None:
+                    with sig:
+                        why = rt.run(seconds)
+                else:
+                    why = rt.run(seconds)
             finally:
                 t_run1 = time.monotonic()
                 monitor.t_end = t_run1
@@ -508,8 +466,6 @@ def run_realtime(config: CpsnavConfig | None = None, world: Any = None, *, secon
                 robot_stopped = _await_rest(tail, emu)
                 final = tail.latest
         finally:
-            if old_handler is not None:
-                signal.signal(signal.SIGINT, old_handler)
             try:
                 emu.stop()
             finally:

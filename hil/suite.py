@@ -232,14 +232,15 @@ def format_metrics(rows: Sequence[SuiteRow]) -> str:
 
 
 def run_suite_cli(args: Any, config: CpsnavConfig) -> int:
-    from cpsnav.cli import CliError
+    """``cpsnav sim --suite DIR``; a bad DIR is a :class:`cpsnav.errors.ConfigError` (exit 2)."""
+    from cpsnav.errors import ConfigError
 
     d = Path(args.suite)
     if not d.is_dir():
-        raise CliError(f"--suite: {d} is not a directory")
+        raise ConfigError(f"--suite: {d} is not a directory")
     worlds = sorted(d.glob("*.yaml"))
     if not worlds:
-        raise CliError(f"--suite: no *.yaml worlds in {d}")
+        raise ConfigError(f"--suite: no *.yaml worlds in {d}")
     losses = QUICK_LOSS if getattr(args, "quick", False) else LOSS_SETTINGS
     modes = (args.mode,) if getattr(args, "mode", None) else MODES
     seed = config.sim.seed if args.seed is None else args.seed

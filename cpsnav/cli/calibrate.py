@@ -26,6 +26,7 @@ def _frames_from(source: str, n: int, args) -> list:
     from pathlib import Path
 
     from cpsnav.cli._depthio import read_image_frame, unit_scale
+    import hil  # noqa: F401 - registers the sim: depth scheme
     from cpsnav.depth import open_source
 
     mm = unit_scale(args)

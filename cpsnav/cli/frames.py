@@ -70,6 +70,7 @@ def run(args) -> int:
             raise CliError(f"--png-dir {args.png_dir}: {exc.strerror or exc}") from None
         if not os.access(args.png_dir, os.W_OK):
             raise CliError(f"--png-dir {args.png_dir}: not writable")
+    import hil  # noqa: F401 - registers the sim: depth scheme
     from cpsnav.depth import open_source
 
     n = 0

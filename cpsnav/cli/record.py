@@ -105,6 +105,7 @@ def run(args) -> int:
 
     if args.frames is not None and args.frames < 1:
         raise CliError("--frames must be >= 1")
+    import hil  # noqa: F401 - registers the sim: depth scheme
     from cpsnav.depth import open_source
     from cpsnav.record import Recorder
 

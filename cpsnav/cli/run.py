@@ -20,18 +20,15 @@ frames, so replay matches ticks to frames by these, not by order).
 from __future__ import annotations
 
 import math
-import signal
 import sys
-import threading
-import time
 from pathlib import Path
 from typing import Any
 
 from cpsnav.cli._args import seconds
 
-__all__ = ["register", "run", "RealtimeLoop", "parse_goal"]
+__all__ = ["register", "run", "parse_goal"]
 
-#: default ``--goal-radius`` [m]
+#: default ``--goal-radius`` [m] (``cpsnav.runtime.GOAL_RADIUS_M``; not imported here: ``--help`` stays fast)
 GOAL_RADIUS_M = 0.4
 #: status line refresh interval on a terminal / as plain lines [s]
 STATUS_TTY_S = 0.25
@@ -74,198 +71,13 @@ def parse_goal(text: str) -> tuple[float, float]:
     return x, y
 
 
-class _Latest:
-    """Depth reader thread: keeps only the newest frame; records the end or an error."""
+def __getattr__(name: str):
+    """``RealtimeLoop`` and ``_status_line`` live in the runtime layer (imported lazily)."""
+    if name in ("RealtimeLoop", "_status_line"):
+        from cpsnav import runtime
 
-    def __init__(self, source: Any):
-        self.source = source
-        self._lock = threading.Lock()
-        self._frame = None
-        self.error: BaseException | None = None
-        self.ended = False
-        self._stop = threading.Event()
-        self.thread = threading.Thread(target=self._run, name="cpsnav-depth", daemon=True)
-        self.thread.start()
-
-    def _run(self) -> None:
-        try:
-            while not self._stop.is_set():
-                f = self.source.read()
-                if f is None:
-                    self.ended = True
-                    return
-                with self._lock:
-                    self._frame = f
-        except BaseException as exc:  # reported to the loop thread, which stops the robot
-            self.error = exc
-
-    def take(self):
-        with self._lock:
-            f, self._frame = self._frame, None
-        return f
-
-    def stop(self) -> None:
-        self._stop.set()
-
-
-class RealtimeLoop:
-    """The real-time wrapper: robot (``p2os.Robot``-like), depth source, loop, recorder.
-
-    ``goal``: (x, y) in the odometry frame, handed to ``loop.set_goal``; the run ends with
-    ``"goal reached"`` once the odometry is within ``goal_radius_m`` of it. ``status``: a
-    callable taking a status line (or None at the end); its ``interval_s`` attribute (default
-    0.25 s) sets how often it is called."""
-
-    def __init__(self, config: Any, robot: Any, source: Any, loop: Any, recorder: Any = None,
-                 status: Any = None, clock=time.monotonic, *, goal: tuple[float, float] | None = None,
-                 goal_radius_m: float = GOAL_RADIUS_M):
-        self.config = config
-        self.robot = robot
-        self.source = source
-        self.loop = loop
-        self.recorder = recorder
-        self.status = status
-        self.clock = clock
-        self.stop_requested = threading.Event()
-        self.ticks = 0
-        self.last_decision = None
-        if not (math.isfinite(goal_radius_m) and goal_radius_m > 0):
-            raise ValueError(f"goal radius must be a positive number, got {goal_radius_m!r}")
-        self.goal = None if goal is None else (float(goal[0]), float(goal[1]))
-        self.goal_radius_m = float(goal_radius_m)
-        if self.goal is not None:
-            loop.set_goal(self.goal)
-        self._frames_recorded = 0
-        self._last_od_stamp = None
-
-    def goal_distance(self, od: Any) -> float | None:
-        if self.goal is None or od is None:
-            return None
-        return math.hypot(float(od.x_m) - self.goal[0], float(od.y_m) - self.goal[1])
-
-    def run(self, seconds: float | None = None) -> str:
-        """Tick until ``seconds``, a stop request, the goal, or the end of the depth source.
-        Returns why it ended. The robot is stopped on every exit path (exceptions included)."""
-        period = self.config.loop.period_s
-        lease = self.config.loop.lease_s
-        reader = _Latest(self.source)
-        t0 = self.clock()
-        next_t = t0
-        rate_n, rate_t0, rate = 0, t0, 0.0
-        interval = float(getattr(self.status, "interval_s", STATUS_TTY_S))
-        last_status = None
-        seen: dict = {}
-        why = "time"
-        try:
-            if self.recorder is not None:
-                self._record_start(t0)
-            while True:
-                if self.stop_requested.is_set():
-                    why = "interrupted"
-                    break
-                if reader.error is not None:
-                    raise reader.error
-                now = self.clock()
-                if seconds is not None and now - t0 >= seconds:
-                    break
-                if reader.ended:
-                    why = "depth source ended"
-                    break
-                if now < next_t:
-                    self.stop_requested.wait(next_t - now)  # tick pacing, woken early by a stop
-                    continue
-                next_t = max(next_t + period, now - period)  # no catch-up burst after a stall
-                od = self.robot.odometry
-                dist = self.goal_distance(od)
-                if dist is not None and dist <= self.goal_radius_m:
-                    why = "goal reached"
-                    break
-                frame = reader.take()
-                d = self.loop.tick(now, frame, od)
-                self.last_decision = d
-                _apply(self.robot, d, lease)
-                if self.recorder is not None:
-                    self._record_tick(now, frame, od, d)
-                self.ticks += 1
-                rate_n += 1
-                if now - rate_t0 >= 1.0:
-                    rate, rate_n, rate_t0 = rate_n / (now - rate_t0), 0, now
-                dg = d.diagnostics
-                if "regime" in dg:  # guidance ran this tick: its view holds until the next frame
-                    seen = {"regime": dg.get("regime"), "near": dg.get("min_obstacle_depth_m")}
-                if self.status is not None and (last_status is None or now - last_status >= interval):
-                    last_status = now
-                    self.status(_status_line(rate, d, od, seen, dist))
-        finally:
-            reader.stop()
-            try:
-                self.robot.stop()
-            finally:
-                if self.status is not None:
-                    self.status(None)
-        return why
-
-    # ------------------------------------------------------------------ recording
-    def _record_start(self, t: float) -> None:
-        """What a replay needs besides the config: the ground model the loop's guidance uses and
-        the goal."""
-        rec = self.recorder
-        ground = getattr(getattr(self.loop, "guidance", None), "ground", None)
-        if ground is not None:
-            rec.write_ground(t, ground.depth_m)
-        rec.write_diagnostics(t, {"kind": "run", "goal": None if self.goal is None else list(self.goal),
-                                  "goal_radius_m": self.goal_radius_m,
-                                  "ground": None if ground is None else list(ground.shape)})
-
-    def _record_tick(self, t: float, frame: Any, od: Any, d: Any) -> None:
-        """One tick: depth (if new), odometry (if new), the command, and the diagnostics with the
-        exact tick time, the odometry sample and which depth message (index, stamp) the tick used."""
-        from cpsnav.sources import rosmsg
-
-        rec = self.recorder
-        frame_rec = None
-        if frame is not None:
-            rec.write_depth(frame)
-            frame_rec = {"frame_index": self._frames_recorded, "frame_stamp_ns": rosmsg.stamp_to_ns(frame.stamp_s)}
-            self._frames_recorded += 1
-        od_rec = None
-        if od is not None:
-            od_rec = {"stamp_s": od.stamp_s, "x_m": od.x_m, "y_m": od.y_m, "theta_rad": od.theta_rad,
-                      "v_mps": od.v_mps, "omega_radps": od.omega_radps}
-            if od.stamp_s != self._last_od_stamp:
-                rec.write_odometry(od.stamp_s, od.x_m, od.y_m, od.theta_rad, od.v_mps, od.omega_radps)
-                self._last_od_stamp = od.stamp_s
-        rec.write_command(t, d.v_mps, d.omega_radps)
-        dg = d.diagnostics
-        if "v_d" in dg:
-            rec.write_command(t, dg["v_d"], dg["omega_d"], topic="/cpsnav/cmd_desired")
-        rec.write_diagnostics(t, {"kind": "tick", "t_exact": t, "frame_seq": None if frame is None else frame.seq,
-                                  **(frame_rec or {}), "odometry": od_rec,
-                                  **{k: v for k, v in dg.items() if k != "t"}})
-
-
-def _apply(robot: Any, d: Any, lease: float) -> None:
-    """Hand a decision to a threaded ``p2os.Robot`` (its clock is the wrapper's)."""
-    if d.stop:
-        robot.stop()
-    elif d.deliver:
-        robot.command(d.v_mps, d.omega_radps, lease_s=lease)
-
-
-def _status_line(rate: float, d: Any, od: Any, seen: dict | None = None, goal_m: float | None = None) -> str:
-    """rate, v, ω, mode (loop state/guidance regime), nearest obstacle, battery[, goal distance].
-    ``seen``: the newest guidance view (regime, nearest) for ticks without a new frame."""
-    dg = d.diagnostics
-    seen = seen or {}
-    near = dg.get("min_obstacle_depth_m", seen.get("near")) if "regime" in dg else seen.get("near")
-    regime = (dg.get("regime") if "regime" in dg else seen.get("regime")) or "-"
-    near_s = f"{near:.2f} m" if isinstance(near, (int, float)) and math.isfinite(near) else "none"
-    batt = f"{od.battery_v:.1f} V" if od is not None and getattr(od, "battery_v", None) is not None else "-"
-    line = (f"{rate:5.1f} Hz  v {d.v_mps:+.2f} m/s  ω {d.omega_radps:+.2f} rad/s  mode {d.reason}/{regime}"
-            f"  nearest {near_s}  battery {batt}")
-    if goal_m is not None:
-        line += f"  goal {goal_m:.2f} m"
-    return line
+        return runtime.RealtimeLoop if name == "RealtimeLoop" else runtime.status_line
+    raise AttributeError(name)
 
 
 def _status_printer(stream=None):
@@ -301,9 +113,9 @@ def _ground_for(source: Any, path: Path | None):
         return GroundModel.load(path)
     cam = getattr(source, "camera", None)
     if cam is not None and hasattr(cam, "floor_depth"):  # sim: the analytic floor
-        from hil.lockstep import make_ground
+        from cpsnav import runtime
 
-        return make_ground(cam)
+        return runtime.ground_from_floor(cam.floor_depth(), cam.min_range_m, cam.max_range_m)
     return None
 
 
@@ -321,9 +133,9 @@ def run(args) -> int:
             raise CliError(str(exc)) from None
     if not (math.isfinite(args.goal_radius) and args.goal_radius > 0):
         raise CliError(f"--goal-radius: must be a positive number of metres, got {args.goal_radius}")
-    import hil  # noqa: F401 - registers emu:// with pyserial
+    import hil  # noqa: F401 - registers emu:// and sim: (pyserial URL handler, depth scheme)
     import p2os.robot as pr
-    from hil.lockstep import build_loop
+    from cpsnav import runtime
 
     source = open_source(args.depth)
     robot = None
@@ -334,7 +146,7 @@ def run(args) -> int:
             print("cpsnav run: warning: no ground model (--ground): every pixel in range counts as obstacle",
                   file=sys.stderr)
         seed = cfg.sim.seed  # the channels' seed (lossy links in the config), recorded for replay
-        loop = build_loop(cfg, ground=ground, seed=seed)
+        loop = runtime.build_stack(cfg, ground=ground, seed=seed)
         if goal is not None and cfg.guidance.mode != "robust":
             print("cpsnav run: note: the goal bias needs guidance.mode robust; the goal only ends the run",
                   file=sys.stderr)
@@ -343,28 +155,12 @@ def run(args) -> int:
             from cpsnav.record import Recorder
 
             rec = Recorder(args.record)
-            rec.write_diagnostics(time.monotonic(), {"kind": "config", "config": cfg.to_dict(), "seed": seed,
-                                                     "world": None, "start_pose": [0.0, 0.0, 0.0],
-                                                     "depth_url": args.depth, "goal": None if goal is None else list(goal)})
         robot.enable()
-        rt = RealtimeLoop(cfg, robot, source, loop, rec, None if args.quiet else _status_printer(),
-                          goal=goal, goal_radius_m=args.goal_radius)
-        old = signal.getsignal(signal.SIGINT)
-
-        def on_sigint(signum, frame):
-            if rt.stop_requested.is_set():
-                raise KeyboardInterrupt
-            rt.stop_requested.set()
-
-        try:
-            signal.signal(signal.SIGINT, on_sigint)
-        except ValueError:  # not the main thread (tests)
-            old = None
-        try:
+        info = runtime.RunInfo(0.0, cfg, seed, None, (0.0, 0.0, 0.0), extra={"depth_url": args.depth})
+        rt = runtime.RealtimeLoop(cfg, robot, source, loop, rec, None if args.quiet else _status_printer(),
+                          goal=goal, goal_radius_m=args.goal_radius, info=info)
+        with runtime.stop_on_signals(rt.stop_requested):
             why = rt.run(args.seconds)
-        finally:
-            if old is not None:
-                signal.signal(signal.SIGINT, old)
         st = loop.stats
         extra = ""
         if goal is not None:
