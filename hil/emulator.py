@@ -41,11 +41,11 @@ from p2os.codec import (
 )
 from p2os.models import RobotModel, load_model
 from p2os.parser import FrameParser
-from p2os.tables import CONFIG_FIELDS, FLAG_BITS, PacketType, cmd
+from p2os.tables import COMMANDS, CONFIG_FIELDS, FLAG_BITS, PacketType, cmd
 
 __all__ = [
     "ArcosEmulator", "Truth", "ClientState", "Collider", "SONAR_LAYOUT", "SONAR_MAX_RANGE_MM",
-    "DEFAULT_CONFIG", "check_robot_name", "NAME_MAX",
+    "DEFAULT_CONFIG", "check_robot_name", "NAME_MAX", "IDLE_WATCHDOG_PERIODS",
 ]
 
 #: Sonar layout of a P3-DX (x mm forward, y mm left, heading deg), AriaCoda's table (§6.3).
@@ -87,6 +87,9 @@ _BUMPER_ANGLES_DEG = (-60.0, -30.0, 0.0, 30.0, 60.0)     # segment centres, righ
 
 _C_PULSE, _C_OPEN, _C_CLOSE = cmd("PULSE"), cmd("OPEN"), cmd("CLOSE")
 
+
+#: A client that sends no byte for this many watchdog periods is gone (default idle timeout).
+IDLE_WATCHDOG_PERIODS = 3
 
 #: Longest FLASH robot name we send (real ones: ``IIT-madras_3906``, 15). It goes into SYNC2 and
 #: CONFIG as a NUL-terminated string; 32 keeps CONFIG well under the 200-byte frame limit.
@@ -187,7 +190,7 @@ class ArcosEmulator:
                  sip_ms: int | None = None, watchdog_ms: int | None = None, seed: int = 0,
                  world: Collider | None = None, tick_ms: int = 10, battery_v: float = 12.5,
                  sonar_noise_mm: float = 0.0, config_overrides: Mapping[str, int | str] | None = None,
-                 interbyte_timeout_s: float | None = 0.5) -> None:
+                 interbyte_timeout_s: float | None = 0.5, idle_timeout_ms: int | None = None) -> None:
         self.model: RobotModel = load_model(model) if isinstance(model, str) else model
         self.name = check_robot_name(name)
         sip_ms = self.model.sip_cycle_ms if sip_ms is None else int(sip_ms)
@@ -198,8 +201,14 @@ class ArcosEmulator:
             raise ValueError(f"watchdog_ms must be 0..65535, got {watchdog_ms}")
         if not 1 <= tick_ms <= sip_ms:
             raise ValueError(f"tick_ms must be 1..sip_ms, got {tick_ms}")
+        if idle_timeout_ms is None:
+            idle_timeout_ms = IDLE_WATCHDOG_PERIODS * watchdog_ms
+        if not 0 <= idle_timeout_ms <= 10 * 65535:
+            raise ValueError(f"idle_timeout_ms must be 0..655350, got {idle_timeout_ms}")
         self.sip_ms = sip_ms
         self.watchdog_ms = watchdog_ms
+        self.idle_timeout_ms = int(idle_timeout_ms)
+        self.idle_disconnects = 0     # handshakes given up for silence (see client_idle_s)
         self.tick_ms = tick_ms
         self.world = world
         self.battery_v = float(battery_v)
@@ -265,6 +274,7 @@ class ArcosEmulator:
         self.bumpstall = 0
         self.hostbaud = 0
         self._last_cmd_us = self._now_us
+        self._last_rx_us = self._now_us
         self._watchdog_tripped = False
         self._stalled = False
         self._stallbump = 0
@@ -310,6 +320,8 @@ class ArcosEmulator:
     def feed(self, data: bytes, now: float) -> None:
         """Bytes from the client at time ``now``."""
         self._advance(now)
+        if data:
+            self._last_rx_us = self._now_us
         bad_before = self._parser.stats.bad_checksum
         bodies = self._parser.feed(bytes(data), now)
         if self._parser.stats.bad_checksum != bad_before and self.state in (ClientState.SYNC1, ClientState.SYNC2):
@@ -350,12 +362,30 @@ class ArcosEmulator:
         """Forget a partly received frame (a new byte stream begins)."""
         self._parser.reset()
 
+    def client_connected(self, now: float) -> None:
+        """A new client's byte stream begins (TCP accept): no partial frame, and its idle time
+        counts from now."""
+        self._advance(now)
+        self._parser.reset()
+        self._last_rx_us = self._now_us
+
+    def client_idle_s(self, now: float) -> float:
+        """Seconds since the last byte from the client (as of ``now``)."""
+        return max(0.0, float(now) - self._t(self._last_rx_us)) if self._t0 is not None else 0.0
+
+    @property
+    def idle_timeout_s(self) -> float | None:
+        """No byte at all for this long means the client is gone (None: never): a handshake
+        is abandoned (back to NOCONN), a TCP client is hung up on (hil.link)."""
+        return self.idle_timeout_ms / 1000.0 if self.idle_timeout_ms else None
+
     def start_open(self, now: float) -> None:
         """Put the controller straight into OPEN, streaming SIPs, as a previous client that died
         without CLOSE leaves it (§10 half-open link, ``stale_open``)."""
         self._advance(now)
         self.state = ClientState.OPEN
         self._last_cmd_us = self._now_us
+        self._last_rx_us = self._now_us
 
     def set_truth_pose(self, x: float, y: float, theta: float) -> None:
         """Place the robot in the world (metres, radians). Odometry is unchanged, as when a robot
@@ -425,44 +455,60 @@ class ArcosEmulator:
     def _handle(self, c: Command) -> None:
         self.commands_seen += 1
         st = self.state
-        n = c.number
         if st is ClientState.OPEN:
             self._last_cmd_us = self._now_us  # any valid frame feeds the watchdog
             self._watchdog_tripped = False
-            self._command(c)
+            handler = _OPEN_DISPATCH.get(c.number)
+            if handler is None:
+                self.commands_ignored += 1  # accepted and ignored (§3 "I" and unknown numbers)
+            else:
+                handler(self, c)
             return
         if st is ClientState.READY:
-            if n == _C_OPEN:
-                self.state = ClientState.OPEN
-                self._last_cmd_us = self._now_us
-                self._sonar_on = [True, True]
-            elif n == _C_CLOSE:
-                self.state = ClientState.NOCONN
-            elif n == cmd("CONFIG"):
-                self._out.append(self.config_packet())
-            elif n != _C_PULSE:
+            handler = _READY_DISPATCH.get(c.number)
+            if handler is None:
                 self.commands_ignored += 1
-            return
-        if n in (_C_PULSE, _C_OPEN, _C_CLOSE):
-            expected = {ClientState.NOCONN: 0, ClientState.SYNC1: 1, ClientState.SYNC2: 2}[st]
-            if n != expected:
-                # out of sequence: restart at NOCONN; a SYNC0 then starts a new handshake
-                self.state = ClientState.NOCONN
-                if n != _C_PULSE:
-                    return
-                expected = 0
-            if expected == 0:
-                self._out.append(encode_sync_reply(0))
-                self.state = ClientState.SYNC1
-            elif expected == 1:
-                self._out.append(encode_sync_reply(1))
-                self.state = ClientState.SYNC2
             else:
-                self._out.append(encode_sync2(*self.identity))
-                self.state = ClientState.READY
+                handler(self, c)
             return
-        self.commands_ignored += 1  # nothing else is answered before OPEN
+        self._handshake(c)
 
+    # -- before OPEN (§4.1): the SYNC steps are the bare commands 0, 1, 2
+    def _handshake(self, c: Command) -> None:
+        n = c.number
+        if n not in _SYNC_STEPS:
+            self.commands_ignored += 1  # nothing else is answered before OPEN
+            return
+        expected = _SYNC_EXPECTED[self.state]
+        if n != expected or c.arg is not None:
+            # out of sequence (or CLOSE 1 / OPEN 1 mid-handshake): restart at NOCONN; a bare
+            # SYNC0 then starts a new handshake at once
+            self.state = ClientState.NOCONN
+            if n != _C_PULSE or c.arg is not None:
+                return
+            expected = 0
+        if expected == 0:
+            self._out.append(encode_sync_reply(0))
+            self.state = ClientState.SYNC1
+        elif expected == 1:
+            self._out.append(encode_sync_reply(1))
+            self.state = ClientState.SYNC2
+        else:
+            self._out.append(encode_sync2(*self.identity))
+            self.state = ClientState.READY
+
+    def _ready_open(self, c: Command) -> None:
+        self.state = ClientState.OPEN
+        self._last_cmd_us = self._now_us
+        self._sonar_on = [True, True]
+
+    def _ready_close(self, c: Command) -> None:
+        self.state = ClientState.NOCONN
+
+    def _ready_pulse(self, c: Command) -> None:
+        pass
+
+    # -- OPEN: one handler per command of the protocol table (p2os.tables, emu "M"/"S")
     def _close(self) -> None:
         self._motors = False
         self._stop_motion(abrupt=True)
@@ -470,114 +516,141 @@ class ArcosEmulator:
         self._io_req = 0
         self._sonar_on = [False, False]
 
-    def _command(self, c: Command) -> None:  # noqa: C901 - a dispatch table in code
-        n = c.number
-        name = c.name
+    def _cmd_nothing(self, c: Command) -> None:   # PULSE (watchdog fed above), OPEN again
+        pass
+
+    def _cmd_close(self, c: Command) -> None:
+        self._close()
+        self.state = ClientState.NOCONN
+
+    def _cmd_enable(self, c: Command) -> None:
+        if isinstance(c.arg, int) and not self._estop and self._motors != (c.arg != 0):
+            self._motors = c.arg != 0
+            self._stop_motion(abrupt=False)  # a change of motor state never keeps a setpoint
+
+    def _cmd_config(self, c: Command) -> None:
+        self._out.append(self.config_packet())
+
+    def _cmd_seta(self, c: Command) -> None:
         a = c.int_arg()
-        has = isinstance(c.arg, int)
-        if name in ("PULSE", "OPEN"):
-            return
-        if name == "CLOSE":
-            self._close()
-            self.state = ClientState.NOCONN
-            return
-        if name == "ENABLE":
-            if has and not self._estop and self._motors != (a != 0):
-                self._motors = a != 0
-                self._stop_motion(abrupt=False)  # a change of motor state never keeps a setpoint
-            return
-        if name == "CONFIG":
-            self._out.append(self.config_packet())
-            return
-        cfg = self._cfg
-        if name == "SETA" and has and a != 0:
+        if isinstance(c.arg, int) and a != 0:
+            top = float(min(abs(a), int(self._cfg["transacceltop"])))
             if a > 0:
-                self._trans_acc = float(min(a, int(cfg["transacceltop"])))
+                self._trans_acc = top
             else:
-                self._trans_dec = float(min(-a, int(cfg["transacceltop"])))
-            return
-        if name == "SETRA" and has and a != 0:
+                self._trans_dec = top
+
+    def _cmd_setra(self, c: Command) -> None:
+        a = c.int_arg()
+        if isinstance(c.arg, int) and a != 0:
+            top = float(min(abs(a), int(self._cfg["rotacceltop"])))
             if a > 0:
-                self._rot_acc = float(min(a, int(cfg["rotacceltop"])))
+                self._rot_acc = top
             else:
-                self._rot_dec = float(min(-a, int(cfg["rotacceltop"])))
-            return
-        if name == "SETV" and has:
-            self._trans_max = float(max(0, min(abs(a), int(cfg["transveltop"]))))
-            return
-        if name == "SETRV" and has:
-            self._rot_max = float(max(0, min(abs(a), int(cfg["rotveltop"]))))
-            return
-        if name == "SETO":
-            ox, oy, oth = self._x, self._y, self._th
-            self._ox, self._oy, self._oth = ox, oy, oth
-            return
-        if name == "SONAR" and has:
-            on = bool(a & 1)
-            arr = (a >> 1) & 0x7
+                self._rot_dec = top
+
+    def _cmd_setv(self, c: Command) -> None:
+        if isinstance(c.arg, int):
+            self._trans_max = float(max(0, min(abs(c.arg), int(self._cfg["transveltop"]))))
+
+    def _cmd_setrv(self, c: Command) -> None:
+        if isinstance(c.arg, int):
+            self._rot_max = float(max(0, min(abs(c.arg), int(self._cfg["rotveltop"]))))
+
+    def _cmd_seto(self, c: Command) -> None:
+        self._ox, self._oy, self._oth = self._x, self._y, self._th
+
+    def _cmd_sonar(self, c: Command) -> None:
+        if isinstance(c.arg, int):
+            on = bool(c.arg & 1)
+            arr = (c.arg >> 1) & 0x7
             for i in range(len(self._sonar_on)):
                 if arr == 0 or arr == i + 1:
                     self._sonar_on[i] = on
-            return
-        if name == "ENCODER" and has:
-            self._encoder_req = max(0, a)
-            return
-        if name == "IOREQUEST" and has:
-            self._io_req = max(0, a)
-            return
-        if name == "DIGOUT" and has:
-            raw = a & 0xFFFF
+
+    def _cmd_encoder(self, c: Command) -> None:
+        if isinstance(c.arg, int):
+            self._encoder_req = max(0, c.arg)
+
+    def _cmd_iorequest(self, c: Command) -> None:
+        if isinstance(c.arg, int):
+            self._io_req = max(0, c.arg)
+
+    def _cmd_digout(self, c: Command) -> None:
+        if isinstance(c.arg, int):
+            raw = c.arg & 0xFFFF
             mask, vals = raw >> 8, raw & 0xFF
             self._digout = (self._digout & ~mask | vals & mask) & 0xFF
-            return
-        if name == "BUMPSTALL" and has:
-            self.bumpstall = a
-            return
-        if name == "HOSTBAUD" and has:
-            if 0 <= a <= 4:
-                self.hostbaud = a
-            return
-        if name == "E_STOP":
-            self._stop_motion(abrupt=True)
-            return
-        if name == "STOP":
-            self._stop_motion(abrupt=False)
-            return
-        # motion: ignored while the motors are off (a stale setpoint must never start the robot)
-        if name in ("VEL", "RVEL", "ROTATE", "VEL2", "MOVE", "HEAD", "DHEAD"):
-            if not self._motors or not has:
-                self.commands_ignored += 1
-                return
-            if name == "VEL":
-                self._trans_mode = "vel"
-                self._v_tgt = max(-self._trans_max, min(self._trans_max, float(a)))
-            elif name in ("RVEL", "ROTATE"):
-                self._rot_mode = "vel"
-                self._w_tgt = max(-self._rot_max, min(self._rot_max, float(a)))
-            elif name == "VEL2":
-                hi, lo = c.two_bytes()
-                div = self.model.vel2_divisor_mmps
-                left, right = hi * div, lo * div
-                v = (left + right) / 2.0
-                w = math.degrees((right - left) / 2.0 * self.model.diff_conv)
-                self._trans_mode, self._rot_mode = "vel", "vel"
-                self._v_tgt = max(-self._trans_max, min(self._trans_max, v))
-                self._w_tgt = max(-self._rot_max, min(self._rot_max, w))
-            elif name == "MOVE":
-                self._trans_mode = "move"
-                self._move_rem = float(a)
-            elif name == "HEAD":
-                self._rot_mode = "head"
-                self._head_tgt = _wrap180(float(a))
-            else:  # DHEAD
-                self._rot_mode = "head"
-                self._head_tgt = _wrap180(math.degrees(self._odometry_m()[2]) + a)
-            return
-        self.commands_ignored += 1  # accepted and ignored (§3 "I" and unknown numbers)
+
+    def _cmd_bumpstall(self, c: Command) -> None:
+        if isinstance(c.arg, int):
+            self.bumpstall = c.arg
+
+    def _cmd_hostbaud(self, c: Command) -> None:
+        if isinstance(c.arg, int) and 0 <= c.arg <= 4:
+            self.hostbaud = c.arg
+
+    def _cmd_e_stop(self, c: Command) -> None:
+        self._stop_motion(abrupt=True)
+
+    def _cmd_stop(self, c: Command) -> None:
+        self._stop_motion(abrupt=False)
+
+    def _motion_allowed(self, c: Command) -> bool:
+        # ignored while the motors are off: a stale setpoint must never start the robot
+        if not self._motors or not isinstance(c.arg, int):
+            self.commands_ignored += 1
+            return False
+        return True
+
+    def _cmd_vel(self, c: Command) -> None:
+        if self._motion_allowed(c):
+            self._trans_mode = "vel"
+            self._v_tgt = max(-self._trans_max, min(self._trans_max, float(c.arg)))
+
+    def _cmd_rvel(self, c: Command) -> None:   # RVEL and ROTATE
+        if self._motion_allowed(c):
+            self._rot_mode = "vel"
+            self._w_tgt = max(-self._rot_max, min(self._rot_max, float(c.arg)))
+
+    def _cmd_vel2(self, c: Command) -> None:
+        if self._motion_allowed(c):
+            hi, lo = c.two_bytes()
+            div = self.model.vel2_divisor_mmps
+            left, right = hi * div, lo * div
+            v = (left + right) / 2.0
+            w = math.degrees((right - left) / 2.0 * self.model.diff_conv)
+            self._trans_mode, self._rot_mode = "vel", "vel"
+            self._v_tgt = max(-self._trans_max, min(self._trans_max, v))
+            self._w_tgt = max(-self._rot_max, min(self._rot_max, w))
+
+    def _cmd_move(self, c: Command) -> None:
+        if self._motion_allowed(c):
+            self._trans_mode = "move"
+            self._move_rem = float(c.arg)
+
+    def _cmd_head(self, c: Command) -> None:
+        if self._motion_allowed(c):
+            self._rot_mode = "head"
+            self._head_tgt = _wrap180(float(c.arg))
+
+    def _cmd_dhead(self, c: Command) -> None:
+        if self._motion_allowed(c):
+            self._rot_mode = "head"
+            self._head_tgt = _wrap180(math.degrees(self._odometry_m()[2]) + c.arg)
 
     # ------------------------------------------------------------------ motion
     def _tick(self, t_us: int) -> None:
         dt = self._tick_us / 1e6
+        if (self.idle_timeout_ms and self.state in _HANDSHAKE_STATES
+                and t_us - self._last_rx_us >= self.idle_timeout_ms * 1000):
+            # not a byte for a few watchdog periods in mid-handshake: that client is gone (no
+            # live one is silent there); listen for a new SYNC0 (§4.1 NOCONN). A silent client
+            # in OPEN is legal (ROS p2os sends nothing while idle): the watchdog has stopped
+            # the robot and the link is stale; on TCP the transport hangs up (hil.link).
+            self.state = ClientState.NOCONN
+            self._parser.reset()
+            self.idle_disconnects += 1
         if (self.state is ClientState.OPEN and self.watchdog_ms > 0 and not self._watchdog_tripped
                 and t_us - self._last_cmd_us >= self.watchdog_ms * 1000):
             self._watchdog_tripped = True
@@ -800,3 +873,26 @@ class ArcosEmulator:
             batteryx10=b10, chargestate=0,
             rotvel=max(-32768, min(32767, int(round(self._w * 10)))), faultflags=0)
         return encode_sip(sip)
+
+
+# ------------------------------------------------------------------ dispatch tables
+# Keyed by the protocol table (p2os.tables.COMMANDS): every command the table marks "M" (must)
+# or "S" (should) for the emulator has a handler in OPEN; "I" and unknown numbers are ignored.
+_OPEN_HANDLERS: dict[str, Any] = {
+    "PULSE": ArcosEmulator._cmd_nothing, "OPEN": ArcosEmulator._cmd_nothing,
+    "CLOSE": ArcosEmulator._cmd_close, "ENABLE": ArcosEmulator._cmd_enable,
+    "SETA": ArcosEmulator._cmd_seta, "SETV": ArcosEmulator._cmd_setv, "SETO": ArcosEmulator._cmd_seto,
+    "MOVE": ArcosEmulator._cmd_move, "ROTATE": ArcosEmulator._cmd_rvel, "SETRV": ArcosEmulator._cmd_setrv,
+    "VEL": ArcosEmulator._cmd_vel, "HEAD": ArcosEmulator._cmd_head, "DHEAD": ArcosEmulator._cmd_dhead,
+    "CONFIG": ArcosEmulator._cmd_config, "ENCODER": ArcosEmulator._cmd_encoder,
+    "RVEL": ArcosEmulator._cmd_rvel, "SETRA": ArcosEmulator._cmd_setra, "SONAR": ArcosEmulator._cmd_sonar,
+    "STOP": ArcosEmulator._cmd_stop, "DIGOUT": ArcosEmulator._cmd_digout, "VEL2": ArcosEmulator._cmd_vel2,
+    "IOREQUEST": ArcosEmulator._cmd_iorequest, "BUMPSTALL": ArcosEmulator._cmd_bumpstall,
+    "HOSTBAUD": ArcosEmulator._cmd_hostbaud, "E_STOP": ArcosEmulator._cmd_e_stop,
+}
+_OPEN_DISPATCH = {COMMANDS[name].number: fn for name, fn in _OPEN_HANDLERS.items()}
+_READY_DISPATCH = {_C_OPEN: ArcosEmulator._ready_open, _C_CLOSE: ArcosEmulator._ready_close,
+                   cmd("CONFIG"): ArcosEmulator._cmd_config, _C_PULSE: ArcosEmulator._ready_pulse}
+_SYNC_STEPS = (_C_PULSE, _C_OPEN, _C_CLOSE)
+_SYNC_EXPECTED = {ClientState.NOCONN: 0, ClientState.SYNC1: 1, ClientState.SYNC2: 2}
+_HANDSHAKE_STATES = frozenset({ClientState.SYNC1, ClientState.SYNC2, ClientState.READY})

@@ -1,7 +1,9 @@
 """Real-time transports around the sans-I/O :class:`hil.emulator.ArcosEmulator`.
 
 - :class:`TcpEmulatorServer`: a MobileSim-style TCP server (default 127.0.0.1:8101), one
-  client at a time, the next one accepted after a disconnect; peer EOF counts as CLOSE (docs/protocol.md §4.1).
+  client at a time, the next one accepted after a disconnect; peer EOF counts as CLOSE (docs/protocol.md §4.1),
+  and so does a client that sends no byte for the emulator's ``idle_timeout_s`` (3 watchdog
+  periods): it is dropped so that the next one can connect.
 - :class:`PtyEmulator`: a pseudo-terminal whose slave (``device_path``) a serial client opens.
   The slave is made raw when created and held open for the emulator's lifetime, so a client
   that closes and reopens the device (ARIA does) never makes master reads fail (§8).
@@ -175,6 +177,7 @@ class TcpEmulatorServer(_EmulatorThread):
         self.address: tuple[str, int] = self._listener.getsockname()[:2]
         self._client: socket.socket | None = None
         self.connections = 0
+        self.idle_drops = 0           # clients dropped for sending nothing for idle_timeout_s
         self.connected = threading.Event()
         self._start()
 
@@ -209,6 +212,14 @@ class TcpEmulatorServer(_EmulatorThread):
                 else:
                     self.bytes_dropped += len(out)
             self._emit_truth()
+            if self._client is not None:
+                with self.lock:
+                    idle = self.emulator.idle_timeout_s
+                    gone = idle is not None and self.emulator.client_idle_s(self.clock()) >= idle
+                if gone:   # silent for a few watchdog periods: release it for the next client
+                    self.idle_drops += 1
+                    self._drop_client(eof=True)
+                    continue
             watch = [self._wake_r, self._client if self._client is not None else self._listener]
             try:
                 ready, _, _ = select.select(watch, [], [], self._timeout())
@@ -227,8 +238,7 @@ class TcpEmulatorServer(_EmulatorThread):
                     if self._factory is not None:
                         self.emulator = self._factory()
                         self.emulator.step(self.clock())
-                    else:
-                        self.emulator.discard_partial_input()  # a new byte stream begins
+                    self.emulator.client_connected(self.clock())  # a new byte stream begins
                 self._client = conn
                 self.connections += 1
                 self.connected.set()

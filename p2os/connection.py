@@ -33,16 +33,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from enum import Enum
 from typing import Any
 
 from p2os.codec import SyncInfo, decode_config, decode_sip, decode_sync2, encode_command
 from p2os.errors import ConnectionLostError
 from p2os.errors import DecodeError, EStopActive, MotorsNotEnabled, P2OSError, UnknownRobot
+from p2os.handshake import HANDSHAKE_STATES, SYNC_STATES, TRANSITIONS, Action, Input, State, classify
 from p2os.models import RobotModel, load_model
 from p2os.odometry import Odometry, OdometryTracker, PlausibilityGates
 from p2os.parser import FrameParser
-from p2os.tables import FLAG_BITS, PacketType
+from p2os.tables import FLAG_BITS, INT_MAX, PacketType
 
 __all__ = [
     "Connection", "ConnectionConfig", "State", "Limits", "Event",
@@ -52,24 +52,6 @@ __all__ = [
 ]
 
 BAUD_CODES = {9600: 0, 19200: 1, 38400: 2, 57600: 3, 115200: 4}   # HOSTBAUD argument (§3)
-
-
-class State(str, Enum):
-    IDLE = "idle"
-    SYNC0 = "sync0"
-    SYNC1 = "sync1"
-    SYNC2 = "sync2"
-    STALE_DRAIN = "stale-drain"
-    OPENING = "opening"          # OPEN sent: waiting for CONFIG and the first SIP
-    BAUD_SWITCH = "baud-switch"
-    READY = "ready"
-    LOST = "lost"
-    FAILED = "failed"
-    CLOSED = "closed"
-
-
-HANDSHAKE_STATES = frozenset({State.SYNC0, State.SYNC1, State.SYNC2, State.STALE_DRAIN,
-                              State.OPENING, State.BAUD_SWITCH})
 
 
 @dataclass(frozen=True)
@@ -86,6 +68,7 @@ class ConnectionConfig:
     resend_in_tick: bool = True        # tick() keeps a *valid* lease fed (off in the threaded wrapper)
     idle_pulse_s: float | None = None  # PULSE when idle; only while the robot reports standing still
     enable_timeout_s: float = 1.0      # ENABLE 1 must show in FLAGS within this
+    motors_stale_s: float = 0.3        # motors_enabled needs a SIP saying so at most this old
     drive: str = "vel"                 # "vel" (VEL + RVEL) or "vel2" (wheel speeds)
     sonar: bool | None = None          # None: leave as is; True/False: SONAR 1/0 at connect
     max_v_mps: float | None = None     # optional tighter limits than model/CONFIG
@@ -277,11 +260,16 @@ class Connection:
         self._motors_reported = False
         self._estop_reported: bool | None = None
         self._motors_state = False
+        self._sips_overdue = False
+        self._implausible_config: set[str] = set()
         self._stale_closes = 0
         self._stale_sips = 0
         self._stale_final = False
         self._sweep_silent = 0
         self._sweep_index = 0
+        self._silent_sync0 = 0            # SYNC0s in a row with no answer at all
+        self._last_sync0: float | None = None
+        self._sync0_due = False           # a restart is waiting to send SYNC0
         self._baud_prev: int | None = None
         self._baud_pulse_at: float | None = None
         self._opened = False
@@ -307,8 +295,12 @@ class Connection:
 
     @property
     def motors_enabled(self) -> bool:
-        """Enabled by us *and* confirmed by the robot (FLAGS bit 0 on, bit 5 off)."""
-        return self._motors_state
+        """Enabled by us *and* confirmed by the robot (FLAGS bit 0 on, bit 5 off) in a SIP at
+        most ``motors_stale_s`` old (as of the last :meth:`tick`). While SIPs are overdue the
+        motors are "not confirmed" and this is False; a fresh SIP that still shows them on makes
+        it True again, one that shows them off needs a new :meth:`enable`. (:meth:`command`
+        keeps working through such a gap: the lease and ``lost_link_s`` bound it.)"""
+        return self._motors_state and not self._sips_overdue
 
     @property
     def estop_active(self) -> bool:
@@ -342,6 +334,8 @@ class Connection:
     def _to_sync0(self, now: float) -> None:
         self.state = State.SYNC0
         self._cmd("SYNC0", None, now)
+        self._last_sync0 = now
+        self._sync0_due = False
         self._deadline = now + self.cfg.sync_retry_s
 
     def _fail(self, reason: str, error: type, now: float) -> None:
@@ -381,38 +375,10 @@ class Connection:
         typ = body[0]
         st = self.state
         is_sip = typ in PacketType.SIP_TYPES
-        if st is State.SYNC0:
-            if is_sip:
-                self._begin_stale(now)
-            elif typ == PacketType.SYNC0 and len(body) == 1:
-                self.state = State.SYNC1
-                self._sweep_silent = 0
-                self._cmd("SYNC1", None, now)
-                self._deadline = now + self.cfg.sync_retry_s
-            elif typ in (PacketType.SYNC1, PacketType.SYNC2):
-                self._to_sync0(now)      # answer to a step we did not ask: restart
-            return
-        if st is State.SYNC1:
-            if typ == PacketType.SYNC1 and len(body) == 1:
-                self.state = State.SYNC2
-                self._cmd("SYNC2", None, now)
-                self._deadline = now + self.cfg.sync_retry_s
-            elif is_sip:
-                self._begin_stale(now)
-            elif typ in (PacketType.SYNC0, PacketType.SYNC2):
-                self._to_sync0(now)
-            return
-        if st is State.SYNC2:
-            if typ == PacketType.SYNC2 and len(body) > 1:
-                self._on_sync2(body, now)
-            elif is_sip:
-                self._begin_stale(now)
-            elif typ in (PacketType.SYNC0, PacketType.SYNC1):
-                self._to_sync0(now)
-            return
-        if st is State.STALE_DRAIN:
-            if is_sip:
-                self._stale_sips += 1
+        if st in SYNC_STATES:
+            inp = classify(body)
+            if inp is not None:
+                self._transition(inp, now, body)
             return
         if st in (State.OPENING, State.BAUD_SWITCH, State.READY):
             if st is State.BAUD_SWITCH:
@@ -425,6 +391,87 @@ class Connection:
                 self._lose(f"controller reset packet 0x{typ:02X}", now)
             return
         # LOST / FAILED / CLOSED / IDLE: ignore (a reconnect starts from scratch)
+
+    # ------------------------------------------------------------------ handshake (p2os.handshake)
+    def _transition(self, inp: Input, now: float, body: bytes = b"") -> None:
+        entry = TRANSITIONS.get((self.state, inp))
+        if entry is None:
+            return
+        action, nxt = entry
+        if nxt is not None:
+            self.state = nxt
+        self._ACTIONS[action](self, now, body)
+
+    def _hs_send_sync1(self, now: float, body: bytes) -> None:
+        self._sweep_silent = 0
+        self._silent_sync0 = 0
+        self._cmd("SYNC1", None, now)
+        self._deadline = now + self.cfg.sync_retry_s
+
+    def _hs_send_sync2(self, now: float, body: bytes) -> None:
+        self._cmd("SYNC2", None, now)
+        self._deadline = now + self.cfg.sync_retry_s
+
+    def _hs_restart(self, now: float, body: bytes) -> None:
+        # a wrong step id: SYNC0 again, but never sooner than sync_retry_s after the last one
+        last = self._last_sync0 if self._last_sync0 is not None else now - self.cfg.sync_retry_s
+        self._deadline = max(now, last + self.cfg.sync_retry_s)
+        self._sync0_due = True
+        if self._deadline <= now:
+            self._to_sync0(now)
+
+    def _hs_resync(self, now: float, body: bytes) -> None:
+        self._to_sync0(now)
+
+    def _hs_retry_sync0(self, now: float, body: bytes) -> None:
+        cfg = self.cfg
+        if self._sync0_due:           # a restart's delayed SYNC0, not an unanswered one
+            self._to_sync0(now)
+            return
+        self._silent_sync0 += 1
+        if cfg.baud_sweep and cfg.serial:
+            self._sweep_silent += 1
+            if self._sweep_silent >= cfg.sweep_tries_per_baud:
+                self._sweep_silent = 0
+                self._sweep_index = (self._sweep_index + 1) % len(cfg.baud_sweep)
+                self.baud = cfg.baud_sweep[self._sweep_index]
+                self._emit(BaudChange(self.baud, now))
+        if self._silent_sync0 >= 2:
+            # a controller left at READY (client died mid-handshake) ignores SYNC0 until closed
+            self._cmd("CLOSE", 1, now)
+        self._to_sync0(now)
+
+    def _hs_open(self, now: float, body: bytes) -> None:
+        self._on_sync2(body, now)
+
+    def _hs_stale_close(self, now: float, body: bytes) -> None:
+        self._begin_stale(now)
+
+    def _hs_stale_sip(self, now: float, body: bytes) -> None:
+        self._stale_sips += 1
+
+    def _hs_stale_next(self, now: float, body: bytes) -> None:
+        cfg = self.cfg
+        if self._stale_final or self._stale_sips == 0:
+            self._to_sync0(now)
+        elif self._stale_closes < cfg.stale_max_closes:
+            self._stale_close(now)
+        else:
+            # SIPs persist: wait past the watchdog, then a last try
+            self.state = State.STALE_DRAIN
+            self._stale_final = True
+            self._cmd("CLOSE", 1, now)
+            self._deadline = now + cfg.stale_final_wait_s
+
+    def _hs_ignore(self, now: float, body: bytes) -> None:
+        pass
+
+    _ACTIONS = {
+        Action.SEND_SYNC1: _hs_send_sync1, Action.SEND_SYNC2: _hs_send_sync2, Action.OPEN: _hs_open,
+        Action.RESTART: _hs_restart, Action.RESYNC: _hs_resync, Action.RETRY_SYNC0: _hs_retry_sync0,
+        Action.STALE_CLOSE: _hs_stale_close, Action.STALE_SIP: _hs_stale_sip,
+        Action.STALE_NEXT: _hs_stale_next, Action.IGNORE: _hs_ignore,
+    }
 
     def _on_sync2(self, body: bytes, now: float) -> None:
         try:
@@ -486,6 +533,7 @@ class Connection:
         self.odometry = odom
         self.stats["sips"] += 1
         self._last_sip = now
+        self._sips_overdue = False
         self._have_sip = True
         for reason in odom.implausible:
             self.stats["implausible"] += 1
@@ -513,8 +561,9 @@ class Connection:
         on = (self._enable_latch and self._enable_deadline is None and self._motors_reported
               and not self._estop_reported)
         if self._enable_latch and self._enable_deadline is None and not self._motors_reported \
-                and self.state is State.READY and self._motors_state:
-            # the robot dropped the motors by itself (button, watchdog, stall): needs a new enable
+                and self.state is State.READY:
+            # the robot dropped the motors by itself (button, watchdog, stall), perhaps while
+            # its SIPs were overdue: a later "on" must not count without a new enable
             self._enable_latch = False
             self._lease = None
         self._set_motors(on, now)
@@ -540,9 +589,21 @@ class Connection:
         assert m is not None
         c = self.config
 
+        g = self.cfg.gates
+        most = {"transvelmax": g.v_max_mps * 1000, "transveltop": g.v_max_mps * 1000,
+                "rotvelmax": g.omega_max_dps, "rotveltop": g.omega_max_dps,
+                "transaccel": g.accel_max_mps2 * 1000, "transdecel": g.accel_max_mps2 * 1000,
+                "rotaccel": g.rot_accel_max_dps2, "rotdecel": g.rot_accel_max_dps2}
+
         def pos(key: str) -> float | None:
             v = c.get(key)
-            return float(v) if isinstance(v, int) and v > 0 else None
+            if not (isinstance(v, int) and v > 0):
+                return None
+            if v > most[key]:   # e.g. 65535: a corrupt or foreign CONFIG; never drive on it
+                self._implausible_config.add(f"CONFIG {key} {v} is implausible (at most {most[key]:g}); "
+                                             "using the robot model's value")
+                return None
+            return float(v)
 
         v = m.max_trans_vel_mps
         if pos("transvelmax"):
@@ -570,8 +631,12 @@ class Connection:
         return Limits(v, w, acc, dec, racc, rdec)
 
     def _send_setup(self, now: float) -> None:
+        self._implausible_config = set()
         lim = self._compute_limits()
         self.limits = lim
+        for reason in sorted(self._implausible_config):
+            self.stats["implausible"] += 1
+            self._emit(Implausible(reason, now))
 
         def mm(x: float) -> int:
             return max(1, min(32767, int(round(x * 1000.0))))
@@ -632,29 +697,9 @@ class Connection:
             from p2os.errors import ConnectTimeout
             self._fail(f"robot did not answer the handshake within {cfg.connect_timeout_s:g} s ({where})",
                        ConnectTimeout, now)
-        elif st in (State.SYNC0, State.SYNC1, State.SYNC2):
+        elif st in SYNC_STATES:
             if self._deadline is not None and now >= self._deadline:
-                if st is State.SYNC0 and cfg.baud_sweep and cfg.serial:
-                    self._sweep_silent += 1
-                    if self._sweep_silent >= cfg.sweep_tries_per_baud:
-                        self._sweep_silent = 0
-                        self._sweep_index = (self._sweep_index + 1) % len(cfg.baud_sweep)
-                        self.baud = cfg.baud_sweep[self._sweep_index]
-                        self._emit(BaudChange(self.baud, now))
-                self._to_sync0(now)
-        elif st is State.STALE_DRAIN:
-            if self._deadline is not None and now >= self._deadline:
-                if self._stale_final:
-                    self._to_sync0(now)
-                elif self._stale_sips == 0:
-                    self._to_sync0(now)
-                elif self._stale_closes < cfg.stale_max_closes:
-                    self._stale_close(now)
-                else:
-                    # SIPs persist: wait past the watchdog, then a last try
-                    self._stale_final = True
-                    self._cmd("CLOSE", 1, now)
-                    self._deadline = now + cfg.stale_final_wait_s
+                self._transition(Input.TIMEOUT, now)
         elif st is State.OPENING:
             if not self._config_done:
                 if self._config_give_up is not None and now >= self._config_give_up:
@@ -681,6 +726,7 @@ class Connection:
 
     def _tick_ready(self, now: float) -> None:
         cfg = self.cfg
+        self._sips_overdue = self._last_sip is not None and now - self._last_sip > cfg.motors_stale_s
         if self._last_sip is not None and now - self._last_sip > cfg.lost_link_s:
             self._lose(f"no SIP for {now - self._last_sip:.3f} s (limit {cfg.lost_link_s:g} s)", now)
             return
@@ -727,8 +773,9 @@ class Connection:
             d = omega_radps / m.diff_conv / m.vel_conv   # (R - L) / 2 in mm/s
             arg = encode_vel2_arg(v_mm - d, v_mm + d, m.vel2_divisor_mmps)
             return (arg,), [encode_command("VEL2", arg)]
-        vel = int(round(v_mps * 1000.0 / m.vel_conv))
-        rvel = int(round(math.degrees(omega_radps)))
+        # clamp to what the protocol can carry (±32767), whatever the limits say
+        vel = max(-INT_MAX, min(INT_MAX, int(round(v_mps * 1000.0 / m.vel_conv))))
+        rvel = max(-INT_MAX, min(INT_MAX, int(round(math.degrees(omega_radps)))))
         return (vel, rvel), [encode_command("VEL", vel), encode_command("RVEL", rvel)]
 
     def _send_motion(self, v_mps: float, omega_radps: float, now: float) -> None:

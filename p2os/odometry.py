@@ -69,6 +69,8 @@ class PlausibilityGates:
     min_elapsed_s: float = 0.1      # SIPs batched in one read share a timestamp
     battery_min_v: float = 5.0
     battery_max_v: float = 30.0
+    accel_max_mps2: float = 5.0     # CONFIG accelerations above these are not believed
+    rot_accel_max_dps2: float = 1500.0
 
 
 @dataclass

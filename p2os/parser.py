@@ -36,15 +36,25 @@ class ParserStats:
 class FrameParser:
     """Feed bytes in, get frame bodies (type byte + payload, checksum verified) out.
 
-    ``interbyte_timeout_s``: with ``now`` passed to :meth:`feed`, a partial frame whose bytes
-    stop for longer than this is abandoned (its header is rescanned past), as ARIA does after
-    100 ms. None disables it.
+    With ``now`` passed to :meth:`feed`, a partial frame is abandoned *whole* (every byte
+    retained for it is dropped, then the new bytes are parsed afresh) when
+
+    - its bytes stopped for longer than ``interbyte_timeout_s`` (ARIA: 100 ms), or
+    - it is older than ``frame_timeout_s`` since its first byte arrived, however often bytes
+      keep coming: a stray ``FA FB FF`` must not swallow the next 255 bytes of retries
+      (default: ``interbyte_timeout_s`` plus the time of a 258-byte frame at 9600 baud).
+
+    None disables both.
     """
 
-    def __init__(self, interbyte_timeout_s: float | None = 0.1) -> None:
+    def __init__(self, interbyte_timeout_s: float | None = 0.1, frame_timeout_s: float | None = None) -> None:
         self._buf = b""
         self._last_rx: float | None = None
+        self._since: float | None = None      # arrival of the retained partial frame's first byte
         self.interbyte_timeout_s = interbyte_timeout_s
+        if frame_timeout_s is None and interbyte_timeout_s is not None:
+            frame_timeout_s = interbyte_timeout_s + MAX_FRAME * 10 / 9600
+        self.frame_timeout_s = frame_timeout_s
         self.stats = ParserStats()
 
     @property
@@ -55,22 +65,27 @@ class FrameParser:
     def reset(self) -> None:
         self._buf = b""
         self._last_rx = None
+        self._since = None
+
+    def _expired(self, now: float | None) -> bool:
+        if now is None or not self._buf:
+            return False
+        gap = self.interbyte_timeout_s
+        age = self.frame_timeout_s
+        return bool((gap is not None and self._last_rx is not None and now - self._last_rx > gap)
+                    or (age is not None and self._since is not None and now - self._since > age))
 
     def feed(self, data: bytes, now: float | None = None) -> list[bytes]:
         st = self.stats
         st.bytes_in += len(data)
-        skip_first = False
-        if (now is not None and self._buf and self._last_rx is not None
-                and self.interbyte_timeout_s is not None
-                and now - self._last_rx > self.interbyte_timeout_s):
+        if self._expired(now):
             st.timeouts += 1
-            skip_first = True  # abandon the stale partial frame's header
+            st.junk_bytes += len(self._buf)   # the stale partial frame goes whole
+            self._buf = b""
         if data:
             self._last_rx = now
+        old = len(self._buf)
         buf = self._buf + bytes(data) if self._buf else bytes(data)
-        if skip_first:
-            buf = buf[1:]
-            st.junk_bytes += 1
         out: list[bytes] = []
         n_buf = len(buf)
         even = odd = None  # prefix sums, built lazily once a complete candidate exists
@@ -122,6 +137,10 @@ class FrameParser:
                 st.junk_bytes += 1
                 pos = hdr + 1
         self._buf = buf[pos:]
+        if not self._buf:
+            self._since = None
+        elif pos >= old or self._since is None:
+            self._since = now                  # the retained bytes all arrived just now
         if len(self._buf) > MAX_FRAME:  # cannot happen by construction; keep the bound explicit
             st.junk_bytes += len(self._buf) - MAX_FRAME
             self._buf = self._buf[-MAX_FRAME:]

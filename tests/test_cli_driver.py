@@ -176,3 +176,46 @@ def test_bad_emu_url_refused_at_open(url, word, capsys):
     _one_line_error(rc, err)
     assert word in err and out == ""
     assert time.monotonic() - t0 < 2.0          # refused at open, not after a handshake timeout
+
+
+def test_dump_into_a_closed_pipe_exits_promptly_and_quietly():
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    t0 = time.monotonic()
+    dump = subprocess.Popen([sys.executable, "-m", "cpsnav", "dump", "--port", "emu://", "--seconds", "20"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, cwd=REPO)
+    head = [dump.stdout.readline() for _ in range(2)]      # `| head -2`
+    dump.stdout.close()
+    rc = dump.wait(timeout=15)
+    err = dump.stderr.read().decode()
+    assert b"SYNC0" in head[0]
+    assert rc == 0 and err == "", err                      # exit 0 (as for --seconds), no traceback
+    assert time.monotonic() - t0 < 10.0                     # not the 20 s asked for
+
+
+class _Absurd(ArcosEmulator):
+    """A robot reporting nonsense: battery 6553.5 V, wheels never at rest."""
+
+    def _sip_packet(self, t_us):
+        from p2os.codec import decode_sip, encode_sip
+        from dataclasses import replace
+
+        sip = decode_sip(super()._sip_packet(t_us)[3:-2])
+        return encode_sip(replace(sip, lvel=40, rvel=40, batteryx10=65535))
+
+
+def test_absurd_robot_data_warned_and_refused(capsys):
+    srv = TcpEmulatorServer(port=0, emulator=_Absurd(config_overrides={"transvelmax": 65535}))
+    try:
+        url = f"socket://{srv.address[0]}:{srv.address[1]}"
+        rc, out, err = _run(["status", "--port", url, "--seconds", "0.3"], capsys)
+        assert rc == 0, err
+        assert json.loads(out)["battery_v"] is None            # not 6553.5
+        assert "warning" in err and "6553.5" in err and "transvelmax 65535" in err
+        # CONFIG TransVelMax 65535 mm/s is not believed: the model's 1.2 m/s limits --v 40
+        rc, out, err = _run(["drive", "--port", url, "--v", "40", "--w", "0", "--seconds", "1"], capsys)
+        assert rc == 2 and "limit of 1.2 m/s" in err and "Traceback" not in err
+        # the wheels never report rest: an error, not exit 0 with a pose that is not final
+        rc, out, err = _run(["drive", "--port", url, "--v", "0.1", "--w", "0", "--seconds", "0.3"], capsys)
+        assert rc == 1 and "did not report rest" in err and out == ""
+    finally:
+        srv.close()

@@ -6,7 +6,7 @@ import argparse
 
 from cpsnav.cli._args import finite, positive
 
-__all__ = ["add_port_args", "prepare_url", "positive", "finite"]
+__all__ = ["add_port_args", "prepare_url", "positive", "finite", "keep_alive", "warn_implausible"]
 
 
 def add_port_args(p: argparse.ArgumentParser) -> None:
@@ -32,3 +32,36 @@ def load_robot_model(name: str | None):
         return None
     from p2os.models import load_model
     return load_model(name)
+
+
+def keep_alive(robot, seconds: float, done=lambda r: False, every_s: float = 0.5) -> None:
+    """Listen for ``seconds`` (or until ``done(robot)``), sending PULSE every ``every_s`` from
+    this, the owner's, thread: a silent client is given up by the controller (the emulator after
+    3 watchdog periods), and the driver has no keep-alive thread of its own."""
+    import time
+
+    end = time.monotonic() + seconds
+    while True:
+        left = end - time.monotonic()
+        if left <= 0 or robot.wait_for(done, min(every_s, left)):
+            return
+        if robot.connected:
+            robot.pulse()
+
+
+def warn_implausible(command: str):
+    """An ``on_event`` callback printing each distinct Implausible reason once on stderr."""
+    import sys
+
+    from p2os.connection import Implausible
+
+    seen: set[str] = set()
+
+    def on_event(ev) -> None:
+        if isinstance(ev, Implausible):
+            key = ev.reason.split(":")[0]
+            if key not in seen:
+                seen.add(key)
+                print(f"cpsnav {command}: warning: {ev.reason}", file=sys.stderr)
+
+    return on_event

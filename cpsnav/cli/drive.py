@@ -8,12 +8,14 @@ import time
 
 from cpsnav.cli import CliError
 from cpsnav.cli._args import seconds
-from cpsnav.cli._robotport import add_port_args, finite, load_robot_model, positive, prepare_url
+from cpsnav.cli._robotport import add_port_args, finite, load_robot_model, positive, prepare_url, warn_implausible
 
 
 # The lease is 3 command periods: below 2 Hz a hung process would keep the wheels turning for
 # seconds; above 50 Hz the serial link (9600 baud) cannot carry the commands.
 RATE_HZ = (2.0, 50.0)
+# From 1.2 m/s at the P3DX-SH's 0.3 m/s^2 a robot is at rest after 4 s: 5 s is generous.
+REST_S = 5.0
 
 
 def _rate(text: str) -> float:
@@ -52,7 +54,8 @@ def run(args) -> int:
 
     url = prepare_url(args.port)
     period = 1.0 / args.rate
-    with p2os.connect(url, baud=args.baud, timeout_s=args.timeout, model=load_robot_model(args.robot)) as robot:
+    with p2os.connect(url, baud=args.baud, timeout_s=args.timeout, model=load_robot_model(args.robot),
+                      on_event=warn_implausible("drive")) as robot:
         _check_limits(robot, args.v, args.w)
         robot.enable()
         t_end = time.monotonic() + args.seconds
@@ -68,9 +71,13 @@ def run(args) -> int:
                 raise p2os.ConnectionLostError("link lost while driving")
         robot.stop()
         # let the robot come to rest so the printed pose is final
-        robot.wait_for(lambda r: r.odometry is not None and r.odometry.stamp_s > now + 0.05
-                       and r.odometry.raw_lvel == 0 and r.odometry.raw_rvel == 0, 5.0)
+        at_rest = robot.wait_for(lambda r: r.odometry is not None and r.odometry.stamp_s > now + 0.05
+                                 and r.odometry.raw_lvel == 0 and r.odometry.raw_rvel == 0, REST_S)
         robot.disable()
         od = robot.odometry
+        if not at_rest:   # leaving the block still sends ENABLE 0 and CLOSE 1
+            wheels = f" (wheels {od.raw_lvel}, {od.raw_rvel})" if od is not None else ""
+            raise p2os.P2OSError(f"the robot did not report rest within {REST_S:g} s of the stop "
+                                 f"command{wheels}: motors disabled, pose not final")
     print(json.dumps({"x_m": od.x_m, "y_m": od.y_m, "theta_rad": od.theta_rad}))
     return 0

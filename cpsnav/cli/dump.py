@@ -6,7 +6,7 @@ from __future__ import annotations
 import sys
 
 from cpsnav.cli._args import seconds
-from cpsnav.cli._robotport import add_port_args, load_robot_model, prepare_url
+from cpsnav.cli._robotport import add_port_args, keep_alive, load_robot_model, prepare_url
 
 
 def register(sub) -> None:
@@ -67,24 +67,45 @@ def describe(direction: str, body: bytes) -> str:
 
 
 def run(args) -> int:
+    """Exit 0 when the reader goes away (``cpsnav dump ... | head -2``): the pipe closing ends the
+    dump at once, quietly, as the end of ``--seconds`` would."""
+    import os
+
     import p2os
     from p2os.connection import Implausible, Packet
 
     t0: list[float] = []
     out = sys.stdout
+    broken: list[bool] = []
+
+    def write(line: str) -> None:
+        if broken:
+            return
+        try:
+            out.write(line)
+            out.flush()           # line by line: a reader that went away is noticed at once
+        except BrokenPipeError:   # runs in the reader thread: flag it, the main thread stops
+            broken.append(True)
 
     def on_event(ev):
         if isinstance(ev, Packet):
             if not t0:
                 t0.append(ev.stamp_s)
             arrow = "->" if ev.direction == "tx" else "<-"
-            out.write(f"{ev.stamp_s - t0[0]:9.3f} {arrow} {describe(ev.direction, ev.body)}\n")
+            write(f"{ev.stamp_s - t0[0]:9.3f} {arrow} {describe(ev.direction, ev.body)}\n")
         elif isinstance(ev, Implausible):
-            out.write(f"{'':9} !! implausible: {ev.reason}\n")
+            write(f"{'':9} !! implausible: {ev.reason}\n")
 
     url = prepare_url(args.port)
     with p2os.connect(url, baud=args.baud, timeout_s=args.timeout, model=load_robot_model(args.robot),
                       on_event=on_event, trace_packets=True) as robot:
-        robot.wait_for(lambda r: not r.connected, args.seconds)
-    out.flush()
+        keep_alive(robot, args.seconds, lambda r: not r.connected or bool(broken))
+    if not broken:
+        try:
+            out.flush()
+        except BrokenPipeError:
+            broken.append(True)
+    if broken:
+        # nothing more can be written; keep the interpreter's final flush from complaining
+        os.dup2(os.open(os.devnull, os.O_WRONLY), out.fileno())
     return 0

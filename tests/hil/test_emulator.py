@@ -598,3 +598,69 @@ def test_deterministic_and_independent_of_step_granularity():
 
     a, b, c = run(0.001), run(0.1), run(0.037)
     assert a == b == c and len(a) > 1000
+
+
+# ----------------------------------------------------------------------------- dispatch, idle
+
+def test_every_must_and_should_command_has_a_handler():
+    """The OPEN dispatch table is keyed by the protocol table: every command marked M or S for
+    the emulator has its handler, nothing marked I has one."""
+    from hil.emulator import _OPEN_DISPATCH
+    from p2os.tables import COMMANDS
+
+    for spec in set(COMMANDS.values()):
+        assert (spec.number in _OPEN_DISPATCH) == (spec.emu in ("M", "S")), spec.name
+
+
+def test_close_with_argument_mid_handshake_restarts_instead_of_answering_sync2():
+    s = Sim()
+    s.send(E(0), E(1))
+    assert s.now() == [b"\x00", b"\x01"]
+    s.send(E(2, 1))                       # CLOSE 1 (a client's stale-link CLOSE), not SYNC2
+    assert s.now() == [] and s.emu.client_state == "noconn"
+
+
+@pytest.mark.parametrize("steps", [(0,), (0, 1), (0, 1, 2)])
+def test_handshake_abandoned_after_three_silent_watchdog_periods(steps):
+    emu = ArcosEmulator(watchdog_ms=500)
+    assert emu.idle_timeout_s == 1.5
+    s = Sim(emu)
+    for step in steps:
+        s.send(E(step))
+    s.now()
+    t_last = s.t
+    state = emu.client_state
+    assert state in ("sync1", "sync2", "ready")
+    s.run(1.49)
+    assert emu.client_state == state
+    s.run(0.02)
+    assert emu.client_state == "noconn" and emu.idle_disconnects == 1
+    assert emu.client_idle_s(s.t) == pytest.approx(s.t - t_last)
+    s.connect()                            # the next client connects at once
+
+
+def test_silent_client_in_open_is_legal_the_watchdog_stops_the_robot():
+    """ROS p2os sends nothing while idle: a silent OPEN client is not dropped by the core (the
+    TCP transport hangs up on it; tests/hil/test_emulator_clients.py)."""
+    emu = ArcosEmulator(watchdog_ms=500)
+    s = Sim(emu)
+    s.connect()
+    s.send(E(4, 1), E(11, 400))
+    s.run(5.0)
+    assert emu.client_state == "open" and emu.truth.v_mps == 0.0 and emu.idle_disconnects == 0
+    assert len(sips(s.run(0.5))) == 5
+
+
+def test_idle_timeout_zero_disables_and_bytes_of_any_kind_count():
+    emu = ArcosEmulator(watchdog_ms=500, idle_timeout_ms=0)
+    s = Sim(emu)
+    s.send(E(0), E(1), E(2))
+    s.run(5.0)
+    assert emu.client_state == "ready"
+    emu2 = ArcosEmulator(watchdog_ms=500)
+    s2 = Sim(emu2)
+    s2.send(E(0), E(1), E(2))
+    for _ in range(10):
+        s2.send(b"\x00junk")               # not a valid frame, but the client is there
+        s2.run(1.0)
+    assert emu2.client_state == "ready"

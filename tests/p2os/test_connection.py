@@ -104,17 +104,62 @@ def test_silent_robot_times_out_with_retries():
     assert not any(r[1] in ("VEL", "RVEL", "ENABLE") for r in robot.received)
 
 
-def test_wrong_sync_id_restarts_at_sync0():
-    conn = Connection()
+def test_wrong_sync_id_restarts_at_sync0_with_backoff():
+    conn = Connection()                        # sync_retry_s 0.3
     conn.start(0.0)
     conn.tick(0.0)
     conn.feed(encode_sync_reply(1), 0.01)      # answer to a step we did not ask
     assert conn.state is State.SYNC0
-    assert [c.name for c in sent_commands(conn.tick(0.01))] == ["PULSE"]
-    conn.feed(encode_sync_reply(0), 0.02)
+    assert sent_commands(conn.tick(0.01)) == []                 # no SYNC0 flood ...
+    assert sent_commands(conn.tick(0.29)) == []
+    assert [c.name for c in sent_commands(conn.tick(0.30))] == ["PULSE"]   # ... 0.3 s after the last
+    conn.feed(encode_sync_reply(0), 0.32)
     assert conn.state is State.SYNC1
-    conn.feed(encode_sync_reply(0), 0.03)
+    conn.feed(encode_sync_reply(0), 0.33)      # a late answer to an earlier SYNC0: ignored
+    assert conn.state is State.SYNC1
+    conn.feed(frame(b"\x02"), 0.34)           # a step we did not ask: restart
     assert conn.state is State.SYNC0
+
+
+def test_robot_always_answering_the_wrong_id_gets_no_flood():
+    """A robot answering every SYNC0 with id 1 at once (35,866 packets in 3 s before)."""
+    conn = Connection(ConnectionConfig(connect_timeout_s=3.0))
+    conn.start(0.0)
+    sent, t = 0, 0.0
+    while t <= 3.01:
+        cmds = sent_commands(conn.tick(t))
+        sent += len(cmds)
+        for c in cmds:
+            if c.name == "PULSE":
+                conn.feed(encode_sync_reply(1), t)
+        t = round(t + 0.001, 6)
+    assert conn.state is State.FAILED
+    assert sent <= 3.0 / 0.3 + 2
+
+
+def test_close_after_two_silent_sync0s_unlocks_a_controller_left_at_ready():
+    """A client died after SYNC2: the controller sits at READY and takes SYNC0 for PULSE. Like
+    ARIA, the driver sends CLOSE 1 from the second silent SYNC0 on, and then connects."""
+    from hil.emulator import ArcosEmulator
+
+    emu = ArcosEmulator()
+    emu.step(0.0)
+    for step in (0, 1, 2):
+        emu.feed(frame(bytes((step,))), 0.0)
+    assert emu.client_state == "ready"
+    emu.step(0.0)
+    conn = Connection()
+    conn.start(0.0)
+    sent, t = [], 0.0
+    while conn.state is not State.READY and t < 3.0:
+        out = conn.tick(t)
+        sent += [c.name for c in sent_commands(out)]
+        emu.feed(out, t)
+        conn.feed(emu.step(t), t)
+        t = round(t + 0.01, 6)
+    assert conn.state is State.READY, conn.state
+    assert sent[:4] == ["PULSE", "PULSE", "CLOSE", "PULSE"]
+    assert t < 1.5
 
 
 def test_config_missing_uses_model_limits_after_timeout():

@@ -3,7 +3,9 @@ time steps, e-stops, unplugs and reconnects against the scripted robot, in locks
 
 Invariants: no motion frame other than zero ever reaches the robot outside a lease the owner
 granted (ended early by stop/disable/e-stop/lost link/close); motors count as enabled only
-when the robot's last SIP says so and no e-stop; no exception escapes feed/tick.
+when the robot's last SIP says so, no e-stop, and that SIP is at most ``motors_stale_s`` old
+(while SIPs are overdue, e.g. unplugged, the motors are "not confirmed"); no exception escapes
+feed/tick.
 """
 
 from __future__ import annotations
@@ -78,7 +80,8 @@ class ConnectionMachine(RuleBasedStateMachine):
         except P2OSError:
             assert self.conn.state is not State.READY
             return
-        assert self.conn.motors_enabled and self.conn.state is State.READY
+        # accepted only with motors confirmed; the confirmation may since have gone stale
+        assert self.conn.state is State.READY and (self.conn.motors_enabled or self.unplugged)
         self.valid_until = self.t + (0.5 if lease is None else lease)
 
     @rule(v=st.floats(-2.0, 2.0), w=st.floats(-3.0, 3.0), lease=st.sampled_from([None, 0.2, 0.5]),
@@ -126,6 +129,9 @@ class ConnectionMachine(RuleBasedStateMachine):
         self.robot.motors = False
         self.robot.v = self.robot.w = 0.0
         self._run(0.15)
+        if self.unplugged:
+            # no SIP can tell the driver; it must stop claiming the motors once its news is stale
+            self._run(self.conn.cfg.motors_stale_s)
         assert not self.conn.motors_enabled
         self._end_lease()
 
@@ -175,6 +181,8 @@ class ConnectionMachine(RuleBasedStateMachine):
         if c.motors_enabled:
             assert c.state is State.READY
             assert c.odometry is not None and c.odometry.motors_enabled and not c.odometry.estop
+            # "enabled" is only ever claimed on fresh news (the last tick ran at t - DT)
+            assert self.t - DT - c.odometry.stamp_s <= c.cfg.motors_stale_s + 1e-9
 
     @invariant()
     def no_lease_without_motors(self):

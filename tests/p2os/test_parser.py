@@ -142,3 +142,35 @@ def test_frames_survive_arbitrary_junk_between_them(chunks, step):
     for i in range(0, len(data), step):
         out += p.feed(data[i:i + step])
     assert out == [f[3:-2] for f in frames]
+
+
+def test_stale_partial_frame_dropped_whole_despite_steady_retries():
+    """A stray ``FA FB FF`` claims 255 more bytes; retries every 0.3 s keep the inter-byte gap
+    short, yet the partial frame is dropped whole once it is older than ``frame_timeout_s``,
+    so the retry that arrives then is parsed (not 43 retries = 13 s later)."""
+    p = FrameParser(interbyte_timeout_s=0.5)
+    assert p.frame_timeout_s == pytest.approx(0.5 + 258 * 10 / 9600)
+    sync0 = b"\xfa\xfb\x03\x00\x00\x00"
+    assert p.feed(b"\xfa\xfb\xff", now=0.0) == []
+    got = []
+    t = 0.0
+    while not got:
+        t = round(t + 0.3, 9)
+        got = p.feed(sync0, now=t)
+        assert t < 2.0
+    assert got == [b"\x00"] and t == pytest.approx(0.9)
+    assert p.stats.timeouts == 1 and p.pending == 0
+
+
+def test_frame_deadline_counts_from_the_first_byte_of_the_frame():
+    p = FrameParser(interbyte_timeout_s=0.1, frame_timeout_s=0.3)
+    f = sip_frame(2)
+    assert p.feed(f[:10], now=0.0) == []
+    for i, t in enumerate((0.08, 0.16, 0.24)):      # a slow but live frame: kept
+        assert p.feed(f[10 + i:11 + i], now=t) == []
+    assert p.feed(f[13:], now=0.28) == [f[3:-2]]
+    assert p.feed(f[:10], now=1.0) == []
+    for i, t in enumerate((1.08, 1.16, 1.24)):      # gaps of 80 ms, under the inter-byte limit
+        assert p.feed(f[10 + i:11 + i], now=t) == []
+    assert p.feed(f[13:], now=1.32) == []            # 0.32 s after its first byte: dropped whole
+    assert p.stats.timeouts == 1 and p.pending == 0
