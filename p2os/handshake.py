@@ -1,5 +1,5 @@
 """The client handshake as data: SYNC0 -> SYNC1 -> SYNC2 and stale-link recovery
-(p2os-protocol.md §4.2, §4.3), one explicit transition table.
+(docs/protocol.md §4.2, §4.3), one explicit transition table.
 
 :data:`TRANSITIONS` maps (state, input) to (action, next state). Inputs are what arrived
 (:func:`classify` of a frame body) or a timer (``TIMEOUT``); :class:`p2os.connection.Connection`
