@@ -69,32 +69,24 @@ class Action(str, Enum):
     IGNORE = "ignore"
 
 
-S, I, A = State, Input, Action
-TRANSITIONS: dict[tuple[State, Input], tuple[Action, State | None]] = {
-    (S.SYNC0, I.REPLY0): (A.SEND_SYNC1, S.SYNC1),
-    (S.SYNC0, I.REPLY1): (A.RESTART, S.SYNC0),
-    (S.SYNC0, I.REPLY2): (A.RESTART, S.SYNC0),
-    (S.SYNC0, I.IDENTITY): (A.RESTART, S.SYNC0),
-    (S.SYNC0, I.SIP): (A.STALE_CLOSE, S.STALE_DRAIN),
-    (S.SYNC0, I.TIMEOUT): (A.RETRY_SYNC0, S.SYNC0),
-
-    (S.SYNC1, I.REPLY0): (A.IGNORE, S.SYNC1),          # late answer to an earlier SYNC0
-    (S.SYNC1, I.REPLY1): (A.SEND_SYNC2, S.SYNC2),
-    (S.SYNC1, I.REPLY2): (A.RESTART, S.SYNC0),
-    (S.SYNC1, I.IDENTITY): (A.RESTART, S.SYNC0),
-    (S.SYNC1, I.SIP): (A.STALE_CLOSE, S.STALE_DRAIN),
-    (S.SYNC1, I.TIMEOUT): (A.RESYNC, S.SYNC0),
-
-    (S.SYNC2, I.REPLY0): (A.RESTART, S.SYNC0),
-    (S.SYNC2, I.REPLY1): (A.IGNORE, S.SYNC2),          # late answer to an earlier SYNC1
-    (S.SYNC2, I.IDENTITY): (A.OPEN, None),
-    (S.SYNC2, I.SIP): (A.STALE_CLOSE, S.STALE_DRAIN),
-    (S.SYNC2, I.TIMEOUT): (A.RESYNC, S.SYNC0),
-
-    (S.STALE_DRAIN, I.SIP): (A.STALE_SIP, S.STALE_DRAIN),
-    (S.STALE_DRAIN, I.TIMEOUT): (A.STALE_NEXT, None),
+S, A = State, Action
+_COLUMNS = (S.SYNC0, S.SYNC1, S.SYNC2, S.STALE_DRAIN)
+# One row per input, one column per state: (action, next state); None = ignored.
+_GRID: dict[Input, tuple[tuple[Action, State | None] | None, ...]] = {
+    #                  SYNC0                        SYNC1                        SYNC2                   STALE_DRAIN
+    Input.REPLY0:   ((A.SEND_SYNC1, S.SYNC1),    (A.IGNORE, S.SYNC1),         (A.RESTART, S.SYNC0),   None),
+    Input.REPLY1:   ((A.RESTART, S.SYNC0),       (A.SEND_SYNC2, S.SYNC2),     (A.IGNORE, S.SYNC2),    None),
+    Input.REPLY2:   ((A.RESTART, S.SYNC0),       (A.RESTART, S.SYNC0),        None,                   None),
+    Input.IDENTITY: ((A.RESTART, S.SYNC0),       (A.RESTART, S.SYNC0),        (A.OPEN, None),         None),
+    # a SIP in any SYNC step: the robot is still OPEN for a client that died
+    Input.SIP:      ((A.STALE_CLOSE, S.STALE_DRAIN), (A.STALE_CLOSE, S.STALE_DRAIN), (A.STALE_CLOSE, S.STALE_DRAIN),
+                     (A.STALE_SIP, S.STALE_DRAIN)),
+    Input.TIMEOUT:  ((A.RETRY_SYNC0, S.SYNC0),   (A.RESYNC, S.SYNC0),         (A.RESYNC, S.SYNC0),    (A.STALE_NEXT, None)),
 }
-del S, I, A
+TRANSITIONS: dict[tuple[State, Input], tuple[Action, State | None]] = {
+    (state, inp): cell for inp, row in _GRID.items() for state, cell in zip(_COLUMNS, row) if cell is not None
+}
+del S, A
 
 _BARE = {PacketType.SYNC0: Input.REPLY0, PacketType.SYNC1: Input.REPLY1, PacketType.SYNC2: Input.REPLY2}
 

@@ -7,8 +7,10 @@ from __future__ import annotations
 import os
 import random
 import socket
+import sys
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
@@ -18,14 +20,8 @@ from p2os import connect
 from p2os.codec import encode_command, frame
 from p2os.tables import COMMANDS, ArgKind
 
-
-def _wait(pred, timeout: float) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.01)
-    return pred()
+sys.path.insert(0, str(Path(__file__).parent))
+from test_link import _wait  # noqa: E402  - poll with a deadline
 
 
 def _sock(srv: TcpEmulatorServer) -> socket.socket:
