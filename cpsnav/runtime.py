@@ -518,7 +518,11 @@ class Runner:
 class stop_on_signals:
     """Context manager (main thread only; elsewhere a no-op): the first of ``signals`` sets
     ``stop`` (and calls ``on_first``), a second one raises KeyboardInterrupt. The previous
-    handlers are restored on exit."""
+    handlers are restored on exit.
+
+    Under the command line (:func:`cpsnav.signals.install` done) it is the CLI's one stop path
+    instead: every terminating signal (INT, TERM, HUP, QUIT) calls ``on_first`` and sets
+    ``stop``, and later ones are ignored (one clean stop; exit code 128 + signo)."""
 
     def __init__(self, stop: threading.Event, signals: Iterable[int] = (signal.SIGINT,),
                  on_first: Callable[[], None] | None = None):
@@ -535,6 +539,14 @@ class stop_on_signals:
         self.stop.set()
 
     def __enter__(self) -> "stop_on_signals":
+        from cpsnav import signals as _signals
+
+        self._coop = None
+        if _signals.installed():
+            cbs = ([self.on_first] if self.on_first is not None else []) + [self.stop.set]
+            self._coop = _signals.cooperative(*cbs)
+            self._coop.__enter__()
+            return self
         if threading.current_thread() is threading.main_thread():
             for s in self.signals:
                 try:
@@ -544,6 +556,9 @@ class stop_on_signals:
         return self
 
     def __exit__(self, *exc) -> None:
+        coop, self._coop = getattr(self, "_coop", None), None
+        if coop is not None:
+            coop.__exit__(*exc)
         for s, h in self._old.items():
             signal.signal(s, h)
         self._old.clear()

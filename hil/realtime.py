@@ -45,6 +45,7 @@ from typing import Any, Callable
 from cpsnav.config import CpsnavConfig
 from cpsnav.depth import DepthFrame
 from cpsnav.errors import ConfigError
+from cpsnav import signals
 from cpsnav.runtime import RealtimeLoop, Referee, RunInfo, build_stack, stop_on_signals
 from hil.lockstep import SimFault, SimSummary, make_camera, make_ground, resolve_world
 
@@ -61,7 +62,7 @@ REST_TIMEOUT_S = 2.0            # robot closed to a truth line at rest
 def _child_setup() -> None:  # runs in the child between fork and exec
     os.setsid()
     if hasattr(signal, "pthread_sigmask"):  # the mask survives exec: SIGINT is how we stop it
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, set(signals.TERMINATING))
     try:
         import ctypes
 
@@ -117,11 +118,11 @@ class EmulatorProcess:
             repo = str(Path(__file__).resolve().parents[1])
             env = {**os.environ, "PYTHONUNBUFFERED": "1",
                    "PYTHONPATH": repo + (os.pathsep + os.environ["PYTHONPATH"] if os.environ.get("PYTHONPATH") else "")}
-            # a Ctrl-C inside Popen would leave a child we hold no handle to: defer it until
+            # a Ctrl-C (TERM, HUP, QUIT) inside Popen would leave a child we hold no handle to: defer it until
             # self.proc is set (the finally below then ends the child)
             block = threading.current_thread() is threading.main_thread() and hasattr(signal, "pthread_sigmask")
             if block:
-                old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+                old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, set(signals.TERMINATING))
             try:
                 self.proc = subprocess.Popen(self.command(), stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                                              stderr=self._stderr, env=env, bufsize=0, preexec_fn=_child_setup)

@@ -6,13 +6,18 @@ the parsed args and returning an exit code. Heavy imports happen inside ``func``
 ``cpsnav --help`` stays fast and a missing optional library only hurts the command that needs it.
 
 Exit codes: 0 ok, 1 runtime failure (device, link, data), 2 bad usage or bad input,
-130 interrupted.
+128 + signo when stopped by a terminating signal (130 Ctrl-C, 143 SIGTERM, 129 SIGHUP, 131 SIGQUIT).
+
+Signals: :func:`main` routes SIGINT, SIGTERM, SIGHUP and SIGQUIT through :mod:`cpsnav.signals`
+before the command runs, so every one of them takes the Ctrl-C path (robot to zero, ENABLE 0,
+CLOSE, recordings closed) and repeated signals stay one clean stop.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 
 __all__ = ["main", "COMMAND_MODULES", "CliError"]
@@ -32,7 +37,16 @@ class CliError(Exception):
     """A usage error found after parsing: printed as one line, exit code 2."""
 
 
+#: what argparse must take for a negative number, not an option: -1, -0.5, -.5, -1e-3, -2E+4, -inf
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+
+
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        # argparse's own pattern misses exponents: `--w -1e-3` was "expected one argument"
+        self._negative_number_matcher = _NEGATIVE_NUMBER
+
     def format_help(self) -> str:  # module docstrings use reST ``literals``: show them plainly
         return super().format_help().replace("``", "`")
 
@@ -65,6 +79,24 @@ def _one_line(exc: BaseException) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one command. Called as the program (``argv`` None) the signal handlers stay in place
+    until the process exits, so a signal during interpreter shutdown is ignored too; called with
+    an ``argv`` (in-process use, tests) the previous handlers are restored on return."""
+    from cpsnav import signals
+
+    ours = not signals.installed() and signals.install()
+    try:
+        return _run(argv)
+    finally:
+        if ours and argv is None:
+            signals.settle()
+        elif ours:
+            signals.uninstall()
+
+
+def _run(argv: list[str] | None) -> int:
+    from cpsnav import signals
+
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
@@ -80,8 +112,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
-        print("cpsnav: interrupted", file=sys.stderr)
-        return 130
+        sig = signals.first_signal()
+        print("cpsnav: interrupted" + (f" ({signals.signal_name(sig)})" if sig is not None else ""),
+              file=sys.stderr)
+        return signals.exit_code()
     except CliError as exc:
         print(f"cpsnav {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return 2

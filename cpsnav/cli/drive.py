@@ -4,6 +4,7 @@ close; print the final odometry as one JSON object."""
 from __future__ import annotations
 
 import json
+import sys
 import time
 
 from cpsnav.cli import CliError
@@ -51,24 +52,35 @@ def register(sub) -> None:
 
 def run(args) -> int:
     import p2os
+    from cpsnav import signals
 
     url = prepare_url(args.port)
     period = 1.0 / args.rate
     with p2os.connect(url, baud=args.baud, timeout_s=args.timeout, model=load_robot_model(args.robot),
                       on_event=warn_implausible("drive")) as robot:
         _check_limits(robot, args.v, args.w)
-        robot.enable()
-        t_end = time.monotonic() + args.seconds
-        nxt = time.monotonic()
-        while True:
-            now = time.monotonic()
-            if now >= t_end:
-                break
-            robot.command(args.v, args.w, lease_s=max(0.5, 3 * period))
-            nxt += period
-            robot.wait_for(lambda r: not r.connected, max(0.0, min(nxt, t_end) - time.monotonic()))
-            if not robot.connected:
-                raise p2os.ConnectionLostError("link lost while driving")
+        # A terminating signal is a stop request (cpsnav.signals): the wait below re-checks it at
+        # the next SIP (100 ms) or command period, whichever comes first; then the robot is
+        # closed (zero, ENABLE 0, CLOSE) and the exit code is 128 + signo.
+        with signals.cooperative():
+            robot.enable()
+            t_end = time.monotonic() + args.seconds
+            nxt = time.monotonic()
+            while not signals.stop_requested():
+                now = time.monotonic()
+                if now >= t_end:
+                    break
+                robot.command(args.v, args.w, lease_s=max(0.5, 3 * period))
+                nxt += period
+                robot.wait_for(lambda r: not r.connected or signals.stop_requested(),
+                               max(0.0, min(nxt, t_end) - time.monotonic()))
+                if not robot.connected:
+                    raise p2os.ConnectionLostError("link lost while driving")
+            if signals.stop_requested():
+                robot.close()
+                print(f"cpsnav drive: {signals.signal_name(signals.first_signal())}: robot stopped",
+                      file=sys.stderr)
+                return signals.exit_code()
         robot.stop()
         # let the robot come to rest so the printed pose is final
         at_rest = robot.wait_for(lambda r: r.odometry is not None and r.odometry.stamp_s > now + 0.05

@@ -1,8 +1,9 @@
 """``cpsnav emulate``: run the emulated ARCOS controller on TCP or a pseudo-terminal.
 
 First stdout line: ``listening tcp://HOST:PORT`` or ``listening pty /dev/pts/N`` (flushed).
-``--truth FILE`` appends one JSON object per SIP cycle (flushed per line). Runs until SIGINT or
-SIGTERM, then exits 0.
+``--truth FILE`` appends one JSON object per SIP cycle (flushed per line). Runs until SIGINT,
+SIGTERM, SIGHUP or SIGQUIT, then closes the link and the truth file and exits 0 (the emulator is
+the robot: being switched off is its normal end).
 """
 
 from __future__ import annotations
@@ -42,9 +43,9 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    import contextlib
     import json
     import os
-    import signal
     import sys
     import threading
 
@@ -96,10 +97,11 @@ def run(args) -> int:
             truth_error.append(f"cannot write --truth file {args.truth}: {exc.strerror or exc}")
             stop.set()
 
-    def _on_signal(signum, frame) -> None:
-        stop.set()
+    # INT/TERM/HUP/QUIT end the server (cpsnav.signals): link closed, truth file complete, exit 0
+    from cpsnav import signals
 
-    old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    cooperative = contextlib.ExitStack()
+    cooperative.enter_context(signals.cooperative(stop.set))
     link = None
     try:
         if args.pty:
@@ -132,6 +134,5 @@ def run(args) -> int:
                 truth_file.close()
             except OSError:  # the write error was reported above
                 pass
-        for s, h in old.items():
-            signal.signal(s, h)
+        cooperative.close()
         sys.stdout.flush()

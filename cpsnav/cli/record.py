@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import signal
 import sys
 import time
 from pathlib import Path
@@ -17,7 +16,8 @@ def register(sub) -> None:
                        description="Record depth frames and CameraInfo from a depth source URL. The format "
                                    "follows --out (.bag = one ROS1 file, .mcap = one MCAP file, .db3 = ROS2 bag directory NAME/ "
                                    "holding NAME.db3, anything else = ROS2 bag directory in --format). Never overwrites. "
-                                   "Ctrl-C stops cleanly and leaves a complete bag.")
+                                   "Ctrl-C (or SIGTERM/SIGHUP/SIGQUIT) stops cleanly and leaves a complete bag "
+                                   "(exit code 128 + signo).")
     p.add_argument("--depth", required=True, metavar="URL", help="depth source URL")
     p.add_argument("--out", required=True, type=Path, metavar="PATH", help="output bag")
     stop = p.add_mutually_exclusive_group()
@@ -31,28 +31,6 @@ def register(sub) -> None:
     p.add_argument("--compress", action="store_true", help="compress (ROS1: lz4 chunks in the form ROS 1's rosbag reads; MCAP: zstd chunks; "
                         "sqlite3: zstd per message)")
     p.set_defaults(func=run)
-
-
-class _Stop:
-    """SIGINT/SIGTERM -> stop the loop after the current frame; a second SIGINT interrupts."""
-
-    def __init__(self) -> None:
-        self.requested = False
-        self._old = {}
-
-    def __enter__(self):
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            self._old[sig] = signal.signal(sig, self._handle)
-        return self
-
-    def _handle(self, signum, _frame) -> None:
-        if self.requested and signum == signal.SIGINT:
-            raise KeyboardInterrupt
-        self.requested = True
-
-    def __exit__(self, *exc) -> None:
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
 
 
 class _Progress:
@@ -106,17 +84,19 @@ def run(args) -> int:
     if args.frames is not None and args.frames < 1:
         raise CliError("--frames must be >= 1")
     import hil  # noqa: F401 - registers the sim: depth scheme
+    from cpsnav import signals
     from cpsnav.depth import open_source
     from cpsnav.record import Recorder
 
     progress = _Progress(sys.stderr)
     n = 0
-    with _Stop() as stop:
+    stopped = signals.stop_requested
+    with signals.cooperative():  # INT/TERM/HUP/QUIT: stop after the current frame, close the bag
         with open_source(args.depth) as src, \
                 Recorder(args.out, args.format, depth_encoding=args.encoding, compress=args.compress) as rec:
             progress.path = rec.path
             try:
-                while not stop.requested:
+                while not stopped():
                     if args.seconds is not None and progress.elapsed() >= args.seconds:
                         break
                     frame = src.read()
@@ -132,7 +112,7 @@ def run(args) -> int:
                 progress.done(f"cpsnav record: stopped after {n} frames; {rec.path} closed")
                 raise
     what = "" if rec.single_file else f" (ROS 2 bag directory: metadata.yaml + {rec.storage_file.name})"
-    progress.done(f"cpsnav record: wrote {n} frames to {rec.path}{what}" + (" (interrupted)" if stop.requested else ""))
+    progress.done(f"cpsnav record: wrote {n} frames to {rec.path}{what}" + (" (interrupted)" if stopped() else ""))
     # Ctrl-C still leaves a complete bag, but the exit code says the run was cut short
-    # (130, like every other command), so scripts do not take it for a finished recording.
-    return 130 if stop.requested else 0
+    # (128 + signo, like every other command), so scripts do not take it for a finished recording.
+    return signals.exit_code() if stopped() else 0

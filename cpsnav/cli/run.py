@@ -169,7 +169,9 @@ def run(args) -> int:
                 f" ({dist:.2f} m away)" if dist is not None else "")
         print(f"cpsnav run: {why}: {rt.ticks} ticks, {st.frames_in} frames, reasons {st.reasons}{extra}; robot stopped",
               file=sys.stderr)
-        return 130 if why == "interrupted" else 0
+        from cpsnav import signals
+
+        return signals.exit_code() if why == "interrupted" else 0  # 128 + signo
     finally:
         try:
             if robot is not None:

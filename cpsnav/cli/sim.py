@@ -128,7 +128,9 @@ def run(args) -> int:
             print(json.dumps(summary.to_dict(), sort_keys=True))
         else:
             _print_summary(summary)
-        return 130 if summary.end_reason == "interrupted" else 0
+        from cpsnav import signals
+
+        return signals.exit_code() if summary.end_reason == "interrupted" else 0
     from hil.lockstep import Lockstep
 
     rec = None
