@@ -38,16 +38,21 @@ Topics (REP 118 depth conventions; override with ``topics=``):
 Every message's bag (log) time is the stamp handed to ``write_*``; depth and odometry also carry
 it in ``header.stamp``. The recorder never overwrites, and :meth:`Recorder.close` (also run by the
 context manager on exceptions) always finishes the bag so that every message handed to it is
-readable. For SIGINT, install a handler that stops your loop (as ``cpsnav record`` does) rather
-than letting KeyboardInterrupt fire inside a write.
+readable. A terminating signal (SIGINT, and after :func:`cpsnav.signals.install` also TERM, HUP,
+QUIT) that arrives inside a write or close is held until the record is complete
+(:func:`cpsnav.signals.deferred`); better still, stop your loop cooperatively
+(:func:`cpsnav.signals.cooperative`, as ``cpsnav record`` does).
+
+sqlite3 (``.db3``) bags commit as they go (WAL journal, a commit per depth frame and at least every
+:data:`SQLITE_COMMIT_S`): a killed writer leaves a bag without ``metadata.yaml`` whose committed
+messages :mod:`cpsnav.sources.salvage` reads back. ``close`` checkpoints and returns the file to
+the rollback journal, so a finished bag is one self-contained ``.db3`` as rosbag2 writes it.
 """
 
 from __future__ import annotations
 
-import contextlib
 import json
-import signal
-import threading
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator
@@ -56,6 +61,7 @@ import numpy as np
 
 from cpsnav.depth import DepthFrame, Intrinsics
 from cpsnav.errors import RecordError
+from cpsnav.signals import deferred
 from cpsnav.sources import rosmsg
 
 __all__ = [
@@ -65,6 +71,8 @@ __all__ = [
 ]
 
 FORMATS = ("ros1", "mcap", "sqlite3")
+#: a sqlite3 bag commits after every depth frame and at least this often [s]
+SQLITE_COMMIT_S = 0.25
 _DEFAULT = object()
 _SUFFIX_FORMAT = {".bag": "ros1", ".mcap": "mcap", ".db3": "sqlite3"}
 
@@ -90,34 +98,6 @@ def format_for_path(path: str | Path, fmt: str | None = None) -> str:
             raise RecordError(f"{p}: file name says {by_suffix} but format {fmt!r} was asked for")
         return fmt
     return by_suffix or "mcap"
-
-
-@contextlib.contextmanager
-def _sigint_deferred():
-    """Hold off SIGINT for the duration of a bag write; re-deliver it afterwards.
-
-    rosbags' writers are not interrupt-safe: a KeyboardInterrupt inside ``write`` or ``close``
-    leaves a bag without its index. Only the main thread can set handlers; elsewhere (and when
-    SIGINT is not Python's default handler) this is a no-op."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    try:
-        previous = signal.getsignal(signal.SIGINT)
-    except (ValueError, OSError):  # pragma: no cover - no signal support
-        yield
-        return
-    if previous is not signal.default_int_handler:
-        yield
-        return
-    pending: list = []
-    signal.signal(signal.SIGINT, lambda signum, frame: pending.append(frame))
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-        if pending:
-            raise KeyboardInterrupt
 
 
 class Recorder:
@@ -158,6 +138,7 @@ class Recorder:
         self._seq: dict[str, int] = {}
         self.counts: dict[str, int] = {}
         self._closed = False
+        self._db = None
         try:
             if self.ros1:
                 from rosbags.rosbag1 import Writer
@@ -181,9 +162,30 @@ class Recorder:
                     mode = CompressionMode.STORAGE if self.fmt == "mcap" else CompressionMode.MESSAGE
                     self._writer.set_compression(mode, CompressionFormat.ZSTD)
             self._writer.open()
+            self._db = self._sqlite_journal() if self.fmt == "sqlite3" else None
         except Exception as exc:  # rosbags' WriterError, OSError: one line naming the path
             self._closed = True
             raise RecordError(f"{self.path}: cannot create bag: {exc}") from exc
+
+    def _sqlite_journal(self):
+        """Switch rosbags' sqlite3 connection to a write-ahead log and take over its commits:
+        rosbags commits once, at close, so a killed writer lost the whole bag."""
+        db = self._writer.storage.conn
+        db.commit()
+        mode = db.execute("PRAGMA journal_mode=WAL").fetchone()
+        if not mode or str(mode[0]).lower() != "wal":
+            raise RecordError(f"{self.storage_file}: sqlite refused the WAL journal ({mode})")
+        db.execute("PRAGMA synchronous=NORMAL")  # durable against a killed process; fsync at checkpoints
+        self._committed_at = time.monotonic()
+        return db
+
+    def _commit(self, force: bool = False) -> None:
+        if self._db is None:
+            return
+        now = time.monotonic()
+        if force or now - self._committed_at >= SQLITE_COMMIT_S:
+            self._db.commit()
+            self._committed_at = now
 
     # ------------------------------------------------------------------------------- writing
     def _conn(self, topic: str, msgtype: str):
@@ -202,10 +204,11 @@ class Recorder:
             raise RecordError(f"{self.path}: write after close")
         conn = self._conn(topic, msgtype)
         data = self._serialize(msg, msgtype)
-        with _sigint_deferred():  # a Ctrl-C must not land inside a half-written record
+        with deferred():  # a Ctrl-C must not land inside a half-written record
             self._writer.write(conn, ns, data)
             self._seq[topic] += 1
             self.counts[topic] += 1
+            self._commit()
 
     def _next_seq(self, topic: str) -> int:
         return self._seq.get(topic, 0)
@@ -219,6 +222,8 @@ class Recorder:
         self._write(topic, rosmsg.IMAGE, ns, msg)
         if camera_info:
             self.write_camera_info(frame.stamp_s, frame.intrinsics, seq=frame.seq)
+        with deferred():
+            self._commit(force=True)
 
     def write_ground(self, stamp_s: float, depth_m: np.ndarray) -> None:
         """The ground model (float32 metres, NaN = no data) a run used, as a 32FC1 Image (exact)."""
@@ -271,7 +276,11 @@ class Recorder:
         if self._closed:
             return
         self._closed = True
-        with _sigint_deferred():  # the index/summary is written here: finish it whatever happens
+        with deferred():  # the index/summary is written here: finish it whatever happens
+            if self._db is not None:  # checkpoint, drop the -wal/-shm files: one plain .db3 again
+                self._db.commit()
+                self._db.execute("PRAGMA journal_mode=DELETE")
+                self._db = None
             self._writer.close()
 
     def __enter__(self) -> "Recorder":
@@ -466,7 +475,11 @@ def read_ground(path: str | Path, *, topic: str | None = None) -> np.ndarray | N
     topic = topic or DEFAULT_TOPICS["ground"]
     with BagReader(path, require_depth=False) as br:
         conns = [c for c in br.connections if c.topic == topic and c.msgtype == rosmsg.IMAGE]
+        if not conns:  # an empty selection means "every message" to rosbags' sqlite3 reader
+            return None
         for conn, _, raw in br.messages(conns):
+            if conn not in conns:  # pragma: no cover - a reader that ignored the selection
+                continue
             msg = rosmsg.parse_image(raw, br.ros1) or br.deserialize(raw, conn)
             return np.array(rosmsg.decode_image(msg, topic), dtype=np.float32)
     return None

@@ -149,8 +149,12 @@ class BagReader:
             self._choose(depth_topic, require_depth)
             if self.salvaged:
                 r = self._reader
-                where = r.damage.describe() if r.damage else \
-                    f"index/summary missing; the file ends after a complete record at byte {r.size}"
+                if r.damage:
+                    where = r.damage.describe()
+                elif r.format == "sqlite3":
+                    where = "no metadata.yaml: the writer did not finish; every committed message read"
+                else:
+                    where = f"index/summary missing; the file ends after a complete record at byte {r.size}"
                 self.damage = BagDamage(r.storage, r.count(self.depth_connections), r.count(r.connections),
                                         where, True)
         except BaseException:
@@ -275,9 +279,11 @@ class BagReader:
             raise BagError(f"{self.path}: cannot decode {conn.topic} message: {_one_line(exc)}") from None
 
     def messages(self, connections, start_ns: int | None = None, stop_ns: int | None = None):
-        """(conn, t_ns, raw) in time order. Damage met on the way ends the iteration and sets
+        """(conn, t_ns, raw) in time order, for ``connections`` only (none: nothing). Damage met on the way ends the iteration and sets
         :attr:`damage` (``strict``: raises BagError instead)."""
         conns = list(connections)
+        if not conns:  # rosbags reads an empty selection as "every connection": select nothing
+            return
         gen = self._reader.messages(connections=conns, start=start_ns, stop=stop_ns)
         count = frames = 0
         while True:

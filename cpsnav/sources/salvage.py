@@ -21,8 +21,10 @@ byte is kept. Written from the public format descriptions, not from any reader's
   Strings are ``u32 length | UTF-8``; unknown opcodes are skipped as the spec requires.
 - ROS2 sqlite3 (``.db3``): tables ``topics``, ``messages`` (and ``message_definitions`` in v9)
   read with the stdlib ``sqlite3`` module, opened read-only and immutable (with
-  ``writable_schema`` on: otherwise sqlite rejects a file shorter than its header's page count);
-  rows are read in id order until the first one sqlite reports as unreadable.
+  ``writable_schema`` on: otherwise sqlite rejects a file shorter than its header's page count),
+  or read-only with its write-ahead log when a killed writer left one (``NAME.db3-wal``: our
+  recorder commits as it goes, into the log); rows are read in id order until the first one
+  sqlite reports as unreadable. No ``metadata.yaml`` is needed.
 
 Compressed chunks are decompressed incrementally, so a chunk cut short still yields the messages
 in its intact part. Messages come out in bag-time order (stable for equal times), deserialised
@@ -499,13 +501,27 @@ class SalvageReader:
             raise ValueError("chunk inside a chunk")
         # header, message index, attachments, metadata, statistics: nothing needed
 
-    def _scan_sqlite(self) -> None:
-        uri = "file:" + str(self.storage.resolve()) + "?mode=ro&immutable=1"
+    def _open_sqlite(self) -> sqlite3.Connection:
+        """Read-only. A writer killed mid-recording leaves its committed transactions in the
+        write-ahead log next to the file (``NAME.db3-wal``): then open it as a WAL database
+        (sqlite rebuilds its ``-shm`` index; the database and the log are never written), else
+        immutable (nothing but the file itself is looked at)."""
+        path = str(self.storage.resolve())
+        wal = Path(path + "-wal")
+        if wal.is_file() and wal.stat().st_size > 0:
+            try:
+                db = sqlite3.connect("file:" + path + "?mode=ro", uri=True)
+                db.execute("SELECT count(*) FROM sqlite_master").fetchone()
+                return db
+            except sqlite3.Error:  # e.g. a read-only directory: the log cannot be indexed
+                pass
         try:
-            db = sqlite3.connect(uri, uri=True)
+            return sqlite3.connect("file:" + path + "?mode=ro&immutable=1", uri=True)
         except sqlite3.Error as exc:
             raise SalvageError(f"{self.storage}: sqlite cannot open it: {exc}") from None
-        self._db = db
+
+    def _scan_sqlite(self) -> None:
+        db = self._db = self._open_sqlite()
         try:
             # sqlite calls a file shorter than its header's page count corrupt unless the schema
             # is "writable"; read-only + immutable, nothing is ever written.

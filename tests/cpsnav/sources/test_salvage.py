@@ -182,12 +182,7 @@ def test_killed_writer(tmp_path, real_dir, mm_frames, suffix):
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
     subprocess.run([sys.executable, "-c", _KILLED_WRITER, str(out), str(real_dir), str(N)], check=True,
                    cwd=root, timeout=60)
-    if suffix == "db3":  # rosbags' sqlite writer commits only on close: nothing is on disk
-        with pytest.raises(BagError) as ei:
-            _replay(out)
-        assert "\n" not in str(ei.value) and "no messages in it" in str(ei.value)
-        return
-    got, damages = _replay(out)
+    got, damages = _replay(out)  # db3 too: the recorder commits as it goes (WAL)
     assert len(got) >= N - 2  # at most the writer's unflushed tail is lost
     _assert_prefix(got, mm_frames)
     assert len(damages) == 1 and damages[0].salvaged
