@@ -129,27 +129,14 @@ class GroundModel:
 
     @classmethod
     def from_frames(cls, frames: Iterable[np.ndarray | DepthFrame], min_valid_frac: float = 0.5) -> "GroundModel":
-        stack = []
-        for f in frames:
-            d = f.depth_m if isinstance(f, DepthFrame) else np.asarray(f, dtype=np.float32)
-            if stack and d.shape != stack[0].shape:
-                raise FrameError(f"ground model: frame {len(stack)} is {d.shape}, the first was {stack[0].shape}")
-            d = d.astype(np.float32, copy=True)
-            d[~(d > 0) | ~np.isfinite(d)] = np.nan
-            stack.append(d)
-        if not stack:
-            raise FrameError("ground model: no frames")
-        a = np.stack(stack)
-        valid = np.isfinite(a)
-        nvalid = valid.sum(axis=0)
-        with np.errstate(all="ignore"):
-            import warnings
+        """Per-pixel median of the frames' valid samples, in bounded memory (frames are taken
+        one at a time: :class:`cpsnav.groundcal.GroundAccumulator`)."""
+        from cpsnav.groundcal import GroundAccumulator
 
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN pixels
-                med = np.nanmedian(a, axis=0).astype(np.float32)
-        med[nvalid < max(1, math.ceil(min_valid_frac * len(stack)))] = np.nan
-        return cls(med, len(stack))
+        acc = GroundAccumulator()
+        for f in frames:
+            acc.add(f)
+        return cls(acc.median(min_valid_frac), acc.count)
 
     def save(self, path: str | Path) -> Path:
         p = Path(path)

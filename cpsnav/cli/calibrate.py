@@ -11,7 +11,7 @@ def register(sub) -> None:
     p = sub.add_parser("calibrate-ground", aliases=["calibrate"],
                        help="build the ground model (paper Sec. III-A) from N frames of empty floor")
     p.add_argument("source", metavar="SOURCE", help="depth URL (freenect://0, bag:..., sim:...) or image file/dir/glob")
-    p.add_argument("--frames", type=int, default=30, help="frames to combine (per-pixel median; default 30)")
+    p.add_argument("--frames", type=int, default=30, help="frames to combine (per-pixel median, bounded memory for any N; default 30)")
     p.add_argument("--out", required=True, metavar="FILE", help="where to write the model (.npz)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--scale", type=float, metavar="MM_PER_UNIT", help="for image files: millimetres per unit")
@@ -22,7 +22,8 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _frames_from(source: str, n: int, args) -> list:
+def _frames_from(source: str, n: int, args):
+    """Yield up to ``n`` frames from ``source``, one at a time (never all in memory)."""
     from pathlib import Path
 
     from cpsnav.cli._depthio import read_image_frame, unit_scale
@@ -33,18 +34,17 @@ def _frames_from(source: str, n: int, args) -> list:
     p = Path(source)
     scheme_less = ":" not in source or p.exists()
     if scheme_less and p.is_file():  # one image: read it directly
-        return [read_image_frame(source, mm)]
+        yield read_image_frame(source, mm)
+        return
     url = source
     if scheme_less and (args.tum or args.scale is not None):
         url = f"file:{source}?" + ("tum=1" if args.tum else f"scale={mm}")
-    frames = []
     with open_source(url) as src:
-        while len(frames) < n:
+        for _ in range(n):
             f = src.read()
             if f is None:
-                break
-            frames.append(f)
-    return frames
+                return
+            yield f
 
 
 def run(args) -> int:
@@ -63,13 +63,18 @@ def run(args) -> int:
     from cpsnav.cli._paths import check_output_file
 
     check_output_file(out, "--out")
-    frames = _frames_from(args.source, args.frames, args)
-    if not frames:
+    from cpsnav.groundcal import GroundAccumulator
+
+    acc = GroundAccumulator()  # running per-pixel median: bounded memory whatever --frames is
+    for frame in _frames_from(args.source, args.frames, args):
+        acc.add(frame)
+    if not acc.count:
         raise CliError(f"{args.source}: the source delivered no frames")
-    model = GroundModel.from_frames(frames, min_valid_frac=args.min_valid)
+    model = GroundModel(acc.median(args.min_valid), acc.count)
     model.save(out)
     valid = float((model.depth_m == model.depth_m).mean())
-    note = "" if len(frames) >= args.frames else f" (source ended after {len(frames)} of {args.frames})"
-    print(f"ground model: {len(frames)} frames{note}, {model.shape[1]}x{model.shape[0]}, "
+    n = acc.count
+    note = "" if n >= args.frames else f" (source ended after {n} of {args.frames})"
+    print(f"ground model: {n} frames{note}, {model.shape[1]}x{model.shape[0]}, "
           f"{100 * valid:.1f}% valid pixels -> {out}", file=sys.stderr)
     return 0
