@@ -48,8 +48,8 @@ def colorize(depth_m, min_m: float = 0.4, max_m: float = 5.0):
 
     d = np.asarray(depth_m, np.float32)
     ok = np.isfinite(d)
-    t = np.zeros(d.shape, np.float32)
-    t[ok] = (d[ok] - min_m) / max(max_m - min_m, 1e-6)
+    t = np.zeros(d.shape, np.float64)  # float64: any finite scale (--max-m 1e300) stays finite
+    t[ok] = (d[ok].astype(np.float64) - min_m) / max(max_m - min_m, 1e-6)
     u8 = (255 - np.clip(t, 0, 1) * 255).astype(np.uint8)
     img = cv2.applyColorMap(u8, cv2.COLORMAP_TURBO)
     img[~ok] = 0

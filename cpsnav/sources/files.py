@@ -21,6 +21,7 @@ from __future__ import annotations
 import glob
 import os
 import time
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +36,72 @@ __all__ = ["FileSource", "open_url", "read_depth_image", "IMAGE_SUFFIXES"]
 IMAGE_SUFFIXES = (".png", ".pgm")
 
 
+#: largest image side and pixel count accepted (depth cameras: at most 1280x1024)
+MAX_IMAGE_SIDE = 16384
+MAX_IMAGE_PIXELS = 1 << 25
+_PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def _check_size(p: Path, w: int, h: int) -> None:
+    if not (0 < w <= MAX_IMAGE_SIDE and 0 < h <= MAX_IMAGE_SIDE and w * h <= MAX_IMAGE_PIXELS):
+        raise SourceError(f"{p}: image header claims {w}x{h} pixels; at most {MAX_IMAGE_SIDE} a side and "
+                          f"{MAX_IMAGE_PIXELS} pixels are read")
+
+
+def _check_png(p: Path, b: memoryview) -> None:
+    """Walk the chunks (length, type, data, CRC) up to IEND before libpng sees the file: a
+    truncated or garbled PNG is one clear error here instead of a ``libpng error`` line on
+    stderr, and an absurd IHDR size is refused before anything is allocated."""
+    o, n, first = 8, len(b), True
+    while True:
+        if o + 12 > n:
+            raise SourceError(f"{p}: not a readable PNG/PGM image (PNG cut short at byte {o} of {n}: no IEND chunk)")
+        length = int.from_bytes(b[o:o + 4], "big")
+        ctype = bytes(b[o + 4:o + 8])
+        end = o + 8 + length
+        if length > n or end + 4 > n:
+            raise SourceError(f"{p}: not a readable PNG/PGM image (PNG cut short: chunk "
+                              f"{ctype.decode('latin-1')!r} at byte {o} runs past the end of the file)")
+        if zlib.crc32(b[o + 4:end]) != int.from_bytes(b[end:end + 4], "big"):
+            raise SourceError(f"{p}: not a readable PNG/PGM image (chunk {ctype.decode('latin-1')!r} at byte {o} "
+                              f"fails its CRC)")
+        if first:
+            if ctype != b"IHDR" or length != 13:
+                raise SourceError(f"{p}: not a readable PNG/PGM image (no IHDR chunk first)")
+            _check_size(p, int.from_bytes(b[o + 8:o + 12], "big"), int.from_bytes(b[o + 12:o + 16], "big"))
+            first = False
+        if ctype == b"IEND":
+            return
+        o = end + 4
+
+
+def _check_pgm(p: Path, b: memoryview) -> None:
+    """Binary PGM (P5) header: width, height, maxval (comments allowed); size and data length."""
+    head = bytes(b[:512])
+    fields: list[bytes] = []
+    i = 2
+    while len(fields) < 3 and i < len(head):
+        c = head[i:i + 1]
+        if c == b"#":
+            j = head.find(b"\n", i)
+            i = len(head) if j < 0 else j + 1
+        elif c.isspace():
+            i += 1
+        else:
+            j = i
+            while j < len(head) and not head[j:j + 1].isspace() and head[j:j + 1] != b"#":
+                j += 1
+            fields.append(head[i:j])
+            i = j
+    if len(fields) < 3 or not all(f.isdigit() for f in fields) or i >= len(head):
+        raise SourceError(f"{p}: not a readable PNG/PGM image (PGM header damaged: expected width, height and maxval)")
+    w, h, maxval = (int(f) for f in fields)
+    _check_size(p, w, h)
+    need = i + 1 + w * h * (2 if maxval > 255 else 1)
+    if len(b) < need:
+        raise SourceError(f"{p}: not a readable PNG/PGM image (PGM cut short: {len(b)} of {need} bytes)")
+
+
 def read_depth_image(path: str | os.PathLike) -> np.ndarray:
     """Read a single-channel 16-bit PNG/PGM as uint16 [H, W]; SourceError on anything else."""
     import cv2
@@ -46,7 +113,15 @@ def read_depth_image(path: str | os.PathLike) -> np.ndarray:
         data = np.fromfile(p, np.uint8)
     except OSError as exc:
         raise SourceError(f"{p}: cannot read ({exc.strerror or exc})") from None
-    img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+    mv = memoryview(data)
+    if mv[:8] == _PNG_MAGIC:
+        _check_png(p, mv)
+    elif mv[:2] == b"P5":
+        _check_pgm(p, mv)
+    try:
+        img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+    except cv2.error:  # whatever OpenCV still refuses (its own pixel limit, ...)
+        img = None
     if img is None:
         raise SourceError(f"{p}: not a readable PNG/PGM image")
     if img.ndim != 2 or img.dtype != np.uint16:

@@ -1,0 +1,114 @@
+"""Property test: generated bad arguments at every CLI entry point give one line on stderr and
+exit 1 or 2 (or run, exit 0, when the value happens to be valid) -- never a traceback, never a
+NumPy RuntimeWarning, never more than one line.
+
+Each example is one in-process ``cpsnav.cli.main`` call: a command with quick, valid base
+arguments (bounded work: ``--seconds``/``--frames``/``--count`` small, the in-process emulator)
+and one option's value (or an extra argument) replaced by a drawn one. (``analyze`` is left out:
+a valid value there means seconds of numerical work per example.)
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from cpsnav.cli import main
+
+cv2 = pytest.importorskip("cv2")
+
+# values a user (or a script) gets wrong: signs, exponents, non-finite, huge, empty, junk, unicode
+NASTY = ["-1", "-1e-3", "-0", "0", "1e-300", "1e300", "1e10", "nan", "-nan", "inf", "-inf", "", " ", "abc",
+         "1,2,3", "€uro", "9" * 400, "-" + "9" * 400, "0x10", "1_000", "--", "-", "=", "%s", "\\", "../..",
+         "/dev/null", "/etc", "/nonexistent/x", "emu://?model=zzz", "bag:/nonexistent", "sim:nosuch"]
+values = st.one_of(st.sampled_from(NASTY),
+                   st.floats(allow_nan=True, allow_infinity=True).map(repr),
+                   st.integers(min_value=-10 ** 30, max_value=10 ** 30).map(str),
+                   st.text(st.characters(blacklist_categories=("Cs",), blacklist_characters="\x00"), max_size=12))
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("props")
+    img = np.full((48, 64), 1500, np.uint16)
+    assert cv2.imwrite(str(d / "d.png"), img)
+    from cpsnav.record import Recorder
+
+    with Recorder(d / "src.bag") as rec:
+        from cpsnav.depth import DepthFrame, Intrinsics
+
+        for i in range(3):
+            rec.write_depth(DepthFrame(0.1 * i, np.full((24, 32), 2.0, np.float32),
+                                       Intrinsics(28.0, 28.0, 16.0, 12.0, 32, 24), i))
+    (d / "small.yaml").write_text("camera: {width: 80, height: 60}\n")
+    return d
+
+
+def _commands(d):
+    """(argv, {option: index of its value in argv}) with bounded work even when valid."""
+    png, bag, out = str(d / "d.png"), str(d / "src.bag"), str(d / "out")
+    return [
+        (["guide", png, "--scale", "1", "--mode", "paper"], ["--scale", "--mode"]),
+        (["calibrate-ground", png, "--frames", "1", "--out", out + ".npz", "--min-valid", "0.5", "--force"],
+         ["--frames", "--min-valid", "source"]),
+        (["frames", png, "--count", "1", "--max-m", "5"], ["--count", "--max-m", "url"]),
+        (["frames", f"bag:{bag}", "--count", "2"], ["--count", "url"]),
+        (["drive", "--port", "emu://", "--v", "0.1", "--w", "0", "--seconds", "0.05", "--rate", "10"],
+         ["--v", "--w", "--seconds", "--rate", "--port", "--baud"]),
+        (["status", "--port", "emu://"], ["--port", "--baud", "--robot"]),
+        (["replay", bag, "--json"], ["path"]),
+        (["sim", "empty", "--seconds", "0.3", "--config", str(d / "small.yaml"), "--json"],
+         ["--seconds", "--seed", "--loss-cmd", "--loss-sensor", "world"]),
+        (["run", "--port", "emu://", "--depth", f"bag:{bag}", "--seconds", "0.2", "--quiet"],
+         ["--seconds", "--goal", "--goal-radius", "--depth", "--port"]),
+        (["record", "--depth", f"bag:{bag}", "--out", out, "--frames", "1"], ["--frames", "--seconds", "--depth"]),
+    ]
+
+
+def _with(argv: list[str], option: str, value: str) -> list[str]:
+    a = list(argv)
+    if not option.startswith("-"):  # a positional: the first argument after the command words
+        a[1] = value
+        return a
+    if option in a:
+        a[a.index(option) + 1] = value
+    else:
+        a += [option, value]
+    return a
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
+                                                                   HealthCheck.too_slow])
+@given(data=st.data())
+def test_bad_cli_arguments_one_line_exit_1_or_2(files, data):
+    cmds = _commands(files)
+    argv, options = data.draw(st.sampled_from(cmds), label="command")
+    option = data.draw(st.sampled_from(options), label="option")
+    value = data.draw(values, label="value")
+    argv = _with(argv, option, value)
+    if argv[0] in ("record", "calibrate-ground"):  # outputs never overwrite: a fresh name each time
+        out = files / f"o{data.draw(st.integers(0, 10 ** 9), label='name')}"
+        argv = [str(out) + (".npz" if argv[0] == "calibrate-ground" else "") if a.startswith(str(files / "out"))
+                else a for a in argv]
+    err = io.StringIO()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # a NumPy warning would leak onto stderr
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            try:
+                rc = main(argv)
+            except SystemExit as exc:  # argparse: usage errors, --help
+                rc = exc.code
+    text = err.getvalue()
+    assert "Traceback" not in text, (argv, text)
+    assert rc in (0, 1, 2), (argv, rc, text)
+    if rc != 0:
+        lines = [ln for ln in text.splitlines() if ln.strip()]
+        if argv[0] == "run" and lines and lines[0].startswith("cpsnav run: warning: no ground model"):
+            lines = lines[1:]  # a bag source has no ground: said once before the error
+        assert len(lines) == 1, (argv, rc, text)
