@@ -51,6 +51,7 @@ the rollback journal, so a finished bag is one self-contained ``.db3`` as rosbag
 
 from __future__ import annotations
 
+import contextlib
 import json
 import time
 from dataclasses import dataclass, field

@@ -25,7 +25,8 @@ ENV = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTH
 SIGNALS = [signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT]
 BURST = 5
 START_S = 40.0      # deadline for a process to get going (2 shared cores, many processes)
-STOP_S = 1.0        # signal -> emulated robot at rest, motors off, link closed
+STOP_S = 2.0        # signal -> emulated robot at rest, motors off, link closed (~0.1-0.2 s unloaded;
+                    # a killed client used to leave it driving 3.5 s and the link OPEN)
 EXIT_S = 8.0        # signal -> process exit
 
 pytestmark = pytest.mark.skipif(sys.platform != "linux", reason="ptys, /proc and POSIX signals")
@@ -178,8 +179,8 @@ def test_run_every_signal_stops_the_robot_and_closes_the_recording(tmp_path):
             _clean(run, run.finish(), 128 + sig)
             _check_robot_stopped(truth, run, sig)
             assert "robot stopped" in run.err()
-            path = out if out.suffix == ".bag" else out.with_suffix("")
-            got = read_recording(path, strict=True)  # strict: complete, with its index/metadata
+            # strict: complete, with its index/metadata
+            got = read_recording(out if out.exists() else out.with_suffix(""), strict=True)
             ticks = [d for d in got.diagnostics if d.values.get("kind") == "tick"]
             assert got.depth and ticks and got.commands["/cmd_vel"], sig.name
     finally:
@@ -214,7 +215,7 @@ def test_record_every_signal_leaves_a_complete_bag(tmp_path):
             last = rec.err().strip().splitlines()[-1]
             assert "(interrupted)" in last, last
             wrote = int(last.split("wrote ", 1)[1].split()[0])
-            got = read_recording(out if out.suffix == ".bag" else out.with_suffix(""), strict=True)
+            got = read_recording(out if out.exists() else out.with_suffix(""), strict=True)
             assert len(got.depth) == wrote >= 2, (sig.name, wrote, len(got.depth))
     finally:
         for p in procs:

@@ -69,8 +69,8 @@ def test_sigkill_mid_recording_every_format_frames_recovered(tmp_path):
                 p.wait()
     for name, (p, d) in procs.items():
         seen = _written(d / "out")
-        path = d / name if name.endswith(".bag") else d / "k"
-        if not name.endswith(".bag"):
+        path = d / name if (d / name).is_file() else d / "k"  # .db3: a ROS 2 bag directory
+        if path.is_dir():
             assert not (path / "metadata.yaml").exists()  # killed: no metadata, salvage reads it
         damage = []
         got = read_recording(path, on_damage=damage.append)
@@ -110,7 +110,7 @@ def test_replay_of_run_recordings_every_format_without_ground(tmp_path, capsys, 
     out = tmp_path / name
     assert main(["run", "--port", "emu://", "--depth", f"bag:{src}?rate=realtime", "--seconds", "0.8",
                  "--record", str(out), "--quiet"]) == 0
-    path = out if name.endswith(".bag") else out.with_suffix("")
+    path = out if out.exists() else out.with_suffix("")
     assert read_ground(path) is None  # the run had no ground model: nothing on /cpsnav/ground
     capsys.readouterr()
     assert main(["replay", str(path), "--json"]) == 0
