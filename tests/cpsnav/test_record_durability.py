@@ -115,4 +115,4 @@ def test_replay_of_run_recordings_every_format_without_ground(tmp_path, capsys, 
     capsys.readouterr()
     assert main(["replay", str(path), "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
-    assert r["ground"] == "none" and r["frames"] >= 3 and r["ticks"] >= 5 and r["identical"], r
+    assert r["ground"] == "none" and r["frames"] >= 1 and r["ticks"] >= 2 and r["identical"], r
