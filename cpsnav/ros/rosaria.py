@@ -17,6 +17,8 @@ name                            type                         notes
 ``sonar_pointcloud2``           sensor_msgs/PointCloud2      the same points, x/y/z float32
 ``bumper_state``                std_msgs/UInt8MultiArray     1 = pressed; layout dims ``front``
                                                              (5) then ``rear`` (5), see below
+``cmd_wire``                    geometry_msgs/TwistStamped   each cmd_vel as written to the port,
+                                                             stamped after the write (latency)
 ``enable_motors`` (srv)         std_srvs/Empty               ENABLE 1, returns once confirmed
 ``disable_motors`` (srv)        std_srvs/Empty               zero command + ENABLE 0
 ``/tf``                         tf2_msgs/TFMessage           ``odom_frame`` -> ``base_link_frame``
@@ -157,8 +159,19 @@ class RosAriaNode:
             from p2os.models import load_model
 
             model = load_model(self.p.model)
-        self.robot = p2os.connect(self.p.port, baud=self.p.baud, timeout_s=self.p.connect_timeout_s,
-                                  model=model, on_event=self._on_event)
+        # a port that is not there yet (a launch file starting the robot and us together, a USB
+        # adapter being plugged in) is retried until connect_timeout
+        deadline = self.clock() + self.p.connect_timeout_s
+        while True:
+            try:
+                self.robot = p2os.connect(self.p.port, baud=self.p.baud,
+                                          timeout_s=max(0.5, deadline - self.clock()),
+                                          model=model, on_event=self._on_event)
+                break
+            except p2os.PortError:
+                if self.clock() >= deadline or rospy.is_shutdown():
+                    raise
+                self._stop.wait(0.25)
         info = self.robot.sync_info
         rospy.loginfo("connected to %s: %s %s %s", self.p.port, getattr(info, "name", "?"),
                       getattr(info, "robot_class", "?"), getattr(info, "subclass", "?"))
@@ -171,6 +184,9 @@ class RosAriaNode:
         self.pub_sonar2 = rospy.Publisher("~sonar_pointcloud2", PointCloud2, queue_size=5)
         self.pub_bumper = rospy.Publisher("~bumper_state", UInt8MultiArray, queue_size=5)
         self.pub_tf = rospy.Publisher("/tf", TFMessage, queue_size=10)
+        from geometry_msgs.msg import TwistStamped
+
+        self.pub_wire = rospy.Publisher("~cmd_wire", TwistStamped, queue_size=20)
         self.pub_recharge.publish(Int8(data=-1))
         self._publish_motors(self.robot.motors_enabled)
         rospy.Service("~enable_motors", Empty, self._srv_enable)
@@ -209,21 +225,29 @@ class RosAriaNode:
             return
         with self._lock:
             self._cmd = (v, w, now)
-        self._command(v, w, self.p.cmd_vel_timeout_s)
+        if self._command(v, w, self.p.cmd_vel_timeout_s):
+            from geometry_msgs.msg import TwistStamped
 
-    def _command(self, v: float, w: float, lease_s: float) -> None:
+            t = TwistStamped()
+            t.header.stamp = self.rospy.Time.now()      # after the write to the port
+            t.twist.linear.x, t.twist.angular.z = v, w
+            self.pub_wire.publish(t)
+
+    def _command(self, v: float, w: float, lease_s: float) -> bool:
         import p2os
 
         robot = self.robot
         if robot is None or not robot.motors_enabled:
-            return
+            return False
         try:
-            robot.command(v, w, lease_s=lease_s)
+            robot.command(v, w, lease_s=lease_s)   # writes VEL/RVEL to the port before returning
             self.commands_sent += 1
+            return True
         except (p2os.MotorsNotEnabled, p2os.EStopActive) as exc:
             self.rospy.logwarn_throttle(5.0, f"cmd_vel ignored: {exc}")
         except p2os.P2OSError as exc:
             self.rospy.logwarn_throttle(5.0, f"cmd_vel failed: {exc}")
+        return False
 
     def _srv_enable(self, _req):
         from std_srvs.srv import EmptyResponse

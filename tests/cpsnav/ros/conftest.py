@@ -19,3 +19,12 @@ def roscore(tmp_path_factory):
 @pytest.fixture
 def emulator(tmp_path):
     yield from _rosutil._emulator(tmp_path)
+
+
+@pytest.fixture(scope="session")
+def ros_node(roscore):
+    """rospy in the test process (one node per process: session scope)."""
+    import rospy
+
+    rospy.init_node("cpsnav_test_probe", anonymous=True, disable_signals=True)
+    return rospy

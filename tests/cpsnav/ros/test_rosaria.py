@@ -50,14 +50,6 @@ class Probe:
             s.unregister()
 
 
-@pytest.fixture(scope="session")
-def ros_node(roscore):
-    import rospy
-
-    rospy.init_node("cpsnav_test_probe", anonymous=True, disable_signals=True)
-    return rospy
-
-
 @pytest.fixture
 def probe(ros_node):
     p = Probe()

@@ -1,0 +1,331 @@
+"""The paper's cyber-physical split as ROS 1 nodes: sensor (depth -> guidance), controller (SMC ->
+``cmd_vel``), robot (the RosAria node, :mod:`cpsnav.ros.rosaria`).
+
+Topics (all real TCPROS):
+
+- sensor -> controller: ``/camera/depth/image`` (sensor_msgs/Image 32FC1 metres, exact) with
+  ``/camera/depth/camera_info``, and ``/cpsnav/guidance`` (std_msgs/String: one JSON object,
+  ``{"seq", "stamp_ns", "output": GuidanceOutput fields}``) for every frame; the controller pairs
+  them by stamp (rospy renumbers ``header.seq``; the image also feeds the robust mode's
+  collision guard), plus
+  ``/cpsnav/cmd_desired`` (geometry_msgs/TwistStamped, (v_d, w_d), for tools and bags);
+- robot -> controller: ``/RosAria/pose`` (nav_msgs/Odometry);
+- controller -> robot: ``/RosAria/cmd_vel`` (geometry_msgs/Twist), and
+  ``/cpsnav/cmd_trace`` (TwistStamped: the command with the stamp and seq of the depth frame
+  that produced it, for the end-to-end latency);
+- robot: ``/RosAria/cmd_wire`` (TwistStamped: every command as written to the robot's port,
+  stamped at the write).
+
+The controller runs the very :class:`cpsnav.loop.Loop` of ``cpsnav run`` / ``sim --realtime``,
+with its guidance replaced by the packets that arrived from the sensor node; so the loop's
+Gilbert-Elliott channels (``--loss-sensor``, ``--loss-cmd``, config ``channels``) act exactly at
+the node boundaries: a lost sensor packet never reaches the controller's loop, a lost command
+packet never becomes a ``cmd_vel`` (hold: the robot's lease runs on; zero: a zero ``cmd_vel``).
+All stamps are ROS time (wall clock), so ages are comparable across the three processes.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+from dataclasses import dataclass
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+
+from cpsnav.depth import DepthFrame, Intrinsics
+
+__all__ = ["GUIDANCE_TOPIC", "DEPTH_TOPIC", "SensorNode", "RemoteGuidance", "GuidedFrame", "RosRobot",
+           "GuidedFrameSource", "TracingLoop"]
+
+GUIDANCE_TOPIC = "/cpsnav/guidance"
+DEPTH_TOPIC = "/camera/depth/image"
+INFO_TOPIC = "/camera/depth/camera_info"
+DESIRED_TOPIC = "/cpsnav/cmd_desired"
+TRACE_TOPIC = "/cpsnav/cmd_trace"
+
+
+# ------------------------------------------------------------------------------- sensor node
+class SensorNode:
+    """Reads ``source`` (any depth source), runs ``guidance`` on every frame and publishes the
+    frame and guidance's output. Frames are stamped with ROS time at publication."""
+
+    def __init__(self, rospy, source, guidance) -> None:
+        from geometry_msgs.msg import TwistStamped
+        from sensor_msgs.msg import CameraInfo, Image
+        from std_msgs.msg import String
+
+        self.rospy = rospy
+        self.source = source
+        self.guidance = guidance
+        self.pub_img = rospy.Publisher(DEPTH_TOPIC, Image, queue_size=2, tcp_nodelay=True)
+        self.pub_info = rospy.Publisher(INFO_TOPIC, CameraInfo, queue_size=2, tcp_nodelay=True)
+        self.pub_g = rospy.Publisher(GUIDANCE_TOPIC, String, queue_size=5, tcp_nodelay=True)
+        self.pub_d = rospy.Publisher(DESIRED_TOPIC, TwistStamped, queue_size=5, tcp_nodelay=True)
+        self.frames = 0
+
+    def _reader(self) -> None:
+        """Source thread: render/read the next frame while the main thread runs guidance on the
+        previous one (numpy releases the GIL: the two overlap on two cores, as in ``cpsnav run``).
+        Keeps only the newest frame."""
+        try:
+            while not self._done.is_set():
+                f = self.source.read()
+                with self._cond:
+                    self._frame = f
+                    self._cond.notify_all()
+                if f is None:
+                    return
+        except BaseException as exc:  # reported by the main thread
+            with self._cond:
+                self._error = exc
+                self._cond.notify_all()
+
+    def spin(self) -> int:
+        import time
+
+        from geometry_msgs.msg import TwistStamped
+        from std_msgs.msg import String
+
+        from cpsnav.ros import msgs
+
+        rospy = self.rospy
+        self._cond = threading.Condition()
+        self._frame = None
+        self._error = None
+        self._done = threading.Event()
+        reader = threading.Thread(target=self._reader, name="cpsnav-sensor-source", daemon=True)
+        t_work = 0.0
+        t0 = time.perf_counter()
+        reader.start()
+        try:
+            while not rospy.is_shutdown():
+                with self._cond:
+                    while self._frame is None and self._error is None and reader.is_alive():
+                        self._cond.wait(0.1)
+                        if rospy.is_shutdown():
+                            return 0
+                    if self._error is not None:
+                        raise self._error
+                    frame, self._frame = self._frame, None
+                if frame is None:
+                    return 0
+                tb = time.perf_counter()
+                stamp = rospy.Time.now()
+                g = self.guidance.step(frame)
+                img, info = msgs.depth_image(frame, stamp, "32FC1")
+                self.pub_img.publish(img)
+                self.pub_info.publish(info)
+                out = g.to_dict() if hasattr(g, "to_dict") else dict(vars(g))
+                self.pub_g.publish(String(data=json.dumps({"seq": int(frame.seq), "stamp_ns": stamp.to_nsec(),
+                                                           "output": out})))
+                d = TwistStamped()
+                d.header.stamp, d.header.seq = stamp, int(frame.seq)
+                d.twist.linear.x, d.twist.angular.z = float(g.v_d_mps), float(g.omega_d_radps)
+                self.pub_d.publish(d)
+                self.frames += 1
+                t_work += time.perf_counter() - tb
+        finally:
+            self._done.set()
+            self.source.close()
+            el = time.perf_counter() - t0
+            if self.frames:
+                rospy.loginfo(f"sensor: {self.frames} frames in {el:.1f} s ({self.frames / el:.1f} Hz); "
+                              f"guidance + publishing {1e3 * t_work / self.frames:.1f} ms per frame")
+        return 0
+
+
+# ------------------------------------------------------------------------------- controller
+@dataclass(frozen=True)
+class GuidedFrame:
+    """A depth frame that arrived at the controller with the sensor's guidance output for it."""
+
+    stamp_s: float
+    depth_m: np.ndarray
+    intrinsics: Intrinsics
+    seq: int
+    output: Any
+    host_stamp_s: float | None = None
+
+
+class RemoteGuidance:
+    """Stands in for :class:`cpsnav.guidance.Guidance` in the controller's loop: ``step`` returns
+    the output the sensor node computed; ``params`` / ``react_range_m`` / ``ground`` are those of
+    the same configuration (``local``, never stepped)."""
+
+    def __init__(self, local) -> None:
+        self.local = local
+        self.params = local.params
+
+    @property
+    def react_range_m(self) -> float:
+        return self.local.react_range_m
+
+    @property
+    def ground(self):
+        return getattr(self.local, "ground", None)
+
+    def step(self, frame: GuidedFrame):
+        return frame.output
+
+
+def _output(d: dict):
+    try:
+        from cpsnav.guidance import GuidanceOutput
+
+        return GuidanceOutput(**d)
+    except TypeError:     # a sensor of another version: keep what the loop reads
+        return SimpleNamespace(**d)
+
+
+def _image_depth(img) -> np.ndarray:
+    h, w = int(img.height), int(img.width)
+    if img.encoding == "32FC1":
+        d = np.frombuffer(img.data, dtype="<f4" if not img.is_bigendian else ">f4").reshape(h, w)
+        return np.array(d, dtype=np.float32)
+    if img.encoding in ("16UC1", "mono16"):
+        mm = np.frombuffer(img.data, dtype="<u2" if not img.is_bigendian else ">u2").reshape(h, w)
+        out = mm.astype(np.float32) / 1000.0
+        out[mm == 0] = np.nan
+        return out
+    raise ValueError(f"depth encoding {img.encoding!r} not supported (16UC1, 32FC1)")
+
+
+class GuidedFrameSource:
+    """A depth source for the controller's loop: pairs ``/camera/depth/image`` and
+    ``/cpsnav/guidance`` by stamp and hands out the newest complete pair (``read`` blocks)."""
+
+    def __init__(self, rospy, intrinsics: Intrinsics | None = None) -> None:
+        from sensor_msgs.msg import CameraInfo, Image
+        from std_msgs.msg import String
+
+        self.rospy = rospy
+        self._cond = threading.Condition()
+        self._imgs: dict[int, Any] = {}
+        self._outs: dict[int, Any] = {}
+        self._ready: GuidedFrame | None = None
+        self._closed = False
+        self.intrinsics = intrinsics
+        self.pairs = 0
+        self._subs = [rospy.Subscriber(DEPTH_TOPIC, Image, self._on_img, queue_size=2, tcp_nodelay=True,
+                                       buff_size=2 ** 24),
+                      rospy.Subscriber(INFO_TOPIC, CameraInfo, self._on_info, queue_size=2),
+                      rospy.Subscriber(GUIDANCE_TOPIC, String, self._on_g, queue_size=5, tcp_nodelay=True)]
+
+    def _on_info(self, ci) -> None:
+        if self.intrinsics is None:
+            self.intrinsics = Intrinsics(fx=ci.K[0], fy=ci.K[4], cx=ci.K[2], cy=ci.K[5], width=ci.width, height=ci.height)
+
+    def _on_img(self, img) -> None:
+        with self._cond:
+            key = img.header.stamp.to_nsec()
+            self._imgs[key] = img
+            self._pair(key)
+
+    def _on_g(self, msg) -> None:
+        d = json.loads(msg.data)
+        with self._cond:
+            key = int(d["stamp_ns"])
+            self._outs[key] = d
+            self._pair(key)
+
+    def _pair(self, key: int) -> None:
+        img, d = self._imgs.get(key), self._outs.get(key)
+        if img is None or d is None or self.intrinsics is None:
+            return
+        for k in [k for k in self._imgs if k <= key]:    # older unpaired halves: lost, drop them
+            del self._imgs[k]
+        for k in [k for k in self._outs if k <= key]:
+            del self._outs[k]
+        self._ready = GuidedFrame(stamp_s=key * 1e-9, depth_m=_image_depth(img),
+                                  intrinsics=self.intrinsics, seq=int(d["seq"]), output=_output(d["output"]),
+                                  host_stamp_s=self.rospy.get_time())
+        self.pairs += 1
+        self._cond.notify_all()
+
+    def read(self) -> GuidedFrame | None:
+        with self._cond:
+            while self._ready is None and not self._closed and not self.rospy.is_shutdown():
+                self._cond.wait(0.1)
+            f, self._ready = self._ready, None
+            return f
+
+    def close(self) -> None:
+        with self._cond:
+            self._closed = True
+            self._cond.notify_all()
+        for s in self._subs:
+            s.unregister()
+
+
+class TracingLoop:
+    """The loop, telling ``robot`` which depth frame (if any) each tick consumed, so that every
+    command can be traced back to its frame (``/cpsnav/cmd_trace``)."""
+
+    def __init__(self, loop, robot: "RosRobot") -> None:
+        self._loop = loop
+        self._robot = robot
+
+    def __getattr__(self, name):
+        return getattr(self._loop, name)
+
+    def tick(self, now, frame=None, odometry=None):
+        self._robot.source_frame = None if frame is None else (float(frame.stamp_s), int(frame.seq))
+        return self._loop.tick(now, frame, odometry)
+
+
+class RosRobot:
+    """What the real-time loop needs of a robot (``odometry``, ``command``, ``stop``), over ROS:
+    odometry from ``pose_topic``, commands as ``cmd_vel`` Twists. The trace of every command
+    (stamped with the depth frame it came from) goes to ``/cpsnav/cmd_trace``."""
+
+    def __init__(self, rospy, pose_topic: str = "/RosAria/pose", cmd_topic: str = "/RosAria/cmd_vel") -> None:
+        from geometry_msgs.msg import Twist, TwistStamped
+        from nav_msgs.msg import Odometry
+
+        self.rospy = rospy
+        self._lock = threading.Lock()
+        self._od = None
+        self.pub = rospy.Publisher(cmd_topic, Twist, queue_size=5, tcp_nodelay=True)
+        self.pub_trace = rospy.Publisher(TRACE_TOPIC, TwistStamped, queue_size=20)
+        self.sub = rospy.Subscriber(pose_topic, Odometry, self._on_pose, queue_size=5, tcp_nodelay=True)
+        self.source_frame: tuple[float, int] | None = None   # (stamp, seq) of the frame of this tick
+        self.commands = 0
+
+    def _on_pose(self, m) -> None:
+        q = m.pose.pose.orientation
+        od = SimpleNamespace(stamp_s=m.header.stamp.to_sec(), x_m=m.pose.pose.position.x,
+                             y_m=m.pose.pose.position.y, theta_rad=2.0 * math.atan2(q.z, q.w),
+                             v_mps=m.twist.twist.linear.x, omega_radps=m.twist.twist.angular.z, battery_v=float("nan"))
+        with self._lock:
+            self._od = od
+
+    @property
+    def odometry(self):
+        with self._lock:
+            return self._od
+
+    def _send(self, v: float, w: float) -> None:
+        from geometry_msgs.msg import TwistStamped
+
+        from cpsnav.ros import msgs
+
+        self.pub.publish(msgs.twist(v, w))
+        self.commands += 1
+        if self.source_frame is not None:
+            t = TwistStamped()
+            t.header.stamp = self.rospy.Time.from_sec(self.source_frame[0])
+            t.header.seq = self.source_frame[1]
+            t.twist.linear.x, t.twist.angular.z = float(v), float(w)
+            self.pub_trace.publish(t)
+
+    def command(self, v: float, w: float, lease_s: float | None = None) -> None:
+        self._send(v, w)
+
+    def stop(self) -> None:
+        self._send(0.0, 0.0)
+
+    def close(self) -> None:
+        self.sub.unregister()

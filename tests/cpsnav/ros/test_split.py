@@ -1,0 +1,114 @@
+"""The CPS split (sensor -> controller -> robot) started by the roslaunch file against the
+emulator, compared with ``cpsnav sim --realtime`` on the default world, and its end-to-end
+latency (depth frame -> command written to the robot's port) over real TCPROS on loopback.
+
+Tolerance (both runs are real time on a shared 2-core machine, so frame timing, and with it the
+exact path, differs run to run): neither run collides, and the split gets as close to the goal
+as ``sim --realtime`` does, within the goal radius plus 0.25 m, no more than 12 s later."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import statistics
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _rosutil import ROOT, _free_port, poll, stop_process  # noqa: E402
+
+RADIUS_SLACK_M = 0.25
+SECONDS = 45.0          # both runs: sim --realtime reached this goal at 25-28 s when it did
+TIME_SLACK_S = 12.0
+END = "controller: end: "    # the controller's last stdout line
+
+
+def _judge(truth: list[dict], world, cfg):
+    """Collision, closest approach to the goal (distance, seconds after the motors came on)."""
+    from hil.realtime import TruthMonitor
+
+    on = [t for t in truth if t["motors"]]
+    assert on, "the motors never came on"
+    m = TruthMonitor(world, cfg)
+    m.t_start = on[0]["t"]
+    m.feed(on)
+    g = world.goal
+    d, t = min((math.hypot(x["x_m"] - g.x_m, x["y_m"] - g.y_m), x["t"] - on[0]["t"]) for x in on)
+    return m.collided, d, t
+
+
+def test_three_node_split_reaches_the_goal_like_sim_realtime_and_latency(roscore, tmp_path, ros_node):
+    from geometry_msgs.msg import TwistStamped
+
+    from cpsnav.config import CpsnavConfig
+    from hil.lockstep import resolve_world
+    from hil.realtime import run_realtime
+
+    cfg = CpsnavConfig()
+    world = resolve_world(None, cfg)
+    # 1. the reference: cpsnav sim --realtime, same world and config, its truth kept
+    rt_truth = tmp_path / "rt-truth.jsonl"
+    s = run_realtime(cfg, None, seconds=SECONDS, handle_sigint=False, truth_out=rt_truth)
+    rt = _judge([json.loads(x) for x in rt_truth.read_text().splitlines()], world, cfg)
+
+    # 2. the split, by the launch file
+    traces, wires = [], []
+    lock = threading.Lock()
+
+    def on_trace(m):
+        with lock:
+            traces.append((m.header.stamp.to_sec(), m.twist.linear.x, m.twist.angular.z))
+
+    def on_wire(m):
+        with lock:
+            wires.append((m.header.stamp.to_sec(), m.twist.linear.x, m.twist.angular.z))
+
+    subs = [ros_node.Subscriber("/cpsnav/cmd_trace", TwistStamped, on_trace),
+            ros_node.Subscriber("/RosAria/cmd_wire", TwistStamped, on_wire)]
+    truth = tmp_path / "split-truth.jsonl"
+    env = dict(roscore, ROS_PACKAGE_PATH=str(ROOT / "ros"), CPSNAV_PYTHON=sys.executable, PYTHONUNBUFFERED="1")
+    launch = subprocess.Popen(["roslaunch", "--wait", "cpsnav_ros", "split.launch", "enable:=true", f"seconds:={SECONDS}",
+                               f"emulator_port:={_free_port()}", f"truth:={truth}"], env=env, cwd=tmp_path,
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    out: list[str] = []
+    reader = threading.Thread(target=lambda: out.extend(launch.stdout), daemon=True)
+    reader.start()
+    try:
+        poll(lambda: any(line.startswith(END) for line in out) or launch.poll() is not None,
+             120, "the controller to finish (goal or time limit)")
+    finally:
+        for sub in subs:
+            sub.unregister()
+        rc = stop_process(launch, signal.SIGINT, 20)
+    text = "".join(out)
+    ends = [line.strip() for line in out if line.startswith(END)]
+    assert ends, text[-2000:]
+    sp = _judge([json.loads(x) for x in truth.read_text().splitlines()], world, cfg)
+    print(f"\nsim --realtime: reached={s.reached_goal} goal_time={s.goal_time_s} closest={rt[1]:.3f} m at {rt[2]:.1f} s; "
+          f"split: {ends[0]} closest={sp[1]:.3f} m at {sp[2]:.1f} s")
+    assert not rt[0] and not sp[0], (rt, sp)
+    assert sp[1] <= max(rt[1], world.goal.radius_m) + RADIUS_SLACK_M, (rt, sp)
+    assert sp[2] <= rt[2] + TIME_SLACK_S, (rt, sp)
+    assert ends[0] == END + "goal reached" or sp[1] <= world.goal.radius_m + RADIUS_SLACK_M
+
+    # 3. latency: each traced command (stamped with its depth frame) -> the same (v, w) written
+    lat = []
+    with lock:
+        wire = list(wires)
+        for t_frame, v, w in traces:
+            hit = next((tw for tw, v2, w2 in wire if v2 == v and w2 == w and tw >= t_frame), None)
+            if hit is not None and (v, w) != (0.0, 0.0):
+                lat.append(hit - t_frame)
+    assert len(lat) >= 100, (len(traces), len(wire))
+    lat.sort()
+    p50, p95 = statistics.median(lat), lat[int(0.95 * (len(lat) - 1))]
+    print(f"end-to-end latency depth frame -> robot port over TCPROS: n={len(lat)} median {1e3 * p50:.1f} ms, "
+          f"p95 {1e3 * p95:.1f} ms, max {1e3 * lat[-1]:.1f} ms")
+    assert 0 < p50 < 0.5, p50   # measured 0.05-0.12 s under a load average of 14 on 2 cores
