@@ -57,7 +57,17 @@ def run(args) -> int:
     if not rosgraph.is_master_online():
         raise RosUnavailable(f"no ROS master at {rosgraph.get_master_uri()} (start roscore, or set ROS_MASTER_URI)")
     default_name = {"robot": "RosAria", "sensor": "cpsnav_sensor", "controller": "cpsnav_controller"}[args.role]
-    rospy.init_node(default_name, argv=[sys.argv[0], *args.ros_args])
+    rospy.init_node(default_name, argv=[sys.argv[0], *args.ros_args], disable_signals=True)
+    # SIGINT/SIGTERM (Ctrl-C, roslaunch, rosnode kill's fallback) -> an orderly ROS shutdown: the
+    # node's loop ends and closes the robot, exit 0. rospy's own handler would also raise
+    # KeyboardInterrupt wherever the main thread happens to be.
+    import signal
+
+    def _on_signal(signum, _frame):
+        rospy.signal_shutdown(signal.Signals(signum).name)
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _on_signal)
     if args.role == "robot":
         from cpsnav.cli._robotport import prepare_url
         from cpsnav.ros.rosaria import RosAriaNode, params_from_ros

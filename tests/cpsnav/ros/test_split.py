@@ -1,10 +1,14 @@
 """The CPS split (sensor -> controller -> robot) started by the roslaunch file against the
-emulator, compared with ``cpsnav sim --realtime`` on the default world, and its end-to-end
-latency (depth frame -> command written to the robot's port) over real TCPROS on loopback.
+emulator, compared with ``cpsnav sim --realtime``, and its end-to-end latency (depth frame ->
+command written to the robot's port) over real TCPROS on loopback.
 
-Tolerance (both runs are real time on a shared 2-core machine, so frame timing, and with it the
-exact path, differs run to run): neither run collides, and the split gets as close to the goal
-as ``sim --realtime`` does, within the goal radius plus 0.25 m, no more than 12 s later."""
+World: ``single_box``, not the default ``two_boxes``. On this shared 2-core machine (load ~14)
+``sim --realtime`` itself does not reproduce its own result on ``two_boxes``: 1 of 4 runs reached
+the goal (27.7 s; the others ended 0.8-2.0 m away), because the frame rate (17-20 instead of
+30 Hz) and timing vary from run to run and the robust mode's path depends on them. On
+``single_box`` it reached the goal in 2 of 2 runs (21.5 s, 20.5 s), so a comparison means something.
+
+Tolerance: both runs reach the goal without collision, goal times within 6 s of each other."""
 
 from __future__ import annotations
 
@@ -24,14 +28,15 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 from _rosutil import ROOT, _free_port, poll, stop_process  # noqa: E402
 
-RADIUS_SLACK_M = 0.25
-SECONDS = 45.0          # both runs: sim --realtime reached this goal at 25-28 s when it did
-TIME_SLACK_S = 12.0
+WORLD = "single_box"
+SECONDS = 40.0          # sim --realtime reaches this goal at ~21 s
+TIME_SLACK_S = 6.0
 END = "controller: end: "    # the controller's last stdout line
 
 
 def _judge(truth: list[dict], world, cfg):
-    """Collision, closest approach to the goal (distance, seconds after the motors came on)."""
+    """(collided, reached, goal time, closest approach to the goal) on the truth lines, times in
+    seconds after the motors came on."""
     from hil.realtime import TruthMonitor
 
     on = [t for t in truth if t["motors"]]
@@ -40,8 +45,8 @@ def _judge(truth: list[dict], world, cfg):
     m.t_start = on[0]["t"]
     m.feed(on)
     g = world.goal
-    d, t = min((math.hypot(x["x_m"] - g.x_m, x["y_m"] - g.y_m), x["t"] - on[0]["t"]) for x in on)
-    return m.collided, d, t
+    d = min(math.hypot(x["x_m"] - g.x_m, x["y_m"] - g.y_m) for x in on)
+    return m.collided, m.reached, m.goal_t, d
 
 
 def test_three_node_split_reaches_the_goal_like_sim_realtime_and_latency(roscore, tmp_path, ros_node):
@@ -49,14 +54,15 @@ def test_three_node_split_reaches_the_goal_like_sim_realtime_and_latency(roscore
 
     from cpsnav.config import CpsnavConfig
     from hil.lockstep import resolve_world
-    from hil.realtime import run_realtime
 
     cfg = CpsnavConfig()
-    world = resolve_world(None, cfg)
-    # 1. the reference: cpsnav sim --realtime, same world and config, its truth kept
-    rt_truth = tmp_path / "rt-truth.jsonl"
-    s = run_realtime(cfg, None, seconds=SECONDS, handle_sigint=False, truth_out=rt_truth)
-    rt = _judge([json.loads(x) for x in rt_truth.read_text().splitlines()], world, cfg)
+    world = resolve_world(WORLD, cfg)
+    # 1. the reference: cpsnav sim --realtime, same world and config
+    r = subprocess.run([sys.executable, "-m", "cpsnav", "sim", "--realtime", "--json", WORLD, "--seconds", str(SECONDS)],
+                       cwd=ROOT, capture_output=True, text=True, timeout=SECONDS + 60)
+    assert r.returncode == 0, r.stderr[-1000:]
+    s = json.loads(r.stdout.strip().splitlines()[-1])
+    rt = (s["collided"], s["reached_goal"], s["goal_time_s"], None)
 
     # 2. the split, by the launch file
     traces, wires = [], []
@@ -74,7 +80,8 @@ def test_three_node_split_reaches_the_goal_like_sim_realtime_and_latency(roscore
             ros_node.Subscriber("/RosAria/cmd_wire", TwistStamped, on_wire)]
     truth = tmp_path / "split-truth.jsonl"
     env = dict(roscore, ROS_PACKAGE_PATH=str(ROOT / "ros"), CPSNAV_PYTHON=sys.executable, PYTHONUNBUFFERED="1")
-    launch = subprocess.Popen(["roslaunch", "--wait", "cpsnav_ros", "split.launch", "enable:=true", f"seconds:={SECONDS}",
+    launch = subprocess.Popen(["roslaunch", "--wait", "cpsnav_ros", "split.launch", "enable:=true", f"seconds:={SECONDS}", f"world:={WORLD}",
+                               f"world_file:={ROOT / 'hil' / 'worlds' / (WORLD + '.yaml')}",
                                f"emulator_port:={_free_port()}", f"truth:={truth}"], env=env, cwd=tmp_path,
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
     out: list[str] = []
@@ -91,12 +98,11 @@ def test_three_node_split_reaches_the_goal_like_sim_realtime_and_latency(roscore
     ends = [line.strip() for line in out if line.startswith(END)]
     assert ends, text[-2000:]
     sp = _judge([json.loads(x) for x in truth.read_text().splitlines()], world, cfg)
-    print(f"\nsim --realtime: reached={s.reached_goal} goal_time={s.goal_time_s} closest={rt[1]:.3f} m at {rt[2]:.1f} s; "
-          f"split: {ends[0]} closest={sp[1]:.3f} m at {sp[2]:.1f} s")
-    assert not rt[0] and not sp[0], (rt, sp)
-    assert sp[1] <= max(rt[1], world.goal.radius_m) + RADIUS_SLACK_M, (rt, sp)
-    assert sp[2] <= rt[2] + TIME_SLACK_S, (rt, sp)
-    assert ends[0] == END + "goal reached" or sp[1] <= world.goal.radius_m + RADIUS_SLACK_M
+    print(f"\n{WORLD}: sim --realtime (collided, reached, goal_t, closest) = {rt}; split = {sp}, {ends[0]}")
+    assert rt[1] and not rt[0], ("the reference run itself failed", rt)
+    assert sp[1] and not sp[0], ("the split did not reach the goal", sp, rt)
+    assert abs(sp[2] - rt[2]) <= TIME_SLACK_S, (sp, rt)
+    assert ends[0] == END + "goal reached"
 
     # 3. latency: each traced command (stamped with its depth frame) -> the same (v, w) written
     lat = []
