@@ -21,7 +21,7 @@ from typing import Any, Sequence
 
 from cpsnav.config import CameraParams, ChannelSpec, CpsnavConfig
 
-__all__ = ["LOSS_SETTINGS", "SuiteRow", "run_one", "run_suite", "format_table", "format_metrics",
+__all__ = ["LOSS_SETTINGS", "SuiteRow", "run_one", "suite_config", "run_suite", "format_table", "format_metrics",
            "generated_worlds", "run_suite_cli", "SUITE_CAMERA", "GENERATED_DEFAULT", "GENERATED_SEED0"]
 
 #: (label, loss, mean burst) — "none" has no channel.
@@ -72,10 +72,8 @@ def run_one(config: CpsnavConfig, world: Any, mode: str, loss: tuple[str, float,
     from hil.lockstep import Lockstep
     from hil.world import World
 
-    label, p_loss, burst = loss
-    c = config.with_guidance_mode(mode)
-    if p_loss > 0:
-        c = c.with_channels(command=ChannelSpec.for_target(p_loss, burst, seed=seed))
+    label = loss[0]
+    c = suite_config(config, mode, loss, seed)
     res = Lockstep(c, world, seed=seed, seconds=seconds, keep_trace=keep_trace).run()
     s = res.summary
     row = SuiteRow(s.world, mode, label, s.collided, s.collision_time_s, s.min_clearance_m, s.distance_m,
@@ -89,6 +87,16 @@ def run_one(config: CpsnavConfig, world: Any, mode: str, loss: tuple[str, float,
         res.loop_stats = {}
         return row, (res.trace, res.summary, res.world)
     return row, None
+
+
+def suite_config(config: CpsnavConfig, mode: str, loss: tuple[str, float, float], seed: int) -> CpsnavConfig:
+    """The config of one suite run: guidance ``mode`` and the command-link ``loss`` setting
+    (label, loss, mean burst) seeded with ``seed`` (also used by :mod:`hil.sweep`)."""
+    _, p_loss, burst = loss
+    c = config.with_guidance_mode(mode)
+    if p_loss > 0:
+        c = c.with_channels(command=ChannelSpec.for_target(p_loss, burst, seed=seed))
+    return c
 
 
 def _one(job: tuple) -> tuple[SuiteRow, Any]:

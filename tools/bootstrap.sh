@@ -31,7 +31,7 @@ fi
 PY=${PYTHON:-python3}
 [ -x .venv/bin/python ] || "$PY" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip >/dev/null
-.venv/bin/python -m pip install -q -e ".[test,plot,openni]"
+.venv/bin/python -m pip install -q -e ".[test,plot,openni,sweep]"
 # Debian's ROS 1 Python packages, seen from the venv (see above)
 ROS_DIST=/usr/lib/python3/dist-packages
 PTH=$(.venv/bin/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/cpsnav-debian-ros.pth

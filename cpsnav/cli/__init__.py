@@ -30,6 +30,7 @@ COMMAND_MODULES = [
     "run", "sim", "replay",                        # closed loop
     "ros",                                         # ROS 1 nodes (needs Debian's ROS 1)
     "worlds",                                      # world generator, reachability
+    "sweep",                                       # many runs on Dask distributed
 ]
 
 
