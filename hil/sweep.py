@@ -49,8 +49,8 @@ RUN_KEYS = ("world", "mode", "law", "loss", "seed", "seconds", "camera", "params
 #: summary columns in table order after the run keys (the ``sim --json`` fields); wall time is
 #: not in the table (it differs between runs of the same spec)
 NOT_IN_TABLE = ("wall_time_s",)
-_DEFAULTS = {"modes": ["robust"], "laws": [None], "losses": ["none"], "seeds": [0], "seconds": None,
-             "camera": None, "params": {}}
+_DEFAULTS = {"mode": ["robust"], "law": [None], "loss": ["none"], "seed": [0], "seconds": [None], "camera": [None]}
+_PLURAL = {"world": "worlds", "mode": "modes", "law": "laws", "loss": "losses", "seed": "seeds"}
 
 
 def preset_path(name: str) -> Path:
@@ -256,7 +256,7 @@ def expand(spec: dict, base_dir: Path, base_config: Any = None) -> list[dict]:
         if "runs" in spec:
             raise ConfigError("runs: only with expand: list")
         keys = ["world", "mode", "law", "loss", "seed", "seconds", "camera"]
-        lists = [top.get(k) or (_DEFAULTS[k + "s"] if k + "s" in _DEFAULTS else [_DEFAULTS[k]]) for k in keys]
+        lists = [top.get(k) or _DEFAULTS[k] for k in keys]
         plists = [[(n, x) for x in vs] for n, vs in params]
         for combo in product(*lists, *plists):
             d = dict(zip(keys, combo[:len(keys)]))
@@ -272,8 +272,7 @@ def expand(spec: dict, base_dir: Path, base_config: Any = None) -> list[dict]:
             for k in r:
                 if k not in RUN_KEYS:
                     raise ConfigError(f"runs[{i}].{k}: unknown run key (known: {', '.join(RUN_KEYS)})")
-            plural = {"world": "worlds", "mode": "modes", "law": "laws", "loss": "losses", "seed": "seeds"}
-            vals = axis_values({plural.get(k, k): v for k, v in r.items() if k != "params"}, f"runs[{i}].")
+            vals = axis_values({_PLURAL.get(k, k): v for k, v in r.items() if k != "params"}, f"runs[{i}].")
             for k, v in vals.items():
                 if len(v) != 1:
                     raise ConfigError(f"runs[{i}].{k}: one value per run")
@@ -288,7 +287,7 @@ def expand(spec: dict, base_dir: Path, base_config: Any = None) -> list[dict]:
                 elif k == "world":
                     raise ConfigError(f"runs[{i}].world: missing")
                 else:
-                    d[k] = _DEFAULTS[plural[k]][0] if k in plural else _DEFAULTS[k]
+                    d[k] = _DEFAULTS[k][0]
             pr = r.get("params", {}) or {}
             if not isinstance(pr, dict):
                 raise ConfigError(f"runs[{i}].params: a mapping of config keys to values")
