@@ -609,7 +609,7 @@ def _row_intervals(conds, shape) -> tuple[np.ndarray, np.ndarray]:
     """Intersect per-row conditions ``alpha[i] * x >= r[i, v]`` into intervals [xlo, xhi]."""
     xlo = np.full(shape, -np.inf)
     xhi = np.full(shape, np.inf)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # huge q: an empty or unbounded run
         for alpha, r in conds:
             a = np.asarray(alpha, dtype=float)
             q = r / a[:, None]
