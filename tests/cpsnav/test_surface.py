@@ -28,11 +28,15 @@ def test_all_names_resolve(pkg):
 
 
 def test_package_imports_stay_light():
-    """``import cpsnav, hil`` loads none of the heavy modules the lazy names point at."""
-    code = ("import sys, cpsnav, hil; import cpsnav.errors; "
-            "print(sorted(m for m in ('numpy', 'cv2', 'cpsnav.guidance', 'hil.emulator') if m in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.strip() == "[]"
+    """``import cpsnav`` loads none of the heavy modules its lazy names point at (not even numpy);
+    ``import hil`` (which registers ``sim:`` through cpsnav.depth, hence numpy) loads no cv2 and
+    none of the hil modules behind its lazy names."""
+    probe = "import sys, {pkg}; print(sorted(m for m in {mods!r} if m in sys.modules))"
+    for pkg, mods in (("cpsnav", ("numpy", "cv2", "cpsnav.guidance", "cpsnav.config", "cpsnav.channel")),
+                      ("hil", ("cv2", "hil.emulator", "hil.depthcam", "hil.link", "hil.faults", "hil.world"))):
+        out = subprocess.run([sys.executable, "-c", probe.format(pkg=pkg, mods=mods)],
+                             capture_output=True, text=True, check=True).stdout
+        assert out.strip() == "[]", (pkg, out)
 
 
 def test_emulator_collision_protocol_is_not_called_world():
