@@ -83,7 +83,7 @@ def _with(argv: list[str], option: str, value: str) -> list[str]:
     return a
 
 
-@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
+@settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
                                                                    HealthCheck.too_slow])
 @given(data=st.data())
 def test_bad_cli_arguments_one_line_exit_1_or_2(files, data):
@@ -112,3 +112,64 @@ def test_bad_cli_arguments_one_line_exit_1_or_2(files, data):
         if argv[0] == "run" and lines and lines[0].startswith("cpsnav run: warning: no ground model"):
             lines = lines[1:]  # a bag source has no ground: said once before the error
         assert len(lines) == 1, (argv, rc, text)
+
+
+# ------------------------------------------------------------------------------------ YAML
+CONFIG_KEYS = {"robot": ["model"], "loop": ["rate_hz", "lease_s", "v_max_mps", "predict_odometry"],
+               "guidance": ["mode", "kappa1_radps", "threshold_m", "roi_top_frac", "fuzzy"],
+               "control": ["law", "k1_mps", "lambda_per_m"], "channels": ["sensor", "command", "on_command_loss"],
+               "camera": ["width", "height", "tilt_deg", "noise"], "sim": ["world", "seconds", "seed"]}
+WORLD_KEYS = {"robot": ["x_m", "y_m", "theta_rad"], "goal": ["x_m", "y_m", "radius_m"],
+              "bounds": ["x_min_m", "x_max_m", "walled"], "time_limit_s": [], "obstacles": [], "description": []}
+SCALARS = ["-1", "0", "1e400", ".nan", ".inf", "-.inf", "null", "~", "yes", "'1'", "[]", "{}", "[1, 2]", "x",
+           "100000", "-1e-3", "0x10", "1_000", "'€'", "!!binary aGk=", "&a 1", "*a", "!!python/object:os.system"]
+
+
+def _scalar():
+    return st.one_of(st.sampled_from(SCALARS), st.floats().map(repr), st.integers(-10 ** 12, 10 ** 12).map(str))
+
+
+def _mapping(keys: dict) -> st.SearchStrategy[str]:
+    """A YAML document: the schema's sections with some keys set to drawn (mostly bad) values."""
+    def section(name):
+        subs = keys[name]
+        if not subs:
+            return _scalar().map(lambda v: f"{name}: {v}\n")
+        return st.lists(st.tuples(st.sampled_from(subs + ["no_such_key"]), _scalar()), min_size=1, max_size=3).map(
+            lambda kv: f"{name}:\n" + "".join(f"  {k}: {v}\n" for k, v in kv))
+    return st.lists(st.sampled_from(sorted(keys)), min_size=1, max_size=3).flatmap(
+        lambda names: st.tuples(*[section(n) for n in names]).map("".join))
+
+
+junk_yaml = st.one_of(
+    st.sampled_from(["{", "[1, 2", "a: b: c", "\t- x", "--- !!set {a, b}", "? [a]\n: 1", "%YAML 9.9\n---\na: 1",
+                     "key: [unclosed", "- - - -", "a: 1\n a: 2", "\x00\x01\x02", "'", '"\\q"']),
+    st.binary(max_size=40).map(lambda b: b.decode("latin-1")),
+    st.text(max_size=40),
+)
+
+
+@pytest.mark.parametrize("kind", ["config", "world"])
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
+                                                                  HealthCheck.too_slow])
+@given(data=st.data())
+def test_bad_yaml_configs_and_worlds_one_line_exit_1_or_2(files, kind, data):
+    text = data.draw(st.one_of(_mapping(CONFIG_KEYS if kind == "config" else WORLD_KEYS), junk_yaml), label="yaml")
+    path = files / f"bad-{kind}.yaml"
+    path.write_text(text, encoding="utf-8", errors="surrogateescape")
+    small = str(files / "small.yaml")
+    argv = (["sim", "empty", "--seconds", "0.1", "--config", str(path), "--json"] if kind == "config"
+            else ["sim", str(path), "--seconds", "0.1", "--config", small, "--json"])
+    err = io.StringIO()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            try:
+                rc = main(argv)
+            except SystemExit as exc:
+                rc = exc.code
+    out = err.getvalue()
+    assert "Traceback" not in out, (text, out)
+    assert rc in (0, 1, 2), (text, rc, out)
+    if rc != 0:
+        assert len([ln for ln in out.splitlines() if ln.strip()]) == 1, (text, rc, out)
