@@ -19,6 +19,9 @@ from pathlib import Path
 
 import pytest
 
+sys.path.insert(0, str(Path(__file__).parent / "cpsnav" / "ros"))
+from _rosutil import poll  # noqa: E402 - the suite's poll-with-a-deadline helper (stdlib only)
+
 REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""),
        "PYTHONUNBUFFERED": "1"}
@@ -72,14 +75,7 @@ class Proc:
 
 
 def _poll(pred, timeout: float, what: str):
-    deadline = time.monotonic() + timeout
-    while True:
-        got = pred()
-        if got:
-            return got
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
-        time.sleep(0.02)
+    return poll(pred, timeout, what, every_s=0.02)
 
 
 def _truth(path: Path) -> list[dict]:
