@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from cpsnav.errors import ConfigError
-from cpsnav.params import ControlParams, GuidanceParams
+from cpsnav.params import ControlParams, FuzzyParams, GuidanceParams
 
 __all__ = [
     "LoopParams", "ChannelSpec", "ChannelsParams", "CameraParams", "SafetyParams", "SimParams", "CpsnavConfig",
@@ -149,7 +149,7 @@ class LoopParams:
     predict_odometry: bool = True
     reanchor_on_resume: bool = True
     allow_reverse: bool = False
-    goal_gain_radps: float = 0.0
+    goal_gain_radps: float = 0.3
 
     _RULES = {
         "rate_hz": ("num", {"lo": 0.0, "open_lo": True, "hi": 1000.0}),
@@ -383,15 +383,29 @@ class SimParams:
         return _build(cls, data, prefix, cls._RULES)
 
 
+#: Guidance on the robot: the robust mode with the gains, ROI and speeds tuned on the scenario
+#: suite (docs/scenarios.md). ``GuidanceParams()`` alone keeps the paper's values (paper.md §6.5).
+ROBOT_GUIDANCE = GuidanceParams(
+    mode="robust", kappa1_radps=0.8, kappa2_radps=0.3, threshold_m=0.05, roi_top_frac=0.25,
+    roi_bottom_frac=0.75, roi_width_frac=0.8, stop_depth_m=0.7, fuzzy=FuzzyParams(v_peaks_mps=(0.1, 0.2, 0.3)))
+
+#: The controller on the robot: the P3-DX tuning, saturated at the loop's safety limits.
+ROBOT_CONTROL = ControlParams(v_max_mps=0.5, omega_max_radps=1.5)
+
+
 @dataclass(frozen=True)
 class CpsnavConfig:
     """Everything the loop needs, from one file. Build with :func:`load_config` or
-    :meth:`from_mapping`; derive variants with :meth:`replace` / :meth:`with_overrides`."""
+    :meth:`from_mapping`; derive variants with :meth:`replace` / :meth:`with_overrides`.
+
+    The defaults here are the one source of truth: the shipped ``cpsnav/defaults/cpsnav.yaml``
+    spells out exactly these values (a test keeps the two equal), so ``CpsnavConfig()``,
+    ``load_config()`` and the CLI drive the robot with the same gains."""
 
     robot_model: str = "p3dx-sh"
     loop: LoopParams = field(default_factory=LoopParams)
-    guidance: GuidanceParams = field(default_factory=lambda: GuidanceParams(mode="robust"))
-    control: ControlParams = field(default_factory=lambda: ControlParams(v_max_mps=0.5, omega_max_radps=1.5))
+    guidance: GuidanceParams = ROBOT_GUIDANCE
+    control: ControlParams = ROBOT_CONTROL
     channels: ChannelsParams = field(default_factory=ChannelsParams)
     camera: CameraParams = field(default_factory=CameraParams)
     safety: SafetyParams = field(default_factory=SafetyParams)
