@@ -17,97 +17,20 @@ Loading is strict: an unknown key, a wrong type or an out-of-range value raises
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Mapping
 
 from cpsnav.errors import ConfigError
 from cpsnav.params import ControlParams, FuzzyParams, GuidanceParams
+from cpsnav.schema import build, load_yaml_file, spec
 
 __all__ = [
     "LoopParams", "ChannelSpec", "ChannelsParams", "CameraParams", "SafetyParams", "SimParams", "CpsnavConfig",
-    "load_config", "default_config_path", "CHANNEL_KINDS",
+    "load_config", "default_config_path", "CHANNEL_KINDS", "ROBOT_GUIDANCE", "ROBOT_CONTROL", "RobotSection",
 ]
 
 CHANNEL_KINDS = ("ideal", "delay", "gilbert_elliott")
-
-
-# ------------------------------------------------------------------------------- validation
-def _num(key: str, v: Any, *, lo: float | None = None, hi: float | None = None, open_lo: bool = False,
-         integer: bool = False, allow_inf: bool = False) -> float | int:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ConfigError(f"{key}: expected {'an integer' if integer else 'a number'}, got {v!r}")
-    if integer:
-        if isinstance(v, float):
-            if not v.is_integer():
-                raise ConfigError(f"{key}: expected an integer, got {v!r}")
-            v = int(v)
-    else:
-        v = float(v)
-        if math.isnan(v) or (math.isinf(v) and not allow_inf):
-            raise ConfigError(f"{key}: must be finite, got {v!r}")
-    if lo is not None and (v < lo or (open_lo and v == lo)):
-        raise ConfigError(f"{key}: must be {'>' if open_lo else '>='} {lo}, got {v!r}")
-    if hi is not None and v > hi:
-        raise ConfigError(f"{key}: must be <= {hi}, got {v!r}")
-    return v
-
-
-def _choice(key: str, v: Any, choices: tuple[str, ...]) -> str:
-    if not isinstance(v, str) or v not in choices:
-        raise ConfigError(f"{key}: {v!r} is not one of {', '.join(choices)}")
-    return v
-
-
-def _bool(key: str, v: Any) -> bool:
-    if not isinstance(v, bool):
-        raise ConfigError(f"{key}: expected true or false, got {v!r}")
-    return v
-
-
-def _mapping(key: str, v: Any) -> Mapping:
-    if v is None:
-        return {}
-    if not isinstance(v, Mapping):
-        raise ConfigError(f"{key}: expected a mapping, got {type(v).__name__}")
-    return v
-
-
-def _known(prefix: str, data: Mapping, cls) -> None:
-    known = {f.name for f in fields(cls)}
-    for k in data:
-        if k not in known:
-            raise ConfigError(f"{prefix}{k}: unknown key (known: {', '.join(sorted(known))})")
-
-
-# Per-field rules: name -> (kind, options). Kinds: num, int, bool, choice, str.
-def _build(cls, data: Any, prefix: str, rules: Mapping[str, tuple]):
-    data = _mapping(prefix.rstrip(".") or cls.__name__, data)
-    _known(prefix, data, cls)
-    kw = {}
-    for k, v in data.items():
-        kind, opts = rules[k]
-        key = f"{prefix}{k}"
-        if kind == "num":
-            kw[k] = _num(key, v, **opts)
-        elif kind == "int":
-            kw[k] = _num(key, v, integer=True, **opts)
-        elif kind == "bool":
-            kw[k] = _bool(key, v)
-        elif kind == "choice":
-            kw[k] = _choice(key, v, opts["choices"])
-        elif kind == "str":
-            if not isinstance(v, str) or not v.strip():
-                raise ConfigError(f"{key}: expected a non-empty string, got {v!r}")
-            kw[k] = v
-        elif kind == "opt_num":
-            kw[k] = None if v is None else _num(key, v, **opts)
-        elif kind == "opt_int":
-            kw[k] = None if v is None else _num(key, v, integer=True, **opts)
-        else:  # pragma: no cover - table error
-            raise AssertionError(kind)
-    return cls(**kw)
 
 
 # ------------------------------------------------------------------------------- sections
@@ -139,38 +62,26 @@ class LoopParams:
       not chase a reference it last saw before the robot was ramped down.
     """
 
-    rate_hz: float = 30.0
-    stale_s: float = 0.3
-    ramp_s: float = 0.3
-    depth_gap_s: float = 1.0
-    lease_s: float = 0.5
-    v_max_mps: float = 0.5
-    omega_max_radps: float = 1.5
-    predict_odometry: bool = True
-    reanchor_on_resume: bool = True
-    allow_reverse: bool = False
-    goal_gain_radps: float = 0.3
+    rate_hz: float = spec(30.0, lo=0.0, open_lo=True, hi=1000.0)
+    stale_s: float = spec(0.3, lo=0.0, open_lo=True)
+    ramp_s: float = spec(0.3, lo=0.0)
+    depth_gap_s: float = spec(1.0, lo=0.0, open_lo=True)
+    lease_s: float = spec(0.5, lo=0.0, open_lo=True, hi=2.0)
+    v_max_mps: float = spec(0.5, lo=0.0, hi=2.0)
+    omega_max_radps: float = spec(1.5, lo=0.0, hi=10.0)
+    predict_odometry: bool = spec(True)
+    reanchor_on_resume: bool = spec(True)
+    allow_reverse: bool = spec(False)
+    goal_gain_radps: float = spec(0.3, lo=0.0, hi=5.0)
 
-    _RULES = {
-        "rate_hz": ("num", {"lo": 0.0, "open_lo": True, "hi": 1000.0}),
-        "stale_s": ("num", {"lo": 0.0, "open_lo": True}),
-        "ramp_s": ("num", {"lo": 0.0}),
-        "depth_gap_s": ("num", {"lo": 0.0, "open_lo": True}),
-        "lease_s": ("num", {"lo": 0.0, "open_lo": True, "hi": 2.0}),
-        "v_max_mps": ("num", {"lo": 0.0, "hi": 2.0}),
-        "omega_max_radps": ("num", {"lo": 0.0, "hi": 10.0}),
-        "predict_odometry": ("bool", {}),
-        "reanchor_on_resume": ("bool", {}),
-        "allow_reverse": ("bool", {}),
-        "goal_gain_radps": ("num", {"lo": 0.0, "hi": 5.0}),
-    }
 
     @classmethod
     def from_mapping(cls, data: Any, prefix: str = "loop.") -> "LoopParams":
-        obj = _build(cls, data, prefix, cls._RULES)
-        if obj.depth_gap_s < obj.stale_s:
-            raise ConfigError(f"{prefix}depth_gap_s: must be >= stale_s ({obj.stale_s}), got {obj.depth_gap_s}")
-        return obj
+        return build(cls, data, prefix)
+
+    def _validate(self, prefix: str) -> None:
+        if self.depth_gap_s < self.stale_s:
+            raise ConfigError(f"{prefix}depth_gap_s: must be >= stale_s ({self.stale_s}), got {self.depth_gap_s}")
 
     @property
     def period_s(self) -> float:
@@ -183,30 +94,22 @@ class ChannelSpec:
     ``gilbert_elliott`` burst loss with p = P(G→B), r = P(B→G) per packet and loss
     probabilities ``loss_good`` / ``loss_bad`` in the two states (docs/paper.md §6.3), seeded."""
 
-    kind: str = "ideal"
-    delay_s: float = 0.0
-    p: float = 0.0
-    r: float = 1.0
-    loss_good: float = 0.0
-    loss_bad: float = 1.0
-    seed: int | None = None
+    kind: str = spec("ideal", choices=CHANNEL_KINDS)
+    delay_s: float = spec(0.0, lo=0.0, hi=10.0)
+    p: float = spec(0.0, lo=0.0, hi=1.0)
+    r: float = spec(1.0, lo=0.0, hi=1.0)
+    loss_good: float = spec(0.0, lo=0.0, hi=1.0)
+    loss_bad: float = spec(1.0, lo=0.0, hi=1.0)
+    seed: int | None = spec(None, lo=0)
 
-    _RULES = {
-        "kind": ("choice", {"choices": CHANNEL_KINDS}),
-        "delay_s": ("num", {"lo": 0.0, "hi": 10.0}),
-        "p": ("num", {"lo": 0.0, "hi": 1.0}),
-        "r": ("num", {"lo": 0.0, "hi": 1.0}),
-        "loss_good": ("num", {"lo": 0.0, "hi": 1.0}),
-        "loss_bad": ("num", {"lo": 0.0, "hi": 1.0}),
-        "seed": ("opt_int", {"lo": 0}),
-    }
 
     @classmethod
     def from_mapping(cls, data: Any, prefix: str) -> "ChannelSpec":
-        obj = _build(cls, data, prefix, cls._RULES)
-        if obj.kind == "gilbert_elliott" and obj.p + obj.r <= 0.0:
+        return build(cls, data, prefix)
+
+    def _validate(self, prefix: str) -> None:
+        if self.kind == "gilbert_elliott" and self.p + self.r <= 0.0:
             raise ConfigError(f"{prefix}r: p + r must be > 0 for a Gilbert-Elliott channel")
-        return obj
 
     @classmethod
     def burst_loss(cls, p: float, r: float, seed: int | None = None) -> "ChannelSpec":
@@ -235,19 +138,11 @@ class ChannelSpec:
 class ChannelsParams:
     sensor: ChannelSpec = field(default_factory=ChannelSpec)
     command: ChannelSpec = field(default_factory=ChannelSpec)
-    on_command_loss: str = "hold"
+    on_command_loss: str = spec("hold", choices=("hold", "zero"))
 
     @classmethod
     def from_mapping(cls, data: Any, prefix: str = "channels.") -> "ChannelsParams":
-        data = _mapping(prefix.rstrip("."), data)
-        _known(prefix, data, cls)
-        kw: dict[str, Any] = {}
-        for k in ("sensor", "command"):
-            if k in data:
-                kw[k] = ChannelSpec.from_mapping(data[k], f"{prefix}{k}.")
-        if "on_command_loss" in data:
-            kw["on_command_loss"] = _choice(f"{prefix}on_command_loss", data["on_command_loss"], ("hold", "zero"))
-        return cls(**kw)
+        return build(cls, data, prefix)
 
 
 @dataclass(frozen=True)
@@ -259,32 +154,23 @@ class CameraParams:
     ``tilt_deg``; depths outside [``min_range_m``, ``max_range_m``] are NaN; ``noise`` switches
     the seeded Kinect v1 noise model (disparity noise, quantisation, dropout, shadows)."""
 
-    width: int = 640
-    height: int = 480
-    height_m: float = 0.5
-    tilt_deg: float = 15.0
-    forward_m: float = 0.1
-    min_range_m: float = 0.5
-    max_range_m: float = 4.5
-    noise: bool = True
+    width: int = spec(640, lo=8, hi=4096)
+    height: int = spec(480, lo=8, hi=4096)
+    height_m: float = spec(0.5, lo=0.0, open_lo=True, hi=3.0)
+    tilt_deg: float = spec(15.0, lo=-89.0, hi=89.0)
+    forward_m: float = spec(0.1, lo=-1.0, hi=1.0)
+    min_range_m: float = spec(0.5, lo=0.0)
+    max_range_m: float = spec(4.5, lo=0.0, open_lo=True, hi=100.0)
+    noise: bool = spec(True)
 
-    _RULES = {
-        "width": ("int", {"lo": 8, "hi": 4096}),
-        "height": ("int", {"lo": 8, "hi": 4096}),
-        "height_m": ("num", {"lo": 0.0, "open_lo": True, "hi": 3.0}),
-        "tilt_deg": ("num", {"lo": -89.0, "hi": 89.0}),
-        "forward_m": ("num", {"lo": -1.0, "hi": 1.0}),
-        "min_range_m": ("num", {"lo": 0.0}),
-        "max_range_m": ("num", {"lo": 0.0, "open_lo": True, "hi": 100.0}),
-        "noise": ("bool", {}),
-    }
 
     @classmethod
     def from_mapping(cls, data: Any, prefix: str = "camera.") -> "CameraParams":
-        obj = _build(cls, data, prefix, cls._RULES)
-        if obj.max_range_m <= obj.min_range_m:
-            raise ConfigError(f"{prefix}max_range_m: must be > min_range_m ({obj.min_range_m})")
-        return obj
+        return build(cls, data, prefix)
+
+    def _validate(self, prefix: str) -> None:
+        if self.max_range_m <= self.min_range_m:
+            raise ConfigError(f"{prefix}max_range_m: must be > min_range_m ({self.min_range_m})")
 
     def intrinsics(self):
         """Kinect v1 intrinsics scaled to this image size."""
@@ -318,40 +204,28 @@ class SafetyParams:
       guidance asks for (almost) no turn, away from the nearer remembered obstacles.
     """
 
-    enabled: bool = True
-    radius_m: float = 0.26
-    margin_m: float = 0.06
-    decel_mps2: float = 0.3
-    hold_s: float = 0.1
-    min_height_m: float = 0.04
-    height_noise_per_m2: float = 0.012
-    max_height_m: float = 2.0
-    memory_s: float = 300.0
-    memory_range_m: float = 6.0
-    cell_m: float = 0.04
-    escape_omega_radps: float = 0.6
+    enabled: bool = spec(True)
+    radius_m: float = spec(0.26, lo=0.0, hi=2.0)
+    margin_m: float = spec(0.06, lo=0.0, hi=1.0)
+    decel_mps2: float = spec(0.3, lo=0.0, open_lo=True, hi=10.0)
+    hold_s: float = spec(0.1, lo=0.0, hi=2.0)
+    min_height_m: float = spec(0.04, lo=0.0, hi=2.0)
+    height_noise_per_m2: float = spec(0.012, lo=0.0, hi=1.0)
+    max_height_m: float = spec(2.0, lo=0.0, open_lo=True, hi=10.0)
+    memory_s: float = spec(300.0, lo=0.0, hi=600.0)
+    memory_range_m: float = spec(6.0, lo=0.0, open_lo=True, hi=20.0)
+    cell_m: float = spec(0.04, lo=0.0, open_lo=True, hi=1.0)
+    escape_omega_radps: float = spec(0.6, lo=0.0, hi=5.0)
 
-    _RULES = {
-        "enabled": ("bool", {}),
-        "radius_m": ("num", {"lo": 0.0, "hi": 2.0}),
-        "margin_m": ("num", {"lo": 0.0, "hi": 1.0}),
-        "decel_mps2": ("num", {"lo": 0.0, "open_lo": True, "hi": 10.0}),
-        "hold_s": ("num", {"lo": 0.0, "hi": 2.0}),
-        "min_height_m": ("num", {"lo": 0.0, "hi": 2.0}),
-        "height_noise_per_m2": ("num", {"lo": 0.0, "hi": 1.0}),
-        "max_height_m": ("num", {"lo": 0.0, "open_lo": True, "hi": 10.0}),
-        "memory_s": ("num", {"lo": 0.0, "hi": 600.0}),
-        "memory_range_m": ("num", {"lo": 0.0, "open_lo": True, "hi": 20.0}),
-        "cell_m": ("num", {"lo": 0.0, "open_lo": True, "hi": 1.0}),
-        "escape_omega_radps": ("num", {"lo": 0.0, "hi": 5.0}),
-    }
 
     @classmethod
     def from_mapping(cls, data: Any, prefix: str = "safety.") -> "SafetyParams":
-        obj = _build(cls, data, prefix, cls._RULES)
-        if obj.max_height_m <= obj.min_height_m:
-            raise ConfigError(f"{prefix}max_height_m: must be > min_height_m ({obj.min_height_m}), got {obj.max_height_m}")
-        return obj
+        return build(cls, data, prefix)
+
+    def _validate(self, prefix: str) -> None:
+        if self.max_height_m <= self.min_height_m:
+            raise ConfigError(f"{prefix}max_height_m: must be > min_height_m ({self.min_height_m}), "
+                              f"got {self.max_height_m}")
 
 
 @dataclass(frozen=True)
@@ -360,27 +234,32 @@ class SimParams:
     duration used when the world sets no time limit, the seed, the collision radius, and the
     link latency (seconds each way between driver and emulated controller)."""
 
-    world: str = "two_boxes"
-    seconds: float = 40.0
-    seed: int = 0
-    robot_radius_m: float = 0.26
-    link_latency_s: float = 0.0
-    stop_at_goal: bool = True
-    stop_on_collision: bool = True
+    world: str = spec("two_boxes", nonempty=True)
+    seconds: float = spec(40.0, lo=0.0, open_lo=True, hi=3600.0)
+    seed: int = spec(0, lo=0)
+    robot_radius_m: float = spec(0.26, lo=0.0, hi=2.0)
+    link_latency_s: float = spec(0.0, lo=0.0, hi=1.0)
+    stop_at_goal: bool = spec(True)
+    stop_on_collision: bool = spec(True)
 
-    _RULES = {
-        "world": ("str", {}),
-        "seconds": ("num", {"lo": 0.0, "open_lo": True, "hi": 3600.0}),
-        "seed": ("int", {"lo": 0}),
-        "robot_radius_m": ("num", {"lo": 0.0, "hi": 2.0}),
-        "link_latency_s": ("num", {"lo": 0.0, "hi": 1.0}),
-        "stop_at_goal": ("bool", {}),
-        "stop_on_collision": ("bool", {}),
-    }
 
     @classmethod
     def from_mapping(cls, data: Any, prefix: str = "sim.") -> "SimParams":
-        return _build(cls, data, prefix, cls._RULES)
+        return build(cls, data, prefix)
+
+
+@dataclass(frozen=True)
+class RobotSection:
+    """The ``robot:`` section: the robot model (``p2os/robots/<model>.yaml``)."""
+
+    model: str = spec("p3dx-sh", nonempty=True)
+
+    def _validate(self, prefix: str) -> None:
+        from p2os.models import known_subtypes
+
+        known = known_subtypes()
+        if known and self.model.strip().lower() not in known:
+            raise ConfigError(f"{prefix}model: no robot model {self.model!r} (known: {', '.join(known)})")
 
 
 #: Guidance on the robot: the robust mode with the gains, ROI and speeds tuned on the scenario
@@ -412,44 +291,19 @@ class CpsnavConfig:
     sim: SimParams = field(default_factory=SimParams)
     source: str | None = None
 
-    _SECTIONS = ("robot", "loop", "guidance", "control", "channels", "camera", "safety", "sim")
-
     @classmethod
     def from_mapping(cls, data: Any, source: str | None = None) -> "CpsnavConfig":
-        data = _mapping("config", data)
-        for k in data:
-            if k not in cls._SECTIONS:
-                raise ConfigError(f"{k}: unknown section (known: {', '.join(cls._SECTIONS)})")
-        kw: dict[str, Any] = {"source": source}
-        robot = _mapping("robot", data.get("robot"))
-        for k in robot:
-            if k != "model":
-                raise ConfigError(f"robot.{k}: unknown key (known: model)")
-        if "model" in robot:
-            model = robot["model"]
-            if not isinstance(model, str) or not model.strip():
-                raise ConfigError(f"robot.model: expected a robot subtype name, got {model!r}")
-            from p2os.models import known_subtypes
-
-            known = known_subtypes()
-            if known and model.strip().lower() not in known:
-                raise ConfigError(f"robot.model: no robot model {model!r} (known: {', '.join(known)})")
-            kw["robot_model"] = model.strip().lower()
-        if "loop" in data:
-            kw["loop"] = LoopParams.from_mapping(data["loop"])
-        if "guidance" in data:
-            kw["guidance"] = GuidanceParams.from_mapping(_mapping("guidance", data["guidance"]), prefix="guidance.")
-        if "control" in data:
-            kw["control"] = ControlParams.from_mapping(_mapping("control", data["control"]), prefix="control.")
-        if "channels" in data:
-            kw["channels"] = ChannelsParams.from_mapping(data["channels"])
-        if "camera" in data:
-            kw["camera"] = CameraParams.from_mapping(data["camera"])
-        if "safety" in data:
-            kw["safety"] = SafetyParams.from_mapping(data["safety"])
-        if "sim" in data:
-            kw["sim"] = SimParams.from_mapping(data["sim"])
-        return cls(**kw)
+        """Validate a config mapping (the file's sections); keys a section leaves out take the
+        values of ``CpsnavConfig()``."""
+        if data is None:
+            data = {}
+        if isinstance(data, Mapping) and isinstance(data.get("guidance"), Mapping):
+            data = {**data, "guidance": _merged(ROBOT_GUIDANCE.to_dict(), data["guidance"])}
+        if isinstance(data, Mapping) and isinstance(data.get("control"), Mapping):
+            data = {**data, "control": _merged(ROBOT_CONTROL.to_dict(), data["control"])}
+        f = build(_ConfigFile, data)
+        return cls(robot_model=f.robot.model.strip().lower(), loop=f.loop, guidance=f.guidance, control=f.control,
+                   channels=f.channels, camera=f.camera, safety=f.safety, sim=f.sim, source=source)
 
     def replace(self, **changes) -> "CpsnavConfig":
         return replace(self, **changes)
@@ -490,6 +344,29 @@ class CpsnavConfig:
 CONFIG_ENV = "CPSNAV_CONFIG_DIR"
 
 
+def _merged(base: dict, over: Mapping) -> dict:
+    """``over`` on top of ``base``, nested mappings merged key by key (unknown keys stay, so the
+    validator reports them)."""
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merged(base[k], v) if isinstance(base.get(k), dict) and isinstance(v, Mapping) else v
+    return out
+
+
+@dataclass(frozen=True)
+class _ConfigFile:
+    """The file's layout (top-level sections), validated by :func:`cpsnav.schema.build`."""
+
+    robot: RobotSection = field(default_factory=RobotSection)
+    loop: LoopParams = field(default_factory=LoopParams)
+    guidance: GuidanceParams = ROBOT_GUIDANCE
+    control: ControlParams = ROBOT_CONTROL
+    channels: ChannelsParams = field(default_factory=ChannelsParams)
+    camera: CameraParams = field(default_factory=CameraParams)
+    safety: SafetyParams = field(default_factory=SafetyParams)
+    sim: SimParams = field(default_factory=SimParams)
+
+
 def default_config_path() -> Path:
     """``$CPSNAV_CONFIG_DIR/cpsnav.yaml`` if that variable is set, else the shipped
     ``cpsnav/defaults/cpsnav.yaml`` (package data; ``config/cpsnav.yaml`` in a checkout)."""
@@ -503,26 +380,14 @@ def default_config_path() -> Path:
 
 
 def load_config(path: str | Path | None = None) -> CpsnavConfig:
-    """Load and validate a config file; ``None`` loads the shipped ``config/cpsnav.yaml``
-    (or the built-in defaults if it is missing). Errors name the file and the key."""
-    import yaml
-
-    from p2os import yamlcompat
-
+    """Load and validate a config file; ``None`` loads the shipped ``cpsnav/defaults/cpsnav.yaml``
+    (or ``$CPSNAV_CONFIG_DIR/cpsnav.yaml``; the built-in defaults if that is missing). Errors are
+    one line naming the file and the key (:mod:`cpsnav.schema`)."""
     explicit = path is not None
     p = Path(path) if explicit else default_config_path()
-    if not p.is_file():
-        if explicit:
-            raise ConfigError(f"{p}: config file not found")
+    if not explicit and not p.is_file():
         return CpsnavConfig()
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{p}: cannot read: {exc}") from None
-    try:
-        data = yamlcompat.load(text)  # YAML 1.2 numbers: 1e-3 is a float
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{p}: not valid YAML: {str(exc).splitlines()[0]}") from None
+    data = load_yaml_file(p, "config")
     try:
         return CpsnavConfig.from_mapping(data, source=str(p))
     except ConfigError as exc:

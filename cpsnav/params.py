@@ -11,11 +11,12 @@ Units are SI and part of the names (``_m``, ``_mps``, ``_radps``); fractions are
 from __future__ import annotations
 
 import math
-from dataclasses import MISSING, dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Mapping
 
 from cpsnav.errors import ConfigError
+from cpsnav.schema import build, load_file, spec
 
 __all__ = [
     "FuzzyParams",
@@ -27,88 +28,15 @@ __all__ = [
 ]
 
 
-def _spec(default: Any, *, lo: float | None = None, hi: float | None = None, choices: tuple | None = None,
-          length: int | None = None, open_lo: bool = False, allow_inf: bool = False):
-    return field(default=default, metadata={"lo": lo, "hi": hi, "choices": choices, "length": length,
-                                            "open_lo": open_lo, "allow_inf": allow_inf})
-
-
-def _is_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
-
-
-def _coerce(name: str, f, value: Any, prefix: str):
-    key = f"{prefix}{name}"
-    meta = f.metadata
-    default = f.default
-    if default is MISSING and f.default_factory is not MISSING:  # nested parameter block
-        default = f.default_factory()
-    if isinstance(default, _Params):  # nested parameter block
-        if isinstance(value, type(default)):
-            return value
-        if not isinstance(value, Mapping):
-            raise ConfigError(f"{key}: expected a mapping, got {type(value).__name__}")
-        return type(default).from_mapping(value, prefix=f"{key}.")
-    if isinstance(default, bool):
-        if not isinstance(value, bool):
-            raise ConfigError(f"{key}: expected true or false, got {value!r}")
-        return value
-    if isinstance(default, tuple):
-        if not isinstance(value, (list, tuple)) or not all(_is_number(v) for v in value):
-            raise ConfigError(f"{key}: expected a list of numbers, got {value!r}")
-        if meta["length"] is not None and len(value) != meta["length"]:
-            raise ConfigError(f"{key}: expected {meta['length']} numbers, got {len(value)}")
-        out = tuple(float(v) for v in value)
-        for v in out:
-            _check_range(key, v, meta)
-        return out
-    if isinstance(default, str):
-        if not isinstance(value, str):
-            raise ConfigError(f"{key}: expected a string, got {value!r}")
-        if meta["choices"] and value not in meta["choices"]:
-            raise ConfigError(f"{key}: {value!r} is not one of {', '.join(meta['choices'])}")
-        return value
-    if isinstance(default, int) and not isinstance(default, bool) and f.type in ("int", int):
-        if not isinstance(value, int) or isinstance(value, bool):
-            raise ConfigError(f"{key}: expected an integer, got {value!r}")
-        _check_range(key, value, meta)
-        return value
-    # float
-    if not _is_number(value):
-        raise ConfigError(f"{key}: expected a number, got {value!r}")
-    value = float(value)
-    _check_range(key, value, meta)
-    return value
-
-
-def _check_range(key: str, v: float, meta: Mapping) -> None:
-    if isinstance(v, float) and not math.isfinite(v) and not (meta.get("allow_inf") and v == math.inf):
-        raise ConfigError(f"{key}: must be finite, got {v!r}")
-    lo, hi = meta["lo"], meta["hi"]
-    if lo is not None and (v < lo or (meta["open_lo"] and v == lo)):
-        raise ConfigError(f"{key}: must be {'>' if meta['open_lo'] else '>='} {lo}, got {v!r}")
-    if hi is not None and v > hi:
-        raise ConfigError(f"{key}: must be <= {hi}, got {v!r}")
+_spec = spec  # field rules (range, choices, length) for the type-driven validator (cpsnav.schema)
 
 
 class _Params:
-    """Mixin: validated construction from a mapping."""
+    """Mixin: validated construction from a mapping (:func:`cpsnav.schema.build`)."""
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any] | None, prefix: str = ""):
-        if data is None:
-            data = {}
-        if not isinstance(data, Mapping):
-            raise ConfigError(f"{prefix.rstrip('.') or cls.__name__}: expected a mapping, got {type(data).__name__}")
-        known = {f.name: f for f in fields(cls)}
-        kwargs = {}
-        for k, v in data.items():
-            if k not in known:
-                raise ConfigError(f"{prefix}{k}: unknown key (known: {', '.join(sorted(known))})")
-            kwargs[k] = _coerce(k, known[k], v, prefix)
-        obj = cls(**kwargs)
-        obj._validate(prefix)
-        return obj
+        return build(cls, data, prefix)
 
     def _validate(self, prefix: str) -> None:  # cross-field checks; override
         pass
@@ -136,9 +64,9 @@ class FuzzyParams(_Params):
     three pure triangles (for comparison only: it stops the robot at 3 m)."""
 
     shape: str = _spec("R", choices=("R", "triangles"))
-    centers_m: tuple = _spec((0.75, 1.5, 2.25), lo=0.0, length=3)
+    centers_m: tuple[float, ...] = _spec((0.75, 1.5, 2.25), lo=0.0, length=3)
     half_width_m: float = _spec(0.75, lo=0.0, open_lo=True)
-    v_peaks_mps: tuple = _spec((0.075, 0.15, 0.225), lo=0.0, hi=2.0, length=3)
+    v_peaks_mps: tuple[float, ...] = _spec((0.075, 0.15, 0.225), lo=0.0, hi=2.0, length=3)
     max_input_m: float = _spec(3.0, lo=0.0, open_lo=True)   # input clamped to [0, max_input_m]
     open_space_depth_m: float = _spec(3.0, lo=0.0)           # used when the raw centre is invalid
 
@@ -226,30 +154,4 @@ class ControlParams(_Params):
 
 def load_yaml(path: str | Path, cls, section: str | None = None):
     """Read ``path`` (YAML) and build ``cls`` from it (or from its ``section`` key)."""
-    import yaml
-
-    p = Path(path)
-    from p2os.yamlcompat import load as yaml_load  # YAML 1.2 numbers: 1e-3 is a float
-
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"{p}: cannot read: {exc.strerror or exc}") from exc
-    except UnicodeDecodeError:
-        raise ConfigError(f"{p}: not a YAML text file (not UTF-8)") from None
-    try:
-        data = yaml_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{p}: not valid YAML: {str(exc).splitlines()[0]}") from exc
-    if data is None:
-        data = {}
-    prefix = ""
-    if section is not None:
-        if not isinstance(data, Mapping) or section not in data:
-            raise ConfigError(f"{p}: missing top-level key {section!r}")
-        data = data[section]
-        prefix = f"{section}."
-    try:
-        return cls.from_mapping(data, prefix=prefix)
-    except ConfigError as exc:
-        raise ConfigError(f"{p}: {exc}") from exc
+    return load_file(path, cls, section=section)

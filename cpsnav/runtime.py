@@ -800,8 +800,6 @@ class RealtimeLoop:
         """Tick until ``seconds``, a stop request, the goal, or the end of the depth source.
         Returns why it ended. The robot is stopped on every exit path (exceptions included)."""
         reader = LatestFrame(self.source)
-        clock = WallClock(self.config.loop.period_s, seconds, self.stop_requested, self.clock,
-                          ended=lambda: "depth source ended" if reader.ended else None)
         sinks: list = []
         if self.recorder is not None:
             sinks.append(RecordingSink(self.recorder, clock=self.clock))
@@ -811,13 +809,18 @@ class RealtimeLoop:
         referee = None
         if self.goal is not None:
             referee = Referee(goal=self.goal, goal_radius_m=self.goal_radius_m, goal_reason="goal reached")
-        runner = Runner(self.loop, RobotDriver(self.robot, self.config.loop.lease_s), reader, clock, t0=clock.t0,
+        runner = Runner(self.loop, RobotDriver(self.robot, self.config.loop.lease_s), reader, (),
                         referee=referee, judge_odometry=True, sinks=sinks, stop=self.stop_requested)
         try:
-            info = self.info or RunInfo(clock.t0, self.config, self.config.sim.seed, None, (0.0, 0.0, 0.0))
+            t_start = self.clock()
+            info = self.info or RunInfo(t_start, self.config, self.config.sim.seed, None, (0.0, 0.0, 0.0))
             ground = getattr(getattr(self.loop, "guidance", None), "ground", None)
-            runner.start(RunInfo(clock.t0, info.config, info.seed, info.world, info.start_pose, goal=self.goal,
+            runner.start(RunInfo(t_start, info.config, info.seed, info.world, info.start_pose, goal=self.goal,
                                  goal_radius_m=self.goal_radius_m, ground=ground, extra=info.extra))
+            # the run's time starts after the recording's header (config, ground model) is written
+            runner.clock = WallClock(self.config.loop.period_s, seconds, self.stop_requested, self.clock,
+                                     ended=lambda: "depth source ended" if reader.ended else None)
+            runner.t0 = runner.clock.t0
             out = runner.run()
         finally:
             reader.stop()

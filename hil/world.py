@@ -17,14 +17,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from dataclasses import fields as dataclass_fields
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
-import yaml
 
 from cpsnav.errors import ConfigError
-from p2os import yamlcompat
+from cpsnav.schema import build, describe, load_yaml_file, spec
 
 __all__ = ["Pose2D", "Box", "Wall", "Cylinder", "Goal", "Bounds", "World", "P3DX_RADIUS_M"]
 
@@ -147,19 +147,7 @@ class World:
         """Load and validate a YAML world file."""
         p = Path(path)
         label = str(p)
-        try:
-            text = p.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise ConfigError(f"{label}: world file not found") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ConfigError(f"{label}: cannot read world file: {exc}") from None
-        try:
-            data = yamlcompat.load(text)
-        except yaml.YAMLError as exc:
-            mark = getattr(exc, "problem_mark", None)
-            where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-            problem = getattr(exc, "problem", None) or str(exc)
-            raise ConfigError(f"{label}: invalid YAML{where}: {_one_line(problem)}") from None
+        data = load_yaml_file(p, "world")
         if data is None:
             data = {}
         return cls.from_mapping(data, name=p.stem, source=label)
@@ -250,206 +238,179 @@ class _Geometry:
 
 
 # ---------------------------------------------------------------------------------------------
-# Parsing and validation
+# Parsing and validation: the file layout as specs for the one validator (cpsnav.schema)
 # ---------------------------------------------------------------------------------------------
 
+#: Longest ``time_limit_s`` a world may set, as for ``--seconds`` of ``cpsnav sim`` (config ``sim.seconds``).
+MAX_TIME_LIMIT_S = 3600.0
 
-def _one_line(s: str) -> str:
-    return " ".join(str(s).split())
-
-
-class _Ctx:
-    """The file label and key path for error messages."""
-
-    def __init__(self, label: str) -> None:
-        self.label = label
-
-    def fail(self, path: str, problem: str) -> ConfigError:
-        return ConfigError(_one_line(f"{self.label}: {path}: {problem}" if path else f"{self.label}: {problem}"))
+_POS = {"lo": 0.0, "open_lo": True}
 
 
-def _mapping(ctx: _Ctx, v: Any, path: str) -> Mapping:
-    if not isinstance(v, Mapping):
-        raise ctx.fail(path, f"must be a mapping, got {_describe(v)}")
-    for k in v:
-        if not isinstance(k, str):
-            raise ctx.fail(path, f"keys must be strings, got {k!r}")
-    return v
+def _either(prefix: str, rad: float | None, deg: float | None, base: str, default: float = 0.0) -> float:
+    if rad is not None and deg is not None:
+        raise ConfigError(f"{prefix}{base}_deg: give either {base}_rad or {base}_deg, not both")
+    if deg is not None:
+        return math.radians(deg)
+    return default if rad is None else rad
 
 
-def _describe(v: Any) -> str:
-    r = repr(v)
-    if len(r) > 40:
-        r = r[:37] + "..."
-    return f"{r} ({type(v).__name__})"
+@dataclass(frozen=True)
+class _RobotSpec:
+    x_m: float
+    y_m: float
+    theta_rad: float | None = None
+    theta_deg: float | None = None
+
+    def _validate(self, prefix: str) -> None:
+        _either(prefix, self.theta_rad, self.theta_deg, "theta")
 
 
-def _check_keys(ctx: _Ctx, d: Mapping, path: str, allowed: set[str]) -> None:
-    for k in d:
-        if k not in allowed:
-            where = f"{path}.{k}" if path else k
-            raise ctx.fail(where, f"unknown key (expected one of: {', '.join(sorted(allowed))})")
+@dataclass(frozen=True)
+class _GoalSpec:
+    x_m: float
+    y_m: float
+    radius_m: float = spec(0.3, **_POS)
 
 
-def _number(ctx: _Ctx, d: Mapping, key: str, path: str, default: Any = ..., *, positive: bool = False,
-            nonneg: bool = False) -> float:
-    where = f"{path}.{key}" if path else key
-    if key not in d:
-        if default is ...:
-            raise ctx.fail(where, "missing required key")
-        return default
-    v = d[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ctx.fail(where, f"must be a number, got {_describe(v)}")
-    f = float(v)
-    if not math.isfinite(f):
-        raise ctx.fail(where, f"must be finite, got {v!r}")
-    if positive and not f > 0.0:
-        raise ctx.fail(where, f"must be > 0, got {v!r}")
-    if nonneg and f < 0.0:
-        raise ctx.fail(where, f"must be >= 0, got {v!r}")
-    return f
+@dataclass(frozen=True)
+class _BoundsSpec:
+    x_min_m: float
+    x_max_m: float
+    y_min_m: float
+    y_max_m: float
+    walled: bool = False
+    wall_thickness_m: float | None = spec(None, **_POS)
+    wall_height_m: float | None = spec(None, **_POS)
+
+    def _validate(self, prefix: str) -> None:
+        if not self.x_max_m > self.x_min_m:
+            raise ConfigError(f"{prefix}x_max_m: must be > x_min_m ({self.x_min_m:g}), got {self.x_max_m:g}")
+        if not self.y_max_m > self.y_min_m:
+            raise ConfigError(f"{prefix}y_max_m: must be > y_min_m ({self.y_min_m:g}), got {self.y_max_m:g}")
+        if not self.walled and (self.wall_thickness_m is not None or self.wall_height_m is not None):
+            raise ConfigError(f"{prefix.rstrip('.')}: wall_thickness_m/wall_height_m need walled: true")
 
 
-def _angle(ctx: _Ctx, d: Mapping, base: str, path: str, default: Any = ...) -> float:
-    """``<base>_rad`` or ``<base>_deg`` (not both)."""
-    rk, dk = f"{base}_rad", f"{base}_deg"
-    if rk in d and dk in d:
-        raise ctx.fail(f"{path}.{dk}" if path else dk, f"give either {rk} or {dk}, not both")
-    if dk in d:
-        return math.radians(_number(ctx, d, dk, path))
-    if rk not in d and default is not ...:
-        return default
-    return _number(ctx, d, rk, path)
+@dataclass(frozen=True)
+class _BoxSpec:
+    x_m: float
+    y_m: float
+    length_m: float = spec(**_POS)
+    width_m: float = spec(**_POS)
+    yaw_rad: float | None = None
+    yaw_deg: float | None = None
+    height_m: float = spec(1.0, **_POS)
+
+    def _validate(self, prefix: str) -> None:
+        _either(prefix, self.yaw_rad, self.yaw_deg, "yaw")
 
 
-def _string(ctx: _Ctx, d: Mapping, key: str, path: str, default: str) -> str:
-    if key not in d:
-        return default
-    v = d[key]
-    if not isinstance(v, str):
-        raise ctx.fail(f"{path}.{key}" if path else key, f"must be a string, got {_describe(v)}")
-    return v.strip()
+@dataclass(frozen=True)
+class _WallSpec:
+    x1_m: float
+    y1_m: float
+    x2_m: float
+    y2_m: float
+    thickness_m: float = spec(0.1, **_POS)
+    height_m: float = spec(1.0, **_POS)
+
+    def _validate(self, prefix: str) -> None:
+        if self.x1_m == self.x2_m and self.y1_m == self.y2_m:
+            raise ConfigError(f"{prefix.rstrip('.')}: zero-length wall (both endpoints equal); use a box")
 
 
-def _bool(ctx: _Ctx, d: Mapping, key: str, path: str, default: bool) -> bool:
-    if key not in d:
-        return default
-    v = d[key]
-    if not isinstance(v, bool):
-        raise ctx.fail(f"{path}.{key}" if path else key, f"must be true or false, got {_describe(v)}")
-    return v
+@dataclass(frozen=True)
+class _CylinderSpec:
+    x_m: float
+    y_m: float
+    radius_m: float = spec(**_POS)
+    height_m: float = spec(1.0, **_POS)
 
 
-_TOP_KEYS = {"name", "description", "floor", "robot", "goal", "bounds", "time_limit_s", "obstacles"}
-_BOX_KEYS = {"x_m", "y_m", "length_m", "width_m", "yaw_rad", "yaw_deg", "height_m"}
-_WALL_KEYS = {"x1_m", "y1_m", "x2_m", "y2_m", "thickness_m", "height_m"}
-_CYL_KEYS = {"x_m", "y_m", "radius_m", "height_m"}
-_ROBOT_KEYS = {"x_m", "y_m", "theta_rad", "theta_deg"}
-_GOAL_KEYS = {"x_m", "y_m", "radius_m"}
-_BOUNDS_KEYS = {"x_min_m", "x_max_m", "y_min_m", "y_max_m", "walled", "wall_thickness_m", "wall_height_m"}
+@dataclass(frozen=True)
+class _ObstacleSpec:
+    box: _BoxSpec | None = None
+    wall: _WallSpec | None = None
+    cylinder: _CylinderSpec | None = None
+
+
+@dataclass(frozen=True)
+class _FloorSpec:
+    present: bool = True
+
+
+@dataclass(frozen=True)
+class _WorldSpec:
+    name: str | None = None
+    description: str = ""
+    floor: bool | _FloorSpec = True
+    robot: _RobotSpec | None = None
+    goal: _GoalSpec | None = None
+    bounds: _BoundsSpec | None = None
+    time_limit_s: float | None = spec(None, lo=0.0, open_lo=True, hi=MAX_TIME_LIMIT_S)
+    obstacles: tuple[_ObstacleSpec, ...] | None = None
+
+
+def _check_obstacles(d: Mapping) -> None:
+    """Each obstacle item is a mapping with exactly one key, a known obstacle type."""
+    obstacles = d.get("obstacles")
+    if not isinstance(obstacles, list):
+        return  # the validator reports a non-list
+    kinds = {f.name for f in dataclass_fields(_ObstacleSpec)}
+    for i, item in enumerate(obstacles):
+        ip = f"obstacles[{i}]"
+        if not isinstance(item, Mapping):
+            raise ConfigError(f"{ip}: must be a mapping, got {describe(item)}")
+        if len(item) != 1:
+            raise ConfigError(f"{ip}: must have exactly one key (box, wall or cylinder), got {sorted(map(str, item))}")
+        (kind,) = item
+        if kind not in kinds:
+            raise ConfigError(f"{ip}.{kind}: unknown obstacle type (expected box, wall or cylinder)")
+        if item[kind] is None:
+            raise ConfigError(f"{ip}.{kind}: must be a mapping, got None")
 
 
 def _parse_world(d: Any, name: str, label: str) -> World:
-    ctx = _Ctx(label)
-    d = _mapping(ctx, d, "")
-    _check_keys(ctx, d, "", _TOP_KEYS)
-    name = _string(ctx, d, "name", "", name) or name
-    description = _string(ctx, d, "description", "", "")
-
-    floor = True
-    if "floor" in d:
-        fv = d["floor"]
-        if isinstance(fv, bool):
-            floor = fv
-        elif isinstance(fv, Mapping):
-            fm = _mapping(ctx, fv, "floor")
-            _check_keys(ctx, fm, "floor", {"present"})
-            floor = _bool(ctx, fm, "present", "floor", True)
-        else:
-            raise ctx.fail("floor", f"must be true, false or a mapping {{present: bool}}, got {_describe(fv)}")
-
+    try:
+        if isinstance(d, Mapping):
+            if isinstance(d.get("floor"), (int, float, str)) and not isinstance(d.get("floor"), bool):
+                raise ConfigError(f"floor: must be true, false or a mapping {{present: bool}}, got {describe(d['floor'])}")
+            _check_obstacles(d)
+        s = build(_WorldSpec, d)
+    except ConfigError as exc:
+        raise ConfigError(f"{label}: {exc}") from None
+    floor = s.floor if isinstance(s.floor, bool) else s.floor.present
     robot = None
-    if "robot" in d:
-        rm = _mapping(ctx, d["robot"], "robot")
-        _check_keys(ctx, rm, "robot", _ROBOT_KEYS)
-        robot = Pose2D(_number(ctx, rm, "x_m", "robot"), _number(ctx, rm, "y_m", "robot"),
-                       _angle(ctx, rm, "theta", "robot", default=0.0))
-
-    goal = None
-    if "goal" in d:
-        gm = _mapping(ctx, d["goal"], "goal")
-        _check_keys(ctx, gm, "goal", _GOAL_KEYS)
-        goal = Goal(_number(ctx, gm, "x_m", "goal"), _number(ctx, gm, "y_m", "goal"),
-                    _number(ctx, gm, "radius_m", "goal", 0.3, positive=True))
-
-    time_limit = None
-    if "time_limit_s" in d:
-        time_limit = _number(ctx, d, "time_limit_s", "", positive=True)
-
+    if s.robot is not None:
+        robot = Pose2D(s.robot.x_m, s.robot.y_m, _either("robot.", s.robot.theta_rad, s.robot.theta_deg, "theta"))
+    goal = None if s.goal is None else Goal(s.goal.x_m, s.goal.y_m, s.goal.radius_m)
     boxes: list[Box] = []
     walls: list[Wall] = []
     cylinders: list[Cylinder] = []
-
     bounds = None
-    if "bounds" in d:
-        bm = _mapping(ctx, d["bounds"], "bounds")
-        _check_keys(ctx, bm, "bounds", _BOUNDS_KEYS)
-        bounds = Bounds(*(_number(ctx, bm, k, "bounds") for k in ("x_min_m", "x_max_m", "y_min_m", "y_max_m")))
-        if not bounds.x_max_m > bounds.x_min_m:
-            raise ctx.fail("bounds.x_max_m", f"must be > x_min_m ({bounds.x_min_m:g}), got {bounds.x_max_m:g}")
-        if not bounds.y_max_m > bounds.y_min_m:
-            raise ctx.fail("bounds.y_max_m", f"must be > y_min_m ({bounds.y_min_m:g}), got {bounds.y_max_m:g}")
-        walled = _bool(ctx, bm, "walled", "bounds", False)
-        wt = _number(ctx, bm, "wall_thickness_m", "bounds", 0.1, positive=True)
-        wh = _number(ctx, bm, "wall_height_m", "bounds", 1.0, positive=True)
-        if not walled and ("wall_thickness_m" in bm or "wall_height_m" in bm):
-            raise ctx.fail("bounds", "wall_thickness_m/wall_height_m need walled: true")
-        if walled:
+    if s.bounds is not None:
+        b = s.bounds
+        bounds = Bounds(b.x_min_m, b.x_max_m, b.y_min_m, b.y_max_m)
+        if b.walled:
+            wt = 0.1 if b.wall_thickness_m is None else b.wall_thickness_m
+            wh = 1.0 if b.wall_height_m is None else b.wall_height_m
             # Walls just outside the rectangle, so the free interior is exactly the bounds.
             o = wt / 2.0
-            x0, x1, y0, y1 = bounds.x_min_m - o, bounds.x_max_m + o, bounds.y_min_m - o, bounds.y_max_m + o
+            x0, x1, y0, y1 = b.x_min_m - o, b.x_max_m + o, b.y_min_m - o, b.y_max_m + o
             walls += [Wall(x0, y0, x1, y0, wt, wh), Wall(x1, y0, x1, y1, wt, wh),
                       Wall(x1, y1, x0, y1, wt, wh), Wall(x0, y1, x0, y0, wt, wh)]
-
-    obstacles = d.get("obstacles", [])
-    if obstacles is None:
-        obstacles = []
-    if not isinstance(obstacles, list):
-        raise ctx.fail("obstacles", f"must be a list, got {_describe(obstacles)}")
-    for i, item in enumerate(obstacles):
-        ip = f"obstacles[{i}]"
-        im = _mapping(ctx, item, ip)
-        if len(im) != 1:
-            raise ctx.fail(ip, f"must have exactly one key (box, wall or cylinder), got {sorted(im)}")
-        (kind, body), = im.items()
-        p = f"{ip}.{kind}"
-        if kind == "box":
-            bm = _mapping(ctx, body, p)
-            _check_keys(ctx, bm, p, _BOX_KEYS)
-            boxes.append(Box(
-                _number(ctx, bm, "x_m", p), _number(ctx, bm, "y_m", p),
-                _number(ctx, bm, "length_m", p, positive=True), _number(ctx, bm, "width_m", p, positive=True),
-                _angle(ctx, bm, "yaw", p, default=0.0), _number(ctx, bm, "height_m", p, 1.0, positive=True)))
-        elif kind == "wall":
-            wm = _mapping(ctx, body, p)
-            _check_keys(ctx, wm, p, _WALL_KEYS)
-            w = Wall(_number(ctx, wm, "x1_m", p), _number(ctx, wm, "y1_m", p),
-                     _number(ctx, wm, "x2_m", p), _number(ctx, wm, "y2_m", p),
-                     _number(ctx, wm, "thickness_m", p, 0.1, positive=True),
-                     _number(ctx, wm, "height_m", p, 1.0, positive=True))
-            if w.x1_m == w.x2_m and w.y1_m == w.y2_m:
-                raise ctx.fail(p, "zero-length wall (both endpoints equal); use a box")
-            walls.append(w)
-        elif kind == "cylinder":
-            cm = _mapping(ctx, body, p)
-            _check_keys(ctx, cm, p, _CYL_KEYS)
-            cylinders.append(Cylinder(_number(ctx, cm, "x_m", p), _number(ctx, cm, "y_m", p),
-                                      _number(ctx, cm, "radius_m", p, positive=True),
-                                      _number(ctx, cm, "height_m", p, 1.0, positive=True)))
-        else:
-            raise ctx.fail(f"{ip}.{kind}", "unknown obstacle type (expected box, wall or cylinder)")
-
-    return World(name=name, description=description, floor=floor, boxes=tuple(boxes), walls=tuple(walls),
-                 cylinders=tuple(cylinders), robot=robot, goal=goal, bounds=bounds,
-                 time_limit_s=time_limit, source=label)
+    for o in s.obstacles or ():
+        if o.box is not None:
+            bx = o.box
+            boxes.append(Box(bx.x_m, bx.y_m, bx.length_m, bx.width_m, _either("", bx.yaw_rad, bx.yaw_deg, "yaw"),
+                             bx.height_m))
+        elif o.wall is not None:
+            w = o.wall
+            walls.append(Wall(w.x1_m, w.y1_m, w.x2_m, w.y2_m, w.thickness_m, w.height_m))
+        elif o.cylinder is not None:
+            c = o.cylinder
+            cylinders.append(Cylinder(c.x_m, c.y_m, c.radius_m, c.height_m))
+    return World(name=(s.name or "").strip() or name, description=s.description.strip(), floor=floor,
+                 boxes=tuple(boxes), walls=tuple(walls), cylinders=tuple(cylinders), robot=robot, goal=goal,
+                 bounds=bounds, time_limit_s=s.time_limit_s, source=label)

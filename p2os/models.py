@@ -4,6 +4,11 @@ Models ship as package data, ``p2os/robots/<subtype>.yaml`` (read with
 :mod:`importlib.resources`, so an installed wheel has them; a checkout also shows them as
 ``config/robots/``); set ``P2OS_ROBOTS_DIR`` to use another directory.
 ``RobotModel.replace`` gives overrides.
+
+p2os sits below cpsnav (layering), so it keeps this minimal loader of its own model tables:
+PyYAML's safe loader and a check of every value against the field's type. The project's one
+validator (YAML 1.2 numbers, duplicate keys, depth and size limits) is :mod:`cpsnav.schema`;
+the model tables need none of it (plain decimals, no exponents).
 """
 
 from __future__ import annotations
@@ -17,7 +22,6 @@ from pathlib import Path
 
 import yaml
 
-from p2os import yamlcompat
 from p2os.errors import P2OSError, UnknownRobot
 
 __all__ = ["RobotModel", "load_model", "known_subtypes", "robots_dir"]
@@ -82,7 +86,7 @@ def load_model(subtype: str) -> RobotModel:
         raise UnknownRobot(
             f"no robot model for subtype {subtype!r} (known: {', '.join(known_subtypes()) or 'none'})")
     try:
-        data = yamlcompat.load(path.read_text()) or {}
+        data = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
     except (OSError, yaml.YAMLError) as exc:
         raise P2OSError(f"cannot read robot model {path}: {exc}") from None
     if not isinstance(data, dict):

@@ -59,7 +59,7 @@ def test_missing_file_and_bad_yaml(tmp_path):
         load_config(tmp_path / "nope.yaml")
     f = tmp_path / "b.yaml"
     f.write_text("loop: {stale_s: [\n")
-    with pytest.raises(ConfigError, match="not valid YAML"):
+    with pytest.raises(ConfigError, match="invalid YAML at line"):
         load_config(f)
 
 
