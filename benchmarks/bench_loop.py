@@ -55,29 +55,43 @@ def latency_ms(n: int = 200, mode: str | None = None) -> tuple[float, float]:
     return statistics.median(lat), sorted(lat)[int(0.99 * len(lat)) - 1]
 
 
-def tick_components_ms(n: int = 150, width: int = 640, height: int = 480) -> dict[str, float]:
+def tick_components_ms(n: int = 150, width: int = 640, height: int = 480, clock=time.perf_counter,
+                       split_render: bool = False) -> dict[str, float]:
     """Median per-tick cost [ms] of each stage of the lockstep tick on a drive through
-    two_boxes: the synthetic render, the guidance, the guard's memory update and the two
-    governor calls. render + guidance bound the lockstep speed from above (1/30 s over their
-    sum) whatever the rest costs."""
+    two_boxes: the synthetic render (with ``split_render``: its geometry and its sensor-noise
+    halves), the guidance, the guard's memory update and the two governor calls. render +
+    guidance bound the lockstep speed from above (1/30 s over their sum) whatever the rest costs.
+    ``clock``: wall clock by default; ``time.thread_time`` counts this thread's CPU only."""
     from dataclasses import replace
 
+    from cpsnav.depth import DepthFrame
     from hil.lockstep import Lockstep
 
     cfg = load_config()
     cfg = cfg.replace(camera=replace(cfg.camera, width=width, height=height))
     ls = Lockstep(cfg, "two_boxes", seconds=5.0)
-    guard = ls.loop.guard
-    cost: dict[str, list[float]] = {"render": [], "guidance": [], "guard_observe": [], "guard_govern_x2": []}
-    pc = time.perf_counter
+    cam, guard = ls.camera, ls.loop.guard
+    names = (("render_geometry", "render_noise") if split_render else ("render",)) + (
+        "guidance", "guard_observe", "guard_govern_x2")
+    cost: dict[str, list[float]] = {k: [] for k in names}
+    pc = clock
     for i in range(n):
         pose = (0.02 * i, 0.1 * math.sin(0.05 * i), 0.2 * math.sin(0.03 * i))
         t0 = pc()
-        f = ls.camera.render(pose, stamp_s=i / 30.0, seq=i)
+        if split_render:   # SimDepthCamera.render in its two halves
+            w = cam._inverse_depth_into(cam._wbuf, pose)
+            tg = pc()
+            f = DepthFrame(stamp_s=i / 30.0, depth_m=cam._apply_noise(w), intrinsics=cam.intrinsics, seq=i)
+        else:
+            f = cam.render(pose, stamp_s=i / 30.0, seq=i)
         t1 = pc()
         ls.loop.guidance.step(f)
         t2 = pc()
-        cost["render"].append(t1 - t0)
+        if split_render:
+            cost["render_geometry"].append(tg - t0)
+            cost["render_noise"].append(t1 - tg)
+        else:
+            cost["render"].append(t1 - t0)
         cost["guidance"].append(t2 - t1)
         if guard is not None:
             guard.observe(f, pose, i / 30.0)

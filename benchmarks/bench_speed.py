@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 import os
-import statistics
 import time
 
 TICK_MS = 1000.0 / 30.0
@@ -41,36 +40,9 @@ def lockstep_speed(width: int, height: int, seconds: float = 10.0) -> tuple[floa
 def stage_costs_ms(width: int, height: int, n: int = 90) -> dict[str, float]:
     """Median CPU time [ms] per tick of each stage on a drive through two_boxes (thread CPU
     time, so other processes on the machine do not count)."""
-    from hil.lockstep import Lockstep
+    from benchmarks.bench_loop import tick_components_ms
 
-    ls = Lockstep(_cfg(width, height), "two_boxes", seconds=5.0)
-    cam, guard = ls.camera, ls.loop.guard
-    names = ("render_geometry", "render_noise", "guidance", "guard_observe", "guard_govern_x2")
-    cost: dict[str, list[float]] = {k: [] for k in names}
-    tt = time.thread_time
-    for i in range(n):
-        pose = (0.02 * i, 0.1 * math.sin(0.05 * i), 0.2 * math.sin(0.03 * i))
-        t0 = tt()
-        w = cam._inverse_depth_into(cam._wbuf, pose)
-        t1 = tt()
-        z = cam._apply_noise(w)
-        t2 = tt()
-        from cpsnav.depth import DepthFrame
-
-        f = DepthFrame(stamp_s=i / 30.0, depth_m=z, intrinsics=cam.intrinsics, seq=i)
-        ls.loop.guidance.step(f)
-        t3 = tt()
-        cost["render_geometry"].append(t1 - t0)
-        cost["render_noise"].append(t2 - t1)
-        cost["guidance"].append(t3 - t2)
-        if guard is not None:
-            guard.observe(f, pose, i / 30.0)
-            t4 = tt()
-            guard.govern(0.3, 0.1, pose, 0.3)
-            guard.govern(0.28, 0.12, pose, 0.3, escape=False)
-            cost["guard_observe"].append(t4 - t3)
-            cost["guard_govern_x2"].append(tt() - t4)
-    return {k: 1e3 * statistics.median(v) for k, v in cost.items() if v}
+    return tick_components_ms(n, width, height, clock=time.thread_time, split_render=True)
 
 
 def _numpy_path():

@@ -4,7 +4,8 @@ Loss settings (docs/paper.md §6.3), Gilbert–Elliott with loss 0 in Good and 1
 **command** link (one packet per loop tick), robot side holding the last command (config
 ``channels.on_command_loss``): none, 10 % and 30 % loss with mean bursts of 5 and 20 packets.
 
-Runs are independent and deterministic (seeded), so they are spread over worker processes.
+Runs are independent and deterministic (seeded), so they are spread over worker processes (a Dask
+``LocalCluster``, as ``cpsnav sweep``; the preset ``cpsnav sweep suite`` is this suite as a sweep).
 ``--suite`` renders at ``SUITE_CAMERA`` (320×240 by default; rendering dominates the cost and the
 guidance works on image fractions), the rest of the config is used as given.
 """
@@ -126,20 +127,18 @@ def run_suite(config: CpsnavConfig, worlds: Sequence[Any], *, modes: Sequence[st
             for w in worlds for m in modes for l in losses for sd in range(seed, seed + seeds)]
     workers = workers or min(len(jobs), os.cpu_count() or 1)
     out: list = []
-    if workers <= 1 or len(jobs) <= 1:
+    if workers <= 1 or len(jobs) <= 2 * workers:   # a few runs: starting a cluster costs about a run
         for j in jobs:
             out.append(_one(j))
             if progress:
                 progress(out[-1][0], len(out), len(jobs))
         return out
-    import multiprocessing as mp
+    from hil.sweep import map_local   # a Dask LocalCluster (the sweep's), in job order
 
-    ctx = mp.get_context("fork") if hasattr(os, "fork") else mp.get_context()
-    with ctx.Pool(workers) as pool:
-        for r in pool.imap(_one, jobs):
-            out.append(r)
-            if progress:
-                progress(r[0], len(out), len(jobs))
+    for r in map_local(_one, jobs, workers):
+        out.append(r)
+        if progress:
+            progress(r[0], len(out), len(jobs))
     return out
 
 

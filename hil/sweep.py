@@ -40,7 +40,7 @@ from typing import Any, Callable, Iterable, Sequence
 
 from cpsnav.errors import ConfigError
 
-__all__ = ["SPEC_KEYS", "load_spec", "expand", "execute", "run_sweep", "read_journal", "write_tables",
+__all__ = ["SPEC_KEYS", "load_spec", "expand", "execute", "run_sweep", "map_local", "read_journal", "write_tables",
            "summary_rows", "format_summary", "preset_path", "SweepResult"]
 
 SPEC_KEYS = ("worlds", "modes", "laws", "losses", "seeds", "seconds", "camera", "params", "expand", "runs",
@@ -583,25 +583,57 @@ def _bar(total: int, progress: bool, skipped: int):
                 file=sys.stderr, dynamic_ncols=True, postfix="failed=0")
 
 
-def _run_dask(todo: Sequence[dict], record: Callable[[dict], None], workers: int | None, scheduler: str | None) -> None:
+def _require_dask() -> None:
     try:
-        from dask.distributed import Client, LocalCluster, as_completed
+        import distributed  # noqa: F401
     except ImportError:
         raise ConfigError("the sweep needs Dask distributed: pip install 'cpsnav[sweep]' "
                           "(or --workers 0 to run in this process)") from None
+
+
+def _local_cluster(workers: int | None):
     import logging
 
+    _require_dask()
+    from dask.distributed import Client, LocalCluster
+
+    cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                           dashboard_address=None, silence_logs=logging.ERROR)
+    return cluster, Client(cluster)
+
+
+def map_local(fn: Callable, items: Sequence, workers: int | None):
+    """``fn`` over ``items`` on a LocalCluster of ``workers`` processes, yielding the results in
+    item order as they become available (without Dask distributed: in this process)."""
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        yield from map(fn, items)
+        return
+    cluster, client = _local_cluster(workers)
+    try:
+        futs = client.map(fn, list(items), pure=False)
+        for f in futs:
+            yield f.result()
+    finally:
+        client.close()
+        cluster.close()
+
+
+def _run_dask(todo: Sequence[dict], record: Callable[[dict], None], workers: int | None, scheduler: str | None) -> None:
+    _require_dask()
     cluster = None
     if scheduler is None:
-        n = workers or os.cpu_count() or 1
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=logging.ERROR)
-        client = Client(cluster)
+        cluster, client = _local_cluster(workers)
     else:
+        from dask.distributed import Client
+
         try:
             client = Client(scheduler, timeout="10s")
         except (OSError, TimeoutError) as exc:
             raise ConfigError(f"--scheduler: cannot reach {scheduler}: {str(exc).splitlines()[0]}") from None
+    from dask.distributed import as_completed
+
     by_key: dict = {}
     futs: list = []
     try:

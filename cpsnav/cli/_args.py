@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 
-__all__ = ["positive", "finite", "seconds", "MAX_SECONDS"]
+__all__ = ["positive", "finite", "seconds", "int_range", "MAX_SECONDS"]
 
 #: Longest duration any ``--seconds`` accepts (27.8 h); omit the option to run until stopped.
 MAX_SECONDS = 1e5
@@ -34,3 +34,17 @@ def seconds(text: str) -> float:
     if not 0 < v <= MAX_SECONDS:
         raise argparse.ArgumentTypeError(f"must be a positive number of seconds up to {MAX_SECONDS:g}, got {text!r}")
     return v
+
+
+def int_range(lo: int, hi: int, what: str = "an integer"):
+    """An argparse type: an integer in [lo, hi]."""
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"must be between {lo} and {hi}, got {v}")
+        return v
+
+    return parse

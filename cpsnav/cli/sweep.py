@@ -18,19 +18,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from cpsnav.cli._args import int_range
+
 __all__ = ["register", "run"]
-
-
-def _workers(text: str) -> int:
-    import argparse
-
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of worker processes, got {text!r}") from None
-    if not 0 <= n <= 1024:
-        raise argparse.ArgumentTypeError(f"must be between 0 and 1024, got {n}")
-    return n
 
 
 def register(sub) -> None:
@@ -39,7 +29,7 @@ def register(sub) -> None:
     p.add_argument("spec", metavar="SPEC.yaml", help="sweep spec file, or a preset name (suite, quick)")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="results directory (resumes if it exists)")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--workers", type=_workers, default=None, metavar="N",
+    g.add_argument("--workers", type=int_range(0, 1024, "a number of worker processes"), default=None, metavar="N",
                    help="local cluster of N worker processes (default: all cores; 0: in this process)")
     g.add_argument("--scheduler", default=None, metavar="tcp://HOST:8786", help="address of a running Dask scheduler")
     p.add_argument("--retry-failed", action="store_true", help="run again the runs that failed before")
