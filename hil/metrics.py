@@ -37,7 +37,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ["NavMetrics", "nav_metrics", "world_goal_field", "path_length", "omega_reversals", "no_progress_stretches",
+__all__ = ["NavMetrics", "nav_metrics", "world_goal_field", "MetricsSink", "path_length", "omega_reversals", "no_progress_stretches",
            "spl", "PROGRESS_M", "STALL_WINDOW_S", "OMEGA_DEADBAND_RADPS"]
 
 PROGRESS_M = 0.10
@@ -161,6 +161,52 @@ def nav_metrics(t: Sequence[float], x: Sequence[float], y: Sequence[float], omeg
                       path_length_m=_r(L), time_to_goal_s=_r(goal_time_s) if reached_goal else None,
                       spl=_r(s), stalled_s=_r(stalled), max_stall_s=_r(max_stall), omega_reversals=nrev,
                       omega_reversals_per_min=_r(rev_pm), min_clearance_m=_r(min_c))
+
+
+class MetricsSink:
+    """A per-tick observer (``on_start`` / ``on_tick`` / ``on_end``, the runner's sink interface)
+    that keeps what the metrics need — tick time, true position, commanded ω — and computes
+    :class:`NavMetrics` at the end (``self.metrics``). ``world``: the run's :class:`hil.world.World`
+    (its goal and true geometry); without a true pose (a real robot, replay) it uses the
+    odometry the loop saw, and without a world only path length and reversals mean anything."""
+
+    def __init__(self, world: Any = None, radius_m: float = 0.26):
+        self.world = world
+        self.radius_m = float(radius_m)
+        self.start: tuple[float, float] | None = None
+        self.t: list[float] = []
+        self.x: list[float] = []
+        self.y: list[float] = []
+        self.w: list[float] = []
+        self.metrics: NavMetrics | None = None
+
+    def on_start(self, info: Any) -> None:
+        sp = getattr(info, "start_pose", None)
+        if sp is not None:
+            self.start = (float(sp[0]), float(sp[1]))
+            self.t.append(0.0)
+            self.x.append(self.start[0])
+            self.y.append(self.start[1])
+            self.w.append(math.nan)
+
+    def on_tick(self, rec: Any) -> None:
+        p = rec.truth if getattr(rec, "truth", None) is not None else getattr(rec, "odometry", None)
+        if p is None:
+            return
+        self.t.append(float(rec.t_rel))
+        self.x.append(float(p.x_m))
+        self.y.append(float(p.y_m))
+        d = rec.decision
+        self.w.append(float(d.omega_radps) if d is not None else math.nan)
+
+    def on_end(self, outcome: Any = None) -> NavMetrics:
+        ref = getattr(outcome, "referee", None)
+        reached = bool(getattr(ref, "reached", False))
+        field = world_goal_field(self.world, self.radius_m) if self.world is not None else None
+        self.metrics = nav_metrics(self.t, self.x, self.y, self.w, field=field, start=self.start,
+                                   reached_goal=reached, goal_time_s=getattr(ref, "goal_t", None),
+                                   collided=bool(getattr(ref, "collided", False)))
+        return self.metrics
 
 
 @functools.lru_cache(maxsize=16)

@@ -249,13 +249,25 @@ def run_suite_cli(args: Any, config: CpsnavConfig) -> int:
     if not worlds:
         raise ConfigError(f"--suite: no *.yaml worlds in {d}")
     losses = QUICK_LOSS if getattr(args, "quick", False) else LOSS_SETTINGS
+    if getattr(args, "losses", None):
+        by = {l: spec for spec in LOSS_SETTINGS for l in (spec[0],)}
+        want = [x.strip() for x in args.losses.split(",") if x.strip()]
+        bad = [x for x in want if x not in by]
+        if bad or not want:
+            raise CliError(f"--losses: unknown loss setting {', '.join(bad) or repr(args.losses)} "
+                           f"(known: {', '.join(by)})")
+        losses = tuple(by[x] for x in want)
+    workers = getattr(args, "workers", None)
+    if workers is not None and not (1 <= workers <= 64):
+        raise CliError(f"--workers: must be between 1 and 64, got {workers}")
     modes = (args.mode,) if getattr(args, "mode", None) else MODES
     seed = config.sim.seed if args.seed is None else args.seed
     keep = args.plot is not None
     n_gen = getattr(args, "generated", None)
     if n_gen is None:   # --quick stays quick: generated worlds only when asked for
         n_gen = 0 if getattr(args, "quick", False) else GENERATED_DEFAULT
-    seeds = getattr(args, "seeds", None) or 1
+    seeds = getattr(args, "seeds", None)
+    seeds = 1 if seeds is None else seeds
     if not (0 <= n_gen <= 1000):
         raise CliError(f"--generated: must be between 0 and 1000, got {n_gen}")
     if not (1 <= seeds <= 100):
@@ -268,7 +280,7 @@ def run_suite_cli(args: Any, config: CpsnavConfig) -> int:
             print(f"\r  {i}/{n} {row.world} {row.mode} {row.loss}".ljust(60), end="", file=sys.stderr, flush=True)
 
     results = run_suite(config, worlds, modes=modes, losses=losses, seed=seed, seeds=seeds,
-                        seconds=args.seconds, keep_traces=keep, progress=progress)
+                        seconds=args.seconds, keep_traces=keep, progress=progress, workers=workers)
     if not args.json:
         print("\r".ljust(62) + "\r", end="", file=sys.stderr)
     rows = [r for r, _ in results]

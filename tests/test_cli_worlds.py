@@ -49,3 +49,40 @@ def test_bad_input_is_one_line_exit_2(capsys, argv, msg):
     assert msg in err
     if argv != ["worlds"]:
         assert err.count("\n") == 1
+
+
+@pytest.mark.parametrize("extra, msg", [
+    (["--losses", "none,5%/b1"], "--losses: unknown loss setting 5%/b1"),
+    (["--workers", "0"], "--workers: must be between 1 and 64"),
+    (["--generated", "-1"], "--generated: must be between 0 and 1000"),
+    (["--seeds", "0"], "--seeds: must be between 1 and 100"),
+])
+def test_suite_options_bad_input(tmp_path, capsys, extra, msg):
+    (tmp_path / "w.yaml").write_text("robot: {x_m: 0, y_m: 0}\ntime_limit_s: 1\n")
+    assert main(["sim", "--suite", str(tmp_path), *extra]) == 2
+    err = capsys.readouterr().err
+    assert msg in err and err.count("\n") == 1
+
+
+def test_suite_with_generated_world_and_metrics_table(tmp_path, capsys):
+    import json
+
+    d = tmp_path / "worlds"
+    d.mkdir()
+    (d / "w.yaml").write_text("description: x\nrobot: {x_m: 0, y_m: 0}\ngoal: {x_m: 1.5, y_m: 0}\n"
+                                     "bounds: {x_min_m: -1, x_max_m: 3, y_min_m: -1.5, y_max_m: 1.5, walled: true}\n"
+                                     "time_limit_s: 30\n")
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("camera: {width: 160, height: 120}\n")
+    argv = ["sim", "--suite", str(d), "--mode", "robust", "--losses", "none", "--seconds", "2",
+            "--generated", "1", "--gen-seed", "5", "--workers", "1", "--config", str(cfg)]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "gen_clutter_5" in out and "max stall" in out and "SPL" in out
+    assert "robust   shipped: 1 runs, goals 0/1 reachable" in out
+    assert "robust generated: 1 runs, goals 0/1 reachable" in out
+    assert main(argv + ["--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [(r["world"], r["generated"], r["goal_reachable"]) for r in rows] == \
+        [("w", False, True), ("gen_clutter_5", True, True)]
+    assert all(r["max_stall_s"] is not None and r["spl"] == 0.0 for r in rows)

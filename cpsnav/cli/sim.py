@@ -69,6 +69,10 @@ def register(sub) -> None:
                    help="with --suite: also run N fresh generated worlds (default 20, with --quick 0)")
     p.add_argument("--gen-seed", type=int, default=None, metavar="S",
                    help="with --suite: seed of the first generated world (default 1000)")
+    p.add_argument("--losses", default=None, metavar="L,L",
+                   help="with --suite: only these loss settings (none, 10%%/b5, 30%%/b5, 10%%/b20, 30%%/b20)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="with --suite: worker processes (default: one per CPU)")
     p.add_argument("--seeds", type=int, default=None, metavar="N",
                    help="with --suite: run seeds SEED .. SEED+N-1 (default 1)")
     p.set_defaults(func=run)

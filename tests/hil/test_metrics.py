@@ -143,3 +143,28 @@ def test_a_robot_that_never_gets_a_frame_is_stalled_the_whole_run():
     assert s.path_length_m < 0.05
     assert s.max_stall_s == pytest.approx(4.0, abs=0.05) and s.stalled_s == s.max_stall_s
     assert s.omega_reversals == 0
+
+
+def test_metrics_sink_over_runner_style_records():
+    from types import SimpleNamespace as NS
+
+    from hil.metrics import MetricsSink
+
+    w = _room()
+    sink = MetricsSink(w, 0.26)
+    sink.on_start(NS(start_pose=(0.0, 0.0, 0.0)))
+    for k in range(1, 125):
+        t = k / 10.0
+        sink.on_tick(NS(t_rel=t, truth=NS(x_m=min(0.3 * t, 3.7), y_m=0.0), odometry=None,
+                        decision=NS(omega_radps=0.2 if k % 20 < 10 else -0.2)))
+    sink.on_tick(NS(t_rel=12.5, truth=None, odometry=None, decision=None))   # nothing to learn
+    m = sink.on_end(NS(referee=NS(reached=True, goal_t=12.4, collided=False)))
+    assert m is sink.metrics
+    assert m.spl == pytest.approx(1.0, abs=0.02) and m.time_to_goal_s == pytest.approx(12.4)
+    assert m.path_length_m == pytest.approx(3.7) and m.omega_reversals == 12
+    # odometry instead of truth, no world: path and reversals only
+    s2 = MetricsSink(None)
+    for k in range(3):
+        s2.on_tick(NS(t_rel=k, truth=None, odometry=NS(x_m=float(k), y_m=0.0), decision=NS(omega_radps=0.0)))
+    m2 = s2.on_end(None)
+    assert m2.path_length_m == pytest.approx(2.0) and m2.goal_reachable is None and m2.spl is None
