@@ -398,7 +398,9 @@ class Lockstep:
             sinks.append(trace)
         if self.on_tick is not None:
             sinks.append(_HookSink(self.on_tick, self))
-        nav = _NavSink()   # what the navigation metrics need, kept even without a trace
+        from hil.metrics import MetricsSink
+
+        nav = MetricsSink(world, cfg.sim.robot_radius_m)   # kept even without a trace
         sinks.append(nav)
         referee = self.referee()
         try:
@@ -419,8 +421,7 @@ class Lockstep:
         tr = self.emu.truth
         st = self.loop.stats
         wall_time = round(time.perf_counter() - wall0, 3)
-        nav_m = self._nav_metrics(nav.t, nav.x, nav.y, nav.w, referee.reached, referee.goal_t, referee.collided,
-                                  referee.min_clearance)
+        nav_m = nav.metrics.to_dict()   # computed by the runner's on_end
         summary = SimSummary(
             world=world.name, guidance_mode=cfg.guidance.mode, control_law=cfg.control.law, seed=self.seed,
             collided=referee.collided, collision_time_s=_r(referee.collision_t),
@@ -439,33 +440,6 @@ class Lockstep:
             if hasattr(s, "on_summary"):
                 s.on_summary(summary)
         return SimResult(summary, trace.trace() if trace is not None else Trace(), world, cfg, st.to_dict())
-
-
-    def _nav_metrics(self, t, x, y, w, reached, t_goal, collided, min_clear) -> dict:
-        """hil.metrics over the run's ticks, from the start pose (the trace starts one tick later)."""
-        from hil.metrics import nav_metrics, world_goal_field
-
-        field = world_goal_field(self.world, self.config.sim.robot_radius_m)
-        x0, y0 = self.start_pose[0], self.start_pose[1]
-        m = nav_metrics([0.0] + t, [x0] + x, [y0] + y, [math.nan] + w, field=field, start=(x0, y0),
-                        reached_goal=reached, goal_time_s=t_goal, collided=collided)
-        return m.to_dict()
-
-
-class _NavSink:
-    """The per-tick true positions and commanded turn rates :mod:`hil.metrics` needs."""
-
-    def __init__(self) -> None:
-        self.t: list[float] = []
-        self.x: list[float] = []
-        self.y: list[float] = []
-        self.w: list[float] = []
-
-    def on_tick(self, r) -> None:
-        self.t.append(r.t_rel)
-        self.x.append(r.truth.x_m)
-        self.y.append(r.truth.y_m)
-        self.w.append(r.decision.omega_radps if r.decision is not None else math.nan)
 
 
 class _HookSink:

@@ -302,13 +302,16 @@ class TruthMonitor(Referee):
         self.on_end = on_end
         self.t_start: float | None = None
         self.t_end: float | None = None
+        self.track: list[tuple[float, float, float]] = []   # (t_rel, x, y): the navigation metrics
 
     def feed(self, lines: list[dict]) -> None:
         for d in lines:
             t = float(d["t"])
             if self.t_start is None or t < self.t_start or (self.t_end is not None and t > self.t_end):
                 continue
-            self.observe(t - self.t_start, float(d["x_m"]), float(d["y_m"]), float(d.get("omega_radps") or 0.0))
+            x, y = float(d["x_m"]), float(d["y_m"])
+            self.track.append((t - self.t_start, x, y))
+            self.observe(t - self.t_start, x, y, float(d.get("omega_radps") or 0.0))
 
 
 class TruthCameraSource:
@@ -439,7 +442,9 @@ def run_realtime(config: CpsnavConfig | None = None, world: Any = None, *, secon
             if w.goal is not None:  # odometry starts at the world start pose: the goal bias
                 loop.set_goal((w.goal.x_m, w.goal.y_m))
             info = RunInfo(0.0, cfg, seed, w.name, start_pose, extra={"realtime": True})
-            rt = RealtimeLoop(cfg, robot, source, loop, rec, None, info=info)  # the monitor ends the run
+            omegas = _OmegaSink()   # commanded ω for the reversal metric (the truth tail has the path)
+            rt = RealtimeLoop(cfg, robot, source, loop, rec, None, info=info,  # the monitor ends the run
+                              sinks=(omegas,))
             monitor.on_end = lambda reason: rt.stop_requested.set()
 
             def first_signal():
@@ -485,6 +490,7 @@ def run_realtime(config: CpsnavConfig | None = None, world: Any = None, *, secon
         return round(float(v), 6)
 
     fp = (r(float(final["x_m"])), r(float(final["y_m"])), r(float(final["theta_rad"]))) if final else start_pose
+    nav = _nav_metrics(w, cfg, start_pose, monitor, omegas if rt is not None else None)
     return SimSummary(
         world=w.name, guidance_mode=cfg.guidance.mode, control_law=cfg.control.law, seed=seed,
         collided=monitor.collided, collision_time_s=r(monitor.collision_t), min_clearance_m=r(monitor.min_clearance),
@@ -495,4 +501,37 @@ def run_realtime(config: CpsnavConfig | None = None, world: Any = None, *, secon
         goal_time_s=r(monitor.goal_t), end_reason=end_reason, ticks=rt.ticks if rt is not None else 0,
         stale_ticks=st.stale_ticks, gap_stops=st.gap_stops, robot_stopped=robot_stopped, final_pose=fp,
         bytes_to_robot=-1, bytes_from_robot=-1, loss_cmd=loss_labels[0], loss_sensor=loss_labels[1],
+        **nav,
     )
+
+
+class _OmegaSink:
+    """Commanded turn rates, per tick, with the tick times (seconds since the first tick)."""
+
+    def __init__(self) -> None:
+        self.t: list[float] = []
+        self.w: list[float] = []
+
+    def on_tick(self, rec: Any) -> None:
+        self.t.append(float(rec.t_rel))
+        self.w.append(float(rec.decision.omega_radps) if rec.decision is not None else math.nan)
+
+
+def _nav_metrics(w: Any, cfg: CpsnavConfig, start_pose: tuple, monitor: TruthMonitor, omegas: Any) -> dict:
+    """hil.metrics for a real-time run: the path from the truth tail, ω reversals from the
+    commanded turn rates (both timed on the monotonic clock, from the run start)."""
+    from dataclasses import replace
+
+    from hil.metrics import nav_metrics, omega_reversals, world_goal_field
+
+    tr = [(0.0, start_pose[0], start_pose[1])] + list(monitor.track)
+    t, x, y = (list(c) for c in zip(*tr))
+    m = nav_metrics(t, x, y, [], field=world_goal_field(w, cfg.sim.robot_radius_m), start=start_pose[:2],
+                    reached_goal=monitor.reached, goal_time_s=monitor.goal_t, collided=monitor.collided)
+    if omegas is not None and len(omegas.t) >= 2:
+        n = omega_reversals(omegas.w)
+        dur = omegas.t[-1] - omegas.t[0]
+        m = replace(m, omega_reversals=n, omega_reversals_per_min=round(n / (dur / 60.0), 4) if dur > 0 else 0.0)
+    d = m.to_dict()
+    d.pop("min_clearance_m")
+    return d

@@ -254,12 +254,12 @@ def run_suite_cli(args: Any, config: CpsnavConfig) -> int:
         want = [x.strip() for x in args.losses.split(",") if x.strip()]
         bad = [x for x in want if x not in by]
         if bad or not want:
-            raise CliError(f"--losses: unknown loss setting {', '.join(bad) or repr(args.losses)} "
+            raise ConfigError(f"--losses: unknown loss setting {', '.join(bad) or repr(args.losses)} "
                            f"(known: {', '.join(by)})")
         losses = tuple(by[x] for x in want)
     workers = getattr(args, "workers", None)
     if workers is not None and not (1 <= workers <= 64):
-        raise CliError(f"--workers: must be between 1 and 64, got {workers}")
+        raise ConfigError(f"--workers: must be between 1 and 64, got {workers}")
     modes = (args.mode,) if getattr(args, "mode", None) else MODES
     seed = config.sim.seed if args.seed is None else args.seed
     keep = args.plot is not None
@@ -269,9 +269,9 @@ def run_suite_cli(args: Any, config: CpsnavConfig) -> int:
     seeds = getattr(args, "seeds", None)
     seeds = 1 if seeds is None else seeds
     if not (0 <= n_gen <= 1000):
-        raise CliError(f"--generated: must be between 0 and 1000, got {n_gen}")
+        raise ConfigError(f"--generated: must be between 0 and 1000, got {n_gen}")
     if not (1 <= seeds <= 100):
-        raise CliError(f"--seeds: must be between 1 and 100, got {seeds}")
+        raise ConfigError(f"--seeds: must be between 1 and 100, got {seeds}")
     gen_seed = getattr(args, "gen_seed", None)
     worlds = list(worlds) + generated_worlds(n_gen, GENERATED_SEED0 if gen_seed is None else gen_seed)
 

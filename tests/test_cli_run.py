@@ -155,6 +155,7 @@ def test_run_cli_goal_reached_exits_0_and_says_so(capsys, tmp_path):
                  "--seconds", "15", "--record", str(bag), "--quiet"]) == 0
     err = capsys.readouterr().err
     assert "goal reached" in err and "robot stopped" in err
+    assert "m (odometry)" in err and "ω reversals" in err
     assert main(["replay", str(bag), "--json"]) == 0
     import json
 

@@ -157,8 +157,11 @@ def run(args) -> int:
             rec = Recorder(args.record)
         robot.enable()
         info = runtime.RunInfo(0.0, cfg, seed, None, (0.0, 0.0, 0.0), extra={"depth_url": args.depth})
+        from hil.metrics import MetricsSink
+
+        nav = MetricsSink(None)   # on odometry: path length and ω reversals (no world truth on a robot)
         rt = runtime.RealtimeLoop(cfg, robot, source, loop, rec, None if args.quiet else _status_printer(),
-                          goal=goal, goal_radius_m=args.goal_radius, info=info)
+                          goal=goal, goal_radius_m=args.goal_radius, info=info, sinks=(nav,))
         with runtime.stop_on_signals(rt.stop_requested):
             why = rt.run(args.seconds)
         st = loop.stats
@@ -167,6 +170,10 @@ def run(args) -> int:
             dist = rt.goal_distance(robot.odometry)
             extra = f", goal ({goal[0]:g}, {goal[1]:g}) " + ("reached" if why == "goal reached" else "not reached") + (
                 f" ({dist:.2f} m away)" if dist is not None else "")
+        m = nav.metrics
+        if m is not None:
+            extra += (f", path {m.path_length_m:.2f} m (odometry), {m.omega_reversals} ω reversals "
+                      f"({m.omega_reversals_per_min:.1f}/min)")
         print(f"cpsnav run: {why}: {rt.ticks} ticks, {st.frames_in} frames, reasons {st.reasons}{extra}; robot stopped",
               file=sys.stderr)
         from cpsnav import signals

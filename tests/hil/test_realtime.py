@@ -66,6 +66,10 @@ def test_short_run_over_the_pty(tmp_path, cfg):
     assert 0.0 < d["min_clearance_m"] < 1.5 - cfg.sim.robot_radius_m + 1e-6
     assert d["commands_lost"] == 0 and d["frames_lost"] == 0
     assert d["robot_stopped"] is True
+    # navigation metrics from the truth tail (path) and the commanded turn rates
+    assert d["goal_reachable"] is True and d["shortest_path_m"] > 4.0
+    assert d["path_length_m"] == pytest.approx(d["distance_m"], abs=0.02)
+    assert d["spl"] == 0.0 and d["max_stall_s"] < 2.0 and d["omega_reversals_per_min"] >= 0.0
     # the child is gone (it ended on SIGINT, exit 0, not killed), its temporary files too
     assert seen["emu"].returncode == 0 and not seen["emu"].killed
     assert _gone(seen["pid"])
