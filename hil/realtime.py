@@ -465,20 +465,21 @@ def run_realtime(config: CpsnavConfig | None = None, world: Any = None, *, secon
                 source.close()
                 monitor.feed(tail.poll())
     finally:
-        try:
-            if robot is not None:
-                robot.close()  # idempotent; the with-block already did it on a normal exit
-            if robot is not None and tail is not None:
-                robot_stopped = _await_rest(tail, emu)
-                final = tail.latest
-        finally:
+        with signals.cooperative():  # no signal cuts the stop, the rest wait or the child's end short
             try:
-                emu.stop()
+                if robot is not None:
+                    robot.close()  # idempotent; the with-block already did it on a normal exit
+                if robot is not None and tail is not None:
+                    robot_stopped = _await_rest(tail, emu)
+                    final = tail.latest
             finally:
-                if tail is not None:
-                    tail.close()
-                if own_rec and rec is not None:
-                    rec.close()
+                try:
+                    emu.stop()
+                finally:
+                    if tail is not None:
+                        tail.close()
+                    if own_rec and rec is not None:
+                        rec.close()
 
     end_reason = monitor.end_reason or ("interrupted" if why == "interrupted" else why)
     st = loop.stats

@@ -58,38 +58,43 @@ def run(args) -> int:
     period = 1.0 / args.rate
     with p2os.connect(url, baud=args.baud, timeout_s=args.timeout, model=load_robot_model(args.robot),
                       on_event=warn_implausible("drive")) as robot:
-        _check_limits(robot, args.v, args.w)
-        # A terminating signal is a stop request (cpsnav.signals): the wait below re-checks it at
-        # the next SIP (100 ms) or command period, whichever comes first; then the robot is
-        # closed (zero, ENABLE 0, CLOSE) and the exit code is 128 + signo.
+        # A terminating signal is a stop request (cpsnav.signals): the waits below re-check it at
+        # the next SIP (100 ms) or command period, whichever comes first; then the robot is closed
+        # (zero, ENABLE 0, CLOSE) and the exit code is 128 + signo. Inside the block no signal
+        # raises, so nothing can cut the close short.
         with signals.cooperative():
-            robot.enable()
-            t_end = time.monotonic() + args.seconds
-            nxt = time.monotonic()
-            while not signals.stop_requested():
-                now = time.monotonic()
-                if now >= t_end:
-                    break
-                robot.command(args.v, args.w, lease_s=max(0.5, 3 * period))
-                nxt += period
-                robot.wait_for(lambda r: not r.connected or signals.stop_requested(),
-                               max(0.0, min(nxt, t_end) - time.monotonic()))
-                if not robot.connected:
-                    raise p2os.ConnectionLostError("link lost while driving")
-            if signals.stop_requested():
+            try:
+                _check_limits(robot, args.v, args.w)
+                robot.enable()
+                t_end = time.monotonic() + args.seconds
+                nxt = time.monotonic()
+                while not signals.stop_requested():
+                    now = time.monotonic()
+                    if now >= t_end:
+                        break
+                    robot.command(args.v, args.w, lease_s=max(0.5, 3 * period))
+                    nxt += period
+                    robot.wait_for(lambda r: not r.connected or signals.stop_requested(),
+                                   max(0.0, min(nxt, t_end) - time.monotonic()))
+                    if not robot.connected:
+                        raise p2os.ConnectionLostError("link lost while driving")
+                if not signals.stop_requested():
+                    robot.stop()
+                    # let the robot come to rest so the printed pose is final
+                    at_rest = robot.wait_for(lambda r: signals.stop_requested() or (
+                        r.odometry is not None and r.odometry.stamp_s > now + 0.05
+                        and r.odometry.raw_lvel == 0 and r.odometry.raw_rvel == 0), REST_S)
+                    robot.disable()
+                    od = robot.odometry
+            finally:
                 robot.close()
+            if signals.stop_requested():
                 print(f"cpsnav drive: {signals.signal_name(signals.first_signal())}: robot stopped",
                       file=sys.stderr)
                 return signals.exit_code()
-        robot.stop()
-        # let the robot come to rest so the printed pose is final
-        at_rest = robot.wait_for(lambda r: r.odometry is not None and r.odometry.stamp_s > now + 0.05
-                                 and r.odometry.raw_lvel == 0 and r.odometry.raw_rvel == 0, REST_S)
-        robot.disable()
-        od = robot.odometry
-        if not at_rest:   # leaving the block still sends ENABLE 0 and CLOSE 1
-            wheels = f" (wheels {od.raw_lvel}, {od.raw_rvel})" if od is not None else ""
-            raise p2os.P2OSError(f"the robot did not report rest within {REST_S:g} s of the stop "
-                                 f"command{wheels}: motors disabled, pose not final")
+            if not at_rest:   # closed: ENABLE 0 and CLOSE 1 sent
+                wheels = f" (wheels {od.raw_lvel}, {od.raw_rvel})" if od is not None else ""
+                raise p2os.P2OSError(f"the robot did not report rest within {REST_S:g} s of the stop "
+                                     f"command{wheels}: motors disabled, pose not final")
     print(json.dumps({"x_m": od.x_m, "y_m": od.y_m, "theta_rad": od.theta_rad}))
     return 0

@@ -180,12 +180,15 @@ def run(args) -> int:
 
         return signals.exit_code() if why == "interrupted" else 0  # 128 + signo
     finally:
-        try:
-            if robot is not None:
-                robot.close()   # zero velocity, ENABLE 0, CLOSE 1
-        finally:
+        from cpsnav import signals
+
+        with signals.cooperative():  # no signal cuts the stop or the bag's index short
             try:
-                if rec is not None:
-                    rec.close()
+                if robot is not None:
+                    robot.close()   # zero velocity, ENABLE 0, CLOSE 1
             finally:
-                source.close()
+                try:
+                    if rec is not None:
+                        rec.close()
+                finally:
+                    source.close()
