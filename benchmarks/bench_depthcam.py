@@ -1,6 +1,7 @@
 """Synthetic depth camera speed: one 640x480 frame of the two-box world.
 
-Compares the fast renderer (hil.depthcam.SimDepthCamera) with two straightforward references
+CPU time of this thread (the machine may be shared). Compares the fast renderer
+(hil.depthcam.SimDepthCamera; numba kernels, and their numpy fallback) with two straightforward references
 measured in the same run: a per-obstacle vectorised ray caster over all pixels
 (hil.depthcam.reference_depth) and a per-pixel pure-Python ray caster (a few rows, extrapolated
 to the full frame), and with the 5 ms per frame target (30 Hz closed loop on one core).
@@ -15,12 +16,14 @@ TARGET_MS = 5.0
 
 
 def _best_ms(fn, repeat: int, number: int) -> float:
+    """Best mean CPU time of this thread per call [ms] (other processes on a shared machine do
+    not count; every figure here is single-threaded)."""
     best = math.inf
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         for _ in range(number):
             fn()
-        best = min(best, (time.perf_counter() - t0) / number)
+        best = min(best, (time.thread_time() - t0) / number)
     return best * 1e3
 
 
@@ -79,9 +82,18 @@ def main() -> None:
     noisy_ms = _best_ms(lambda: noisy.depth(pose), repeat=5, number=40)
     ref_ms = _best_ms(lambda: reference_depth(world, pose, K, mount), repeat=3, number=1)
     rows = [0, 120, 240, 360]
-    t0 = time.perf_counter()
+    t0 = time.thread_time()
     _per_pixel_rows(world, pose, K, mount, rows)
-    pix_ms = (time.perf_counter() - t0) / len(rows) * K.height * 1e3
+    pix_ms = (time.thread_time() - t0) / len(rows) * K.height * 1e3
+    from hil import _kernels
+
+    kernels = _kernels.ENABLED
+    _kernels.ENABLED = False
+    try:
+        np_exact_ms = _best_ms(lambda: exact.depth(pose), repeat=3, number=10)
+        np_noisy_ms = _best_ms(lambda: noisy.depth(pose), repeat=3, number=10)
+    finally:
+        _kernels.ENABLED = kernels
 
     n_obs = world.n_obstacles
     print(f"depthcam_two_boxes_exact: {fast_ms:.2f} ms/frame (ratio {ref_ms / fast_ms:.1f}x vs reference "
@@ -94,6 +106,11 @@ def main() -> None:
           f"target {TARGET_MS:.0f} ms)")
     print(f"depthcam_two_boxes_noisy_vs_target: {noisy_ms:.2f} ms/frame (ratio {TARGET_MS / noisy_ms:.2f}x vs reference "
           f"target {TARGET_MS:.0f} ms)")
+    if kernels:
+        print(f"depthcam_two_boxes_exact_kernels_vs_numpy: {fast_ms:.2f} ms/frame (ratio {np_exact_ms / fast_ms:.1f}x vs "
+              f"reference numpy fallback {np_exact_ms:.2f} ms)")
+        print(f"depthcam_two_boxes_noisy_kernels_vs_numpy: {noisy_ms:.2f} ms/frame (ratio {np_noisy_ms / noisy_ms:.1f}x vs "
+              f"reference numpy fallback {np_noisy_ms:.2f} ms)")
     print(f"depthcam_two_boxes_noisy_rate: {1e3 / noisy_ms:.0f} frames/s (ratio {1e3 / noisy_ms / 30:.1f}x vs reference 30 Hz)")
 
 
