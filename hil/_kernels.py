@@ -17,10 +17,10 @@ import os
 
 import numpy as np
 
-__all__ = ["ENABLED", "box_spans", "fill_spans", "noisy_depth", "exact_depth"]
+__all__ = ["ENABLED", "box_spans", "fill_spans", "cylinder", "noisy_depth", "exact_depth"]
 
 ENABLED = False
-box_spans = fill_spans = noisy_depth = exact_depth = None
+box_spans = fill_spans = cylinder = noisy_depth = exact_depth = None
 
 if os.environ.get("CPSNAV_NUMBA", "1").strip() not in ("0", "false", "no", "off"):
     try:
@@ -184,6 +184,54 @@ if os.environ.get("CPSNAV_NUMBA", "1").strip() not in ("0", "false", "no", "off"
                             val = a + b * xs[j]
                             cur = row[j]
                             row[j] = val if val > cur else cur
+
+        @_jit
+        def cylinder(buf, v0, v1, u0, u1, lx, ly, k, h, hc, g, xc, hh, dz, wfloor):  # noqa: F811
+            """``SimDepthCamera._cylinder`` inside its rectangle [v0, v1) x [u0, u1), operation for
+            operation: the near side (ray-circle in the separable form), between the floor and
+            the height h, then (camera above it) the top cap."""
+            one = np.float32(1.0)
+            zero = np.float32(0.0)
+            lx32 = np.float32(lx)
+            mly32 = np.float32(-ly)
+            k32 = np.float32(k)
+            ik32 = np.float32(1.0 / k)
+            cap = hc > h
+            for v in range(v0, v1):
+                dzv = dz[v]
+                lo = wfloor[v]
+                if h > hc:
+                    x = dzv / (h - hc)
+                    lo = lo if lo >= x else x
+                    hi = np.inf
+                elif h < hc:
+                    hi = -dzv / (hc - h)
+                else:
+                    hi = np.inf if dzv <= 0.0 else -1.0
+                lo32 = np.float32(lo)
+                hi32 = np.float32(hi)
+                wt = dzv / (h - hc) if cap else 0.0
+                wt2 = np.float32(2.0 * wt)
+                kwt = np.float32(-k * wt * wt)
+                wt32 = np.float32(wt)
+                gv = lx32 * g[v]
+                row = buf[v]
+                hhr = hh[v]
+                rw = row[u0:u1]
+                hw = hhr[u0:u1]
+                xw = xc[u0:u1]
+                for j in range(u1 - u0):   # branch-free, so that it vectorises
+                    hC = gv + mly32 * xw[j]
+                    disc = hC * hC
+                    disc = disc - k32 * hw[j]
+                    d = np.sqrt(disc if disc >= zero else zero)   # np.maximum(disc, 0)
+                    d = (d + hC) * ik32
+                    ok = (disc >= zero) & (hC > zero) & (d >= lo32) & (d <= hi32)
+                    cur = rw[j]
+                    cur = d if (ok & (d > cur)) else cur
+                    t = hw[j] - hC * wt2
+                    cur = wt32 if (cap & (t <= kwt) & (wt32 > cur)) else cur
+                    rw[j] = cur
 
         @_jit
         def noisy_depth(w, noise, use_noise, quantise, inv_a, a, b, shadows, fb, thr, max_px,

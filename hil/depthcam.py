@@ -492,6 +492,10 @@ class SimDepthCamera:
         elif rect == ():
             return
         v0, v1, u0, u1 = rect
+        if _kernels.ENABLED:
+            _kernels.cylinder(buf, v0, v1, u0, u1, float(lx), float(ly), float(k), float(h), float(hc), self._g,
+                              self._xc, self._hh, self._dz64, self._wfloor64)
+            return
         sub = buf[v0:v1, u0:u1]
         hC = self._s1[v0:v1, u0:u1]
         np.add((np.float32(lx) * self._g[v0:v1])[:, None], (np.float32(-ly) * self._xc[u0:u1])[None, :], out=hC)

@@ -78,13 +78,18 @@ _box = st.builds(lambda x, y, l, w_, yaw, h: {"box": {"x_m": x, "y_m": y, "lengt
                  st.sampled_from([0.0, math.pi / 2, -math.pi]) | st.floats(-3.2, 3.2), st.floats(0.05, 2.0))
 
 
+_cyl = st.builds(lambda x, y, r, h: {"cylinder": {"x_m": x, "y_m": y, "radius_m": r, "height_m": h}},
+                 st.floats(-4, 4), st.floats(-4, 4), st.floats(0.03, 1.0), st.floats(0.05, 2.0))
+
+
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                                  HealthCheck.function_scoped_fixture])
-@given(boxes=st.lists(_box, min_size=1, max_size=6), floor=st.booleans(), x=st.floats(-2, 2), y=st.floats(-2, 2),
+@given(boxes=st.lists(st.one_of(_box, _cyl), min_size=1, max_size=6), floor=st.booleans(), x=st.floats(-2, 2), y=st.floats(-2, 2),
        th=st.sampled_from([0.0, math.pi / 2]) | st.floats(-3.2, 3.2), height=st.floats(0.2, 1.5),
        tilt=st.floats(-0.4, 1.2), seed=st.integers(0, 3))
 def test_random_box_scenes_bit_identical(monkeypatch, boxes, floor, x, y, th, height, tilt, seed):
-    """Random scenes incl. axis-aligned faces (zero slopes), a camera inside a box, no floor."""
+    """Random scenes incl. axis-aligned faces (zero slopes), cylinders (also seen from above and
+    from below), a camera inside a box, no floor."""
     w = World.from_mapping({"floor": floor, "obstacles": boxes})
     mount = Mount(height_m=height, tilt_rad=tilt)
     a, b = _both(monkeypatch, lambda: SimDepthCamera(w, K160, mount, seed=seed), [(x, y, th)])
