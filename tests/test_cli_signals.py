@@ -28,8 +28,9 @@ ENV = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTH
 SIGNALS = [signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT]
 BURST = 5
 START_S = 40.0      # deadline for a process to get going (2 shared cores, many processes)
-STOP_S = 2.0        # signal -> emulated robot at rest, motors off, link closed (~0.1-0.2 s unloaded;
-                    # a killed client used to leave it driving 3.5 s and the link OPEN)
+STOP_S = 3.0        # signal -> emulated robot at rest, motors off, link closed: 0.06-0.19 s measured
+                    # (benchmarks/bench_stop); 2.2 s seen with the whole suite running beside it on
+                    # 2 cores. The old bug (process dead at once) never gets there: link left OPEN.
 EXIT_S = 8.0        # signal -> process exit
 
 pytestmark = pytest.mark.skipif(sys.platform != "linux", reason="ptys, /proc and POSIX signals")
