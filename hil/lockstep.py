@@ -35,6 +35,7 @@ import numpy as np
 
 from cpsnav.config import CpsnavConfig
 from cpsnav.errors import ConfigError, CpsnavError
+from hil.metrics import NavFields
 from cpsnav.runtime import (ConnectionDriver, Referee, RecordingSink, RunInfo, Runner, SimClock, TruePose,
                             build_stack, ground_from_floor)
 
@@ -161,7 +162,10 @@ class BytePump:
 
 # ------------------------------------------------------------------------------- results
 @dataclass(frozen=True)
-class SimSummary:
+class SimSummary(NavFields):
+    """One run's summary; the navigation metrics (:class:`hil.metrics.NavFields`, keyword-only)
+    come last."""
+
     world: str
     guidance_mode: str
     control_law: str
@@ -187,17 +191,6 @@ class SimSummary:
     bytes_from_robot: int
     loss_cmd: tuple[float, float] | None = None
     loss_sensor: tuple[float, float] | None = None
-    # navigation metrics (hil.metrics; None where they do not apply, e.g. no goal / unreachable)
-    goal_reachable: bool | None = None
-    shortest_path_m: float | None = None
-    path_length_m: float | None = None
-    time_to_goal_s: float | None = None
-    spl: float | None = None
-    stalled_s: float | None = None
-    max_stall_s: float | None = None
-    omega_reversals: int | None = None
-    omega_reversals_per_min: float | None = None
-
     def to_dict(self) -> dict:
         d = asdict(self)
         d["final_pose"] = list(self.final_pose)
@@ -421,7 +414,6 @@ class Lockstep:
         tr = self.emu.truth
         st = self.loop.stats
         wall_time = round(time.perf_counter() - wall0, 3)
-        nav_m = nav.metrics.to_dict()   # computed by the runner's on_end
         summary = SimSummary(
             world=world.name, guidance_mode=cfg.guidance.mode, control_law=cfg.control.law, seed=self.seed,
             collided=referee.collided, collision_time_s=_r(referee.collision_t),
@@ -434,7 +426,7 @@ class Lockstep:
             final_pose=(_r(tr.x_m), _r(tr.y_m), _r(tr.theta_rad)),
             bytes_to_robot=self.pump.bytes_up, bytes_from_robot=self.pump.bytes_down,
             loss_cmd=self.loss_labels[0], loss_sensor=self.loss_labels[1],
-            **{k: v for k, v in nav_m.items() if k != "min_clearance_m"},
+            **nav.metrics.nav_fields(),
         )
         for s in sinks:
             if hasattr(s, "on_summary"):

@@ -32,12 +32,12 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ["NavMetrics", "nav_metrics", "world_goal_field", "MetricsSink", "path_length", "omega_reversals", "no_progress_stretches",
+__all__ = ["NavFields", "NavMetrics", "nav_metrics", "world_goal_field", "MetricsSink", "path_length", "omega_reversals", "no_progress_stretches",
            "spl", "PROGRESS_M", "STALL_WINDOW_S", "OMEGA_DEADBAND_RADPS"]
 
 PROGRESS_M = 0.10
@@ -45,20 +45,31 @@ STALL_WINDOW_S = 2.0
 OMEGA_DEADBAND_RADPS = 0.05
 
 
-@dataclass(frozen=True)
-class NavMetrics:
-    """The metrics of one run (see the module docstring for the definitions)."""
+@dataclass(frozen=True, kw_only=True)
+class NavFields:
+    """The metric fields a run summary or a suite row carries (keyword-only, default None:
+    not applicable, e.g. no goal or an unreachable one); see the module docstring."""
 
-    goal_reachable: bool | None
-    shortest_path_m: float | None
-    path_length_m: float
-    time_to_goal_s: float | None
-    spl: float | None
-    stalled_s: float | None
-    max_stall_s: float | None
-    omega_reversals: int
-    omega_reversals_per_min: float
-    min_clearance_m: float
+    goal_reachable: bool | None = None
+    shortest_path_m: float | None = None
+    path_length_m: float | None = None
+    time_to_goal_s: float | None = None
+    spl: float | None = None
+    stalled_s: float | None = None
+    max_stall_s: float | None = None
+    omega_reversals: int | None = None
+    omega_reversals_per_min: float | None = None
+
+    def nav_fields(self) -> dict:
+        """Just the :class:`NavFields` values, by name."""
+        return {f.name: getattr(self, f.name) for f in fields(NavFields)}
+
+
+@dataclass(frozen=True, kw_only=True)
+class NavMetrics(NavFields):
+    """The metrics of one run: :class:`NavFields` plus the minimum clearance."""
+
+    min_clearance_m: float = math.inf
 
     def to_dict(self) -> dict:
         return asdict(self)

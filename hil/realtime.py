@@ -533,6 +533,4 @@ def _nav_metrics(w: Any, cfg: CpsnavConfig, start_pose: tuple, monitor: TruthMon
         n = omega_reversals(omegas.w)
         dur = omegas.t[-1] - omegas.t[0]
         m = replace(m, omega_reversals=n, omega_reversals_per_min=round(n / (dur / 60.0), 4) if dur > 0 else 0.0)
-    d = m.to_dict()
-    d.pop("min_clearance_m")
-    return d
+    return m.nav_fields()

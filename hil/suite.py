@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from cpsnav.config import CameraParams, ChannelSpec, CpsnavConfig
+from hil.metrics import NavFields
 
 __all__ = ["LOSS_SETTINGS", "SuiteRow", "run_one", "suite_config", "run_suite", "format_table", "format_metrics",
            "generated_worlds", "run_suite_cli", "SUITE_CAMERA", "GENERATED_DEFAULT", "GENERATED_SEED0"]
@@ -38,7 +39,9 @@ GENERATED_SEED0 = 1000
 
 
 @dataclass(frozen=True)
-class SuiteRow:
+class SuiteRow(NavFields):
+    """One run of the suite; the navigation metrics (:class:`hil.metrics.NavFields`) come last."""
+
     world: str
     mode: str
     loss: str
@@ -54,15 +57,6 @@ class SuiteRow:
     wall_time_s: float
     seed: int = 0
     generated: bool = False
-    # hil.metrics (None where they do not apply: no goal, unreachable goal)
-    goal_reachable: bool | None = None
-    shortest_path_m: float | None = None
-    path_length_m: float | None = None
-    time_to_goal_s: float | None = None
-    spl: float | None = None
-    stalled_s: float | None = None
-    max_stall_s: float | None = None
-    omega_reversals_per_min: float | None = None
 
 
 def run_one(config: CpsnavConfig, world: Any, mode: str, loss: tuple[str, float, float], seed: int,
@@ -80,9 +74,7 @@ def run_one(config: CpsnavConfig, world: Any, mode: str, loss: tuple[str, float,
     row = SuiteRow(s.world, mode, label, s.collided, s.collision_time_s, s.min_clearance_m, s.distance_m,
                    s.reached_goal, s.end_reason, s.commands_lost, s.mean_abs_omega, s.sim_time_s, s.wall_time_s,
                    seed=seed, generated=isinstance(world, World) and s.world.startswith("gen_"),
-                   goal_reachable=s.goal_reachable, shortest_path_m=s.shortest_path_m, path_length_m=s.path_length_m,
-                   time_to_goal_s=s.time_to_goal_s, spl=s.spl, stalled_s=s.stalled_s, max_stall_s=s.max_stall_s,
-                   omega_reversals_per_min=s.omega_reversals_per_min)
+                   **s.nav_fields())
     if keep_trace:
         res.config = None  # not needed for plotting; keeps the pickle small
         res.loop_stats = {}
