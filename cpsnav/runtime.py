@@ -449,6 +449,9 @@ class Runner:
         self.hang_at_s = hang_at_s
         self.ticks = 0
         self.last_decision = None
+        for s in self.sinks:  # optional hook: a sink that reads the stack's newest guidance output
+            if hasattr(s, "bind_stack"):
+                s.bind_stack(stack)
 
     def start(self, info: RunInfo) -> None:
         for s in self.sinks:
@@ -910,7 +913,12 @@ def replay_recording(path: Any, config: CpsnavConfig | None = None, *, ground_fa
         loop.set_goal((float(goal[0]), float(goal[1])))
     src = _ReplaySource(r.ticks)
     cmp_ = _CompareSink(src, r.commands_in_bag)
-    Runner(loop, src, src, src, sinks=[cmp_, *sinks]).run()
+    runner = Runner(loop, src, src, src, sinks=[cmp_, *sinks])
+    c = cfg_rec or {}
+    runner.start(RunInfo(r.ticks[0].t if r.ticks else 0.0, config, seed, c.get("world"),
+                         tuple(c.get("start_pose") or (0.0, 0.0, 0.0)),
+                         goal=None if goal is None else (float(goal[0]), float(goal[1])), ground=ground))
+    runner.run()
     result = {"ticks": len(r.ticks), "frames": len(r.frames), "missing_frames": sum(t.frame_missing for t in r.ticks),
               "max_dv_mps": cmp_.dv, "max_domega_radps": cmp_.dw, "identical": cmp_.dv == 0.0 and cmp_.dw == 0.0,
               "commands_in_bag": cmp_.n_cmp, "guidance_mode": config.guidance.mode,

@@ -386,14 +386,15 @@ def _world_file(world: Any) -> str | None:
 def run_realtime(config: CpsnavConfig | None = None, world: Any = None, *, seconds: float | None = None,
                  seed: int | None = None, record: Any = None, loss_labels: tuple = (None, None),
                  startup_timeout_s: float = STARTUP_TIMEOUT_S, handle_sigint: bool = True,
-                 truth_out: str | Path | None = None, on_started: Callable[[EmulatorProcess], None] | None = None) -> SimSummary:
+                 truth_out: str | Path | None = None, on_started: Callable[[EmulatorProcess], None] | None = None,
+                 sinks: tuple = ()) -> SimSummary:
     """One real-time run against a ``cpsnav emulate --pty`` child (see the module docstring).
 
     ``record``: a path (a new :class:`cpsnav.record.Recorder`) or a recorder. ``handle_sigint``
     (main thread only): the first Ctrl-C ends the run cleanly (``end_reason`` ``interrupted``),
     a second raises KeyboardInterrupt (the robot is still stopped, the child still ended).
     ``truth_out``: keep a copy of the emulator's truth file there. ``on_started(emulator)`` is
-    called once the child is listening (tests)."""
+    called once the child is listening (tests). ``sinks``: more tick observers (the live view)."""
     import p2os
 
     wall0 = time.perf_counter()
@@ -444,7 +445,7 @@ def run_realtime(config: CpsnavConfig | None = None, world: Any = None, *, secon
             info = RunInfo(0.0, cfg, seed, w.name, start_pose, extra={"realtime": True})
             omegas = _OmegaSink()   # commanded ω for the reversal metric (the truth tail has the path)
             rt = RealtimeLoop(cfg, robot, source, loop, rec, None, info=info,  # the monitor ends the run
-                              sinks=(omegas,))
+                              sinks=(omegas, *sinks))
             monitor.on_end = lambda reason: rt.stop_requested.set()
 
             def first_signal():

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Set up everything cpsnav needs on a fresh machine, from this repository's own files.
-#   bash tools/bootstrap.sh            -> .venv with cpsnav and its test/plot/openni extras
+#   bash tools/bootstrap.sh            -> .venv with cpsnav and its test/plot/openni/sweep/live extras
 # As root (CI, a lab machine you administer) it also installs the optional Debian packages
 # used by the hardware-free Kinect/OpenNI2 test paths (libfreenect-dev, libopenni2-0) and
 # Debian's ROS 1 (ros-core, rospy, rosbag and the message packages; ~1.5 min) for
@@ -31,7 +31,7 @@ fi
 PY=${PYTHON:-python3}
 [ -x .venv/bin/python ] || "$PY" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip >/dev/null
-.venv/bin/python -m pip install -q -e ".[test,plot,openni,sweep]"
+.venv/bin/python -m pip install -q -e ".[test,plot,openni,sweep,live]"
 # Debian's ROS 1 Python packages, seen from the venv (see above)
 ROS_DIST=/usr/lib/python3/dist-packages
 PTH=$(.venv/bin/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/cpsnav-debian-ros.pth

@@ -27,6 +27,9 @@ def register(sub) -> None:
                    help="config to replay with (default: the one recorded in the bag)")
     p.add_argument("--out", type=Path, default=None, metavar="PATH", help="write a bag with both command streams")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
+    from cpsnav.cli._live import add_live_args
+
+    add_live_args(p, lockstep=True)
     p.set_defaults(func=run)
 
 
@@ -39,12 +42,12 @@ def _sim_floor(config, seed):
     return make_ground(make_camera(config, World.empty(), seed))
 
 
-def replay(path: Path, config=None):
+def replay(path: Path, config=None, sinks=()):
     """Returns (result dict, rows) where rows = [(t, frame|None, odometry dict|None, recorded (v, w), new (v, w))]
-    (the replay configuration of :class:`cpsnav.runtime.Runner`)."""
+    (the replay configuration of :class:`cpsnav.runtime.Runner`). ``sinks``: more tick observers."""
     from cpsnav.runtime import replay_recording
 
-    return replay_recording(path, config, ground_fallback=_sim_floor)
+    return replay_recording(path, config, ground_fallback=_sim_floor, sinks=sinks)
 
 
 def run(args) -> int:
@@ -59,7 +62,14 @@ def run(args) -> int:
         from cpsnav.config import load_config
 
         config = load_config(args.config)
-    result, rows = replay(args.path, config)
+    from cpsnav.cli._live import make_live_sinks, report
+
+    # a lockstep sim recording: odometry in world coordinates (its origin is the world start pose)
+    live = make_live_sinks(args, lossless=args.mcap is not None, pace=True, prog="cpsnav replay")
+    try:
+        result, rows = replay(args.path, config, sinks=live)
+    finally:
+        report(live, "cpsnav replay")
     if args.out is not None:
         from cpsnav.record import Recorder
 

@@ -54,6 +54,9 @@ def register(sub) -> None:
     p.add_argument("--seconds", type=seconds, default=None, metavar="S", help="stop after S seconds")
     p.add_argument("--baud", type=int, default=9600, help="serial baud (default 9600)")
     p.add_argument("--quiet", action="store_true", help="no live status line")
+    from cpsnav.cli._live import add_live_args
+
+    add_live_args(p)
     p.set_defaults(func=run)
 
 
@@ -137,7 +140,14 @@ def run(args) -> int:
     import p2os.robot as pr
     from cpsnav import runtime
 
-    source = open_source(args.depth)
+    from cpsnav.cli._live import make_live_sinks, report
+
+    live = make_live_sinks(args, prog="cpsnav run")   # before the robot: an address in use fails first
+    try:
+        source = open_source(args.depth)
+    except BaseException:
+        report(live, "cpsnav run")
+        raise
     robot = None
     rec = None
     try:
@@ -161,7 +171,7 @@ def run(args) -> int:
 
         nav = MetricsSink(None)   # on odometry: path length and ω reversals (no world truth on a robot)
         rt = runtime.RealtimeLoop(cfg, robot, source, loop, rec, None if args.quiet else _status_printer(),
-                          goal=goal, goal_radius_m=args.goal_radius, info=info, sinks=(nav,))
+                          goal=goal, goal_radius_m=args.goal_radius, info=info, sinks=(nav, *live))
         with runtime.stop_on_signals(rt.stop_requested):
             why = rt.run(args.seconds)
         st = loop.stats
@@ -191,4 +201,7 @@ def run(args) -> int:
                     if rec is not None:
                         rec.close()
                 finally:
-                    source.close()
+                    try:
+                        source.close()
+                    finally:
+                        report(live, "cpsnav run")

@@ -75,6 +75,9 @@ def register(sub) -> None:
                    help="with --suite: worker processes (default: one per CPU)")
     p.add_argument("--seeds", type=int, default=None, metavar="N",
                    help="with --suite: run seeds SEED .. SEED+N-1 (default 1)")
+    from cpsnav.cli._live import add_live_args
+
+    add_live_args(p, lockstep=True)
     p.set_defaults(func=run)
 
 
@@ -116,7 +119,11 @@ def run(args) -> int:
         check_output_file(args.plot, "--plot", PLOT_SUFFIXES)
     cfg, cmd, sen = _config(args)
     if args.suite is not None:
+        from cpsnav.cli import CliError
         from hil.suite import run_suite_cli
+
+        if args.live is not None or args.mcap is not None:
+            raise CliError("--live/--mcap show one run; not available with --suite")
 
         return run_suite_cli(args, cfg)
     labels = (None if cmd is None else (cmd.p, cmd.r), None if sen is None else (sen.p, sen.r))
@@ -126,8 +133,18 @@ def run(args) -> int:
 
         if args.plot is not None:
             raise CliError("--plot is not available with --realtime (no per-tick trace); use lockstep")
-        summary = run_realtime(cfg, args.world, seconds=args.seconds, seed=args.seed, record=args.record,
-                               loss_labels=labels)
+        if args.live_rate is not None:
+            raise CliError("--live-rate is for lockstep; --realtime runs in real time")
+        from cpsnav.cli._live import make_live_sinks, report, world_scene
+        from hil.lockstep import resolve_world
+
+        live = make_live_sinks(args, scene=world_scene(resolve_world(args.world, cfg)), world_frame=True,
+                               prog="cpsnav sim")
+        try:
+            summary = run_realtime(cfg, args.world, seconds=args.seconds, seed=args.seed, record=args.record,
+                                   loss_labels=labels, sinks=tuple(live))
+        finally:
+            report(live, "cpsnav sim")
         if args.json:
             print(json.dumps(summary.to_dict(), sort_keys=True))
         else:
@@ -142,12 +159,22 @@ def run(args) -> int:
         from cpsnav.record import Recorder
 
         rec = Recorder(args.record)
+    live: list = []
     try:
         ls = Lockstep(cfg, args.world, seed=args.seed, seconds=args.seconds, recorder=rec, loss_labels=labels)
+        from cpsnav.cli._live import make_live_sinks, report, world_scene
+
+        live = make_live_sinks(args, scene=world_scene(ls.world), world_frame=True, lossless=args.mcap is not None,
+                               pace=True, prog="cpsnav sim")
+        ls.sinks = tuple(ls.sinks) + tuple(live)
         res = ls.run()
     finally:
-        if rec is not None:
-            rec.close()
+        try:
+            if rec is not None:
+                rec.close()
+        finally:
+            if live:
+                report(live, "cpsnav sim")
     s = res.summary
     if args.plot is not None:
         from hil.plot import plot_run

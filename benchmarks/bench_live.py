@@ -1,0 +1,127 @@
+"""Live view cost: frame-to-command latency of the loop at 30 Hz without a viewer and with the
+Foxglove sink streaming every tick to a WebSocket client that reads everything (target: within
+10 %), and the cost of the sink's ``on_tick`` on the loop thread. Needs ``cpsnav[live]`` and
+``websockets``."""
+
+from __future__ import annotations
+
+import json
+import statistics
+import threading
+import time
+
+from cpsnav.config import load_config
+
+PHASE_TICKS = 150
+
+
+def _client(port: int, stop: threading.Event, counts: dict) -> threading.Thread:
+    from websockets.sync.client import connect
+
+    def run():
+        with connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.websocket.v1", "foxglove.sdk.v1"],
+                     max_size=None) as ws:
+            subscribed: set = set()
+            while not stop.is_set():
+                try:
+                    m = ws.recv(timeout=0.2)
+                except TimeoutError:
+                    continue
+                except Exception:  # noqa: BLE001 - server closed
+                    return
+                if isinstance(m, str):
+                    j = json.loads(m)
+                    if j.get("op") == "advertise":
+                        subs = [{"id": c["id"], "channelId": c["id"]} for c in j["channels"] if c["id"] not in subscribed]
+                        subscribed.update(s["id"] for s in subs)
+                        ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+                else:
+                    counts["messages"] = counts.get("messages", 0) + 1
+                    counts["bytes"] = counts.get("bytes", 0) + len(m)
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    return th
+
+
+def latencies(n: int = PHASE_TICKS) -> dict:
+    """Phases A (no viewer), B (sink + reading client), A again; each tick paced at the loop
+    period like ``cpsnav run``; latency = frame in -> command bytes out (as bench_loop)."""
+    from cpsnav.live import FoxgloveSink
+    from cpsnav.loop import apply_decision
+    from cpsnav.runtime import RunInfo, TickRecord
+    from hil.lockstep import Lockstep
+
+    cfg = load_config()
+    ls = Lockstep(cfg, "two_boxes", seconds=60.0)
+    ls.connect()
+    frames = [ls.camera.render((0.05 * i, 0.0, 0.0), stamp_s=0.0, seq=i) for i in range(20)]
+    period = cfg.loop.period_s
+    t = ls.t
+    out: dict = {"A": [], "B": [], "on_tick": []}
+    sink = None
+    stop = threading.Event()
+    counts: dict = {}
+    k = 0
+    for phase in ("A", "B", "A"):
+        if phase == "B":
+            sink = FoxgloveSink(live=("127.0.0.1", 0))
+            sink.bind_stack(ls.loop)
+            sink.on_start(RunInfo(t, cfg, 0, "two_boxes", (0.0, 0.0, 0.0)))
+            cl = _client(sink.port, stop, counts)
+            t_wait = time.monotonic() + 5.0
+            while sink.server is not None and not counts and time.monotonic() < t_wait:
+                sink.on_tick(TickRecord(t, 0.0, 0, None, ls.conn.odometry, None, (0.0, 0.0)))
+                time.sleep(0.05)  # warm-up until the client receives (not measured)
+        next_wall = time.perf_counter()
+        for _ in range(n):
+            k += 1
+            t += period
+            ls.pump.advance(t)
+            f = frames[k % len(frames)]
+            t0 = time.perf_counter()
+            d = ls.loop.tick(t, f, ls.conn.odometry)
+            apply_decision(ls.conn, d, t, 0.5)
+            cmd = ls.conn.tick(t)
+            t1 = time.perf_counter()
+            ls.emu.feed(cmd, t)
+            out[phase].append((t1 - t0) * 1e3)
+            if phase == "B":
+                rec = TickRecord(t, t - ls._t0, k, f, ls.conn.odometry, d, (d.v_mps, d.omega_radps))
+                t2 = time.perf_counter()
+                sink.on_tick(rec)
+                out["on_tick"].append((time.perf_counter() - t2) * 1e3)
+            next_wall += period
+            rest = next_wall - time.perf_counter()
+            if rest > 0:
+                time.sleep(rest)   # the loop period, as WallClock paces cpsnav run
+        if phase == "B":
+            stop.set()
+            sink.close()
+            cl.join(2.0)
+            out["published"], out["dropped"] = sink.published, sink.dropped
+    ls.safe_stop()
+    out["client_messages"] = counts.get("messages", 0)
+    out["client_mb"] = counts.get("bytes", 0) / 1e6
+    return out
+
+
+def _p99(a: list) -> float:
+    return sorted(a)[max(0, int(0.99 * len(a)) - 1)]
+
+
+def main() -> None:
+    r = latencies()
+    a, b = r["A"], r["B"]
+    ma, mb = statistics.median(a), statistics.median(b)
+    print(f"frame_to_command_latency_no_viewer: median {ma:.3f} ms, p99 {_p99(a):.3f} ms ({len(a)} ticks)")
+    print(f"frame_to_command_latency_viewer: median {mb:.3f} ms, p99 {_p99(b):.3f} ms ({len(b)} ticks; "
+          f"{r['published']} published, {r['dropped']} dropped, client got {r['client_messages']} messages, "
+          f"{r['client_mb']:.0f} MB)")
+    print(f"viewer_latency_ratio: {mb / ma:.3f} (median with / without viewer; target <= 1.10)")
+    print(f"viewer_on_tick_cost: median {statistics.median(r['on_tick']) * 1e3:.0f} us, p99 "
+          f"{_p99(r['on_tick']) * 1e3:.0f} us on the loop thread")
+
+
+if __name__ == "__main__":
+    main()
