@@ -35,6 +35,9 @@ def register(sub) -> None:
     p.add_argument("--sip-ms", type=_positive_int, default=100, help="SIP cycle, ms (default 100)")
     p.add_argument("--watchdog-ms", type=_positive_int, default=2000,
                    help="stop the wheels after this long without a command, ms (0 = off; default 2000)")
+    p.add_argument("--idle-ms", type=_positive_int, default=None,
+                   help="give up a client that sends no byte for this long, ms: a handshake goes back "
+                        "to NOCONN, a TCP client is hung up on (default 3 watchdog periods; 0 = never)")
     p.add_argument("--truth", metavar="FILE", default=None,
                    help="append one JSON ground-truth line per SIP cycle to FILE")
     p.add_argument("--world", metavar="FILE", default=None,
@@ -58,6 +61,8 @@ def run(args) -> int:
         raise CliError(f"--sip-ms must be 1..255, got {args.sip_ms}")
     if args.watchdog_ms > 65535:
         raise CliError(f"--watchdog-ms must be 0..65535, got {args.watchdog_ms}")
+    if args.idle_ms is not None and args.idle_ms > 655350:
+        raise CliError(f"--idle-ms must be 0..655350, got {args.idle_ms}")
     from hil.emulator import check_robot_name
 
     try:
@@ -71,7 +76,7 @@ def run(args) -> int:
         world = World.load(args.world)
     try:
         emulator = ArcosEmulator(args.model, name=args.name, sip_ms=args.sip_ms,
-                                 watchdog_ms=args.watchdog_ms, world=world)
+                                 watchdog_ms=args.watchdog_ms, world=world, idle_timeout_ms=args.idle_ms)
     except (UnknownRobot, ValueError) as exc:   # unknown subtype, bad --name
         raise CliError(str(exc)) from None
     if world is not None and world.robot is not None:

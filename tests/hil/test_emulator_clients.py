@@ -185,3 +185,22 @@ def test_fuzz_tcp_server_bounded_and_seeded():
         _status(url)
         assert srv.error is None
     assert _fd_count() <= fds
+
+
+def test_cli_idle_ms_option_reaches_the_emulator(monkeypatch):
+    from cpsnav.cli import main
+
+    made = []
+
+    class Probe(ArcosEmulator):
+        def __init__(self, *a, **kw):
+            super().__init__(*a, **kw)
+            made.append(self)
+            raise KeyboardInterrupt   # stop before serving
+
+    monkeypatch.setattr("hil.emulator.ArcosEmulator", Probe)
+    assert main(["emulate", "--tcp", "127.0.0.1:0", "--idle-ms", "0"]) == 130
+    assert made and made[0].idle_timeout_s is None
+    assert main(["emulate", "--tcp", "127.0.0.1:0", "--watchdog-ms", "500"]) == 130
+    assert made[1].idle_timeout_s == 1.5
+    assert main(["emulate", "--idle-ms", "999999"]) == 2
