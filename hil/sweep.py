@@ -63,19 +63,14 @@ def preset_path(name: str) -> Path:
 # ------------------------------------------------------------------------------------ the spec
 def load_spec(path: str | Path) -> tuple[dict, Path]:
     """Read a spec file (or a preset name); returns (mapping, directory for relative paths)."""
-    from p2os import yamlcompat
+    from cpsnav.schema import load_yaml_file
 
     p = Path(path)
     if not p.is_file() and not p.suffix and re.fullmatch(r"[\w-]+", str(path)) and preset_path(str(path)).is_file():
         p = preset_path(str(path))
-    if not p.is_file():
+    if not p.exists():
         raise ConfigError(f"{path}: no such sweep spec (a YAML file, or a preset: suite, quick)")
-    try:
-        data = yamlcompat.load(p.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{p}: cannot read: {exc}") from None
-    except Exception as exc:  # yaml errors: one line
-        raise ConfigError(f"{p}: not valid YAML: {str(exc).splitlines()[0]}") from None
+    data = load_yaml_file(p, "sweep spec")   # the project's safe YAML loader: one-line errors
     if not isinstance(data, dict):
         raise ConfigError(f"{p}: a sweep spec is a mapping (worlds:, modes:, ...)")
     return data, p.parent
@@ -436,10 +431,22 @@ def write_tables(rows: Sequence[dict], out_dir: Path) -> list[Path]:
         import pyarrow.parquet as pq
     except ImportError:
         return written
-    table = pa.table({c: [_cell(r.get(c)) for r in rows] for c in cols})
+    table = pa.table({c: _typed([r.get(c) for r in rows]) for c in cols})
     pq.write_table(table, out_dir / "results.parquet")
     written.append(out_dir / "results.parquet")
     return written
+
+
+def _typed(vals: list) -> list:
+    """A Parquet column: bools, ints or floats as such (None = missing), anything else as text."""
+    present = [v for v in vals if v is not None and v != ""]
+    if present and all(isinstance(v, bool) for v in present):
+        return [None if v is None or v == "" else v for v in vals]
+    if present and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in present):
+        if all(isinstance(v, int) for v in present):
+            return [None if v is None or v == "" else v for v in vals]
+        return [None if v is None or v == "" else float(v) for v in vals]
+    return [_cell(v) for v in vals]
 
 
 def _atomic_write(path: Path, data: bytes) -> None:

@@ -82,6 +82,8 @@ def test_expand_list_generated_and_globs(tmp_path):
     ("worlds: [no_such_world]\n", "no_such_world"),
     ("worlds: [two_boxes]\nlosses: [lots]\n", "'lots'"),
     ("expand: list\nruns: [{world: two_boxes, colour: red}]\n", "runs[0].colour: unknown run key"),
+    ("worlds: [two_boxes\n", "invalid YAML"),
+    ("worlds: [two_boxes]\nworlds: [wall]\n", "worlds"),
 ])
 def test_bad_spec_is_one_line_naming_the_key(tmp_path, capsys, text, fragment):
     from cpsnav.cli import main
@@ -206,3 +208,17 @@ def test_ctrl_c_then_resume_skips_done_runs(serial, tmp_path):
     assert (out / "results.csv").read_bytes() == csv_bytes
     lines = (out / "journal.jsonl").read_text().splitlines()
     assert len({json.loads(l)["key"] for l in lines}) == len(lines) == len(runs)   # nothing ran twice
+
+
+def test_parquet_table_has_typed_columns(serial, tmp_path):
+    pq = pytest.importorskip("pyarrow.parquet", reason="pyarrow not installed: the sweep writes CSV only")
+    from hil.sweep import write_tables
+
+    runs, csv_bytes, res = serial
+    files = write_tables(res.rows, tmp_path)
+    assert (tmp_path / "results.csv").read_bytes() == csv_bytes
+    t = pq.read_table(files[1])
+    assert t.num_rows == len(runs)
+    assert str(t.schema.field("collided").type) == "bool" and str(t.schema.field("seed").type) == "int64"
+    assert str(t.schema.field("min_clearance_m").type) == "double"
+    assert t.column("key").to_pylist() == sorted(r["key"] for r in runs)
