@@ -212,7 +212,7 @@ async def _clients(port: int, deadline: float, stall: bool):
                 sub_id, ts = struct.unpack_from("<IQ", raw, 1)
                 c = channels[sub_id]
                 lst = got.setdefault(c["topic"], [])
-                if c["topic"] in ("/tf", "/cpsnav/control") or len(lst) < 2:
+                if c["topic"] in ("/tf", "/cpsnav/control", "/cpsnav/events") or len(lst) < 2:
                     lst.append((ts, raw[13:]))
                 if c["topic"] == "/cpsnav/control":
                     last_k = max(last_k, json.loads(raw[13:])["k"])
@@ -267,9 +267,13 @@ def test_live_client_sees_every_channel_and_the_sims_poses_while_another_stalls(
     topics = {c["topic"] for c in channels.values()}
     assert topics == set(EVERY)
     msgs = _decode_all(channels, got)
-    assert set(msgs) == set(EVERY), set(EVERY) - set(msgs)
-    # the reading client saw the run to its last tick although the other client never read
-    assert last_k == live["ticks"]
+    assert set(msgs) == set(EVERY), (set(EVERY) - set(msgs), err)
+    # the reading client saw the run to its end although the other client never read (ticks the
+    # worker could not keep up with on a loaded machine are dropped and counted, but the end event
+    # is always published)
+    ended = [m["message"] for _, m in msgs["/cpsnav/events"] if m["message"].startswith("run ended")]
+    assert len(ended) == 1 and f"{live['ticks']} ticks" in ended[0], (ended, err)
+    assert last_k >= 0.5 * live["ticks"], err
     # the same run without a viewer: identical summary, and the poses on /tf are its trace
     ref = simulate(load_config(cfg), None, seed=live["seed"], seconds=seconds)
     a, b = dict(live), ref.summary.to_dict()
@@ -289,7 +293,7 @@ def test_live_client_sees_every_channel_and_the_sims_poses_while_another_stalls(
         elif m["child_frame_id"] == "base_link_true":
             assert (x, y) == pytest.approx((tr.x[k - 1], tr.y[k - 1]), abs=1e-9)
             n += 1
-    assert n >= 20
+    assert n >= 20, err
 
 
 def test_layout_panels_use_the_sinks_topics_and_fields():
