@@ -8,6 +8,7 @@ Top-level sections (every one optional; missing keys take the defaults below)::
     control:   cpsnav.params.ControlParams             (law paper|R, k1, k2, lambda, limits)
     channels:  {sensor: ChannelSpec, command: ChannelSpec, on_command_loss: hold|zero}
     camera:    CameraParams   (synthetic camera for ``cpsnav sim``: size, rate, mount, range)
+    nav:       NavParams      (robust mode: local map, planner, escape; cpsnav.nav)
     sim:       SimParams      (default world, duration, seed, robot radius, link latency)
 
 Loading is strict: an unknown key, a wrong type or an out-of-range value raises
@@ -26,7 +27,7 @@ from cpsnav.params import ControlParams, FuzzyParams, GuidanceParams
 from cpsnav.schema import build, load_yaml_file, spec
 
 __all__ = [
-    "LoopParams", "ChannelSpec", "ChannelsParams", "CameraParams", "SafetyParams", "SimParams", "CpsnavConfig",
+    "LoopParams", "ChannelSpec", "ChannelsParams", "CameraParams", "SafetyParams", "NavParams", "SimParams", "CpsnavConfig",
     "load_config", "default_config_path", "CHANNEL_KINDS", "ROBOT_GUIDANCE", "ROBOT_CONTROL", "RobotSection",
 ]
 
@@ -229,6 +230,68 @@ class SafetyParams:
 
 
 @dataclass(frozen=True)
+class NavParams:
+    """Goal-directed navigation of the robust mode (:mod:`cpsnav.nav`): a rolling local map in
+    the odometry frame, a cost-to-go planner over it, and the stop/escape policy. Used only
+    when ``guidance.mode`` is ``robust`` and the safety guard is on (the map's obstacles are
+    the guard's memory); the ``paper`` mode never sees it.
+
+    - ``enabled``: false = the reactive robust mode (centroid laws, goal bias, guard) as before.
+    - ``cell_m`` / ``size_m``: map cell and side of the square window, re-centred on the robot
+      (whole cells) when it comes within ``size_m``/4 of an edge.
+    - ``lethal_margin_m``: the planner never enters cells nearer than ``safety.radius_m`` + this
+      to a remembered obstacle; ``soft_range_m``: beyond that, a cost that falls to 0 at this
+      clearance keeps paths in the middle of passages (``soft_cost`` at the lethal edge).
+    - ``unknown_cost``: cost per metre of cells never seen (free space is 1): optimistic, so the
+      plan explores, but prefers known free space (so a trap, once seen, is left through it).
+    - ``free_range_m``: free space is carved from the camera along each image column up to the
+      first obstacle or the farthest floor pixel, at most this far.
+    - ``replan_s``: cost-to-go recomputed at most this often (and at every new goal).
+    - ``lookahead_m``: straight rays of this length are scored against the cost-to-go to pick
+      the heading; ``v_max_mps`` the cruise speed (the guidance's fuzzy speed and the guard
+      still cap it); ``turn_in_place_deg``: a larger heading error turns in place, held in
+      one direction until the error is below ``aligned_deg``; ``omega_max_radps``, ``k_heading``:
+      turn rate ``k·error``, clamped.
+    - ``stall_s`` / ``stall_progress_m``: no progress (neither closer along the plan nor moved)
+      by this much for this long starts an escape: turn to the best free heading in the map
+      and drive up to ``escape_m`` along it.
+    - ``wander``: without a goal, explore the nearest frontier (unknown next to free space) and
+      keep moving; false = stand still without a goal.
+    """
+
+    enabled: bool = spec(True)
+    cell_m: float = spec(0.1, lo=0.02, hi=1.0)
+    size_m: float = spec(12.8, lo=2.0, hi=100.0)
+    lethal_margin_m: float = spec(0.08, lo=0.0, hi=1.0)
+    soft_range_m: float = spec(0.75, lo=0.0, hi=5.0)
+    soft_cost: float = spec(4.0, lo=0.0, hi=100.0)
+    unknown_cost: float = spec(1.3, lo=1.0, hi=100.0)
+    free_range_m: float = spec(3.5, lo=0.0, hi=20.0)
+    replan_s: float = spec(0.2, lo=0.0, hi=10.0)
+    lookahead_m: float = spec(1.0, lo=0.1, open_lo=False, hi=5.0)
+    v_max_mps: float = spec(0.3, lo=0.0, hi=2.0)
+    turn_in_place_deg: float = spec(50.0, lo=0.0, hi=180.0)
+    aligned_deg: float = spec(12.0, lo=0.0, hi=180.0)
+    omega_max_radps: float = spec(0.8, lo=0.0, open_lo=True, hi=5.0)
+    k_heading: float = spec(1.5, lo=0.0, hi=20.0)
+    stall_s: float = spec(4.0, lo=0.1, hi=600.0)
+    stall_progress_m: float = spec(0.2, lo=0.0, hi=10.0)
+    escape_m: float = spec(0.8, lo=0.0, hi=10.0)
+    wander: bool = spec(True)
+
+    @classmethod
+    def from_mapping(cls, data: Any, prefix: str = "nav.") -> "NavParams":
+        return build(cls, data, prefix)
+
+    def _validate(self, prefix: str) -> None:
+        if self.size_m < 4 * self.cell_m:
+            raise ConfigError(f"{prefix}size_m: must be >= 4 cells ({4 * self.cell_m} m), got {self.size_m}")
+        if self.aligned_deg > self.turn_in_place_deg:
+            raise ConfigError(f"{prefix}aligned_deg: must be <= turn_in_place_deg ({self.turn_in_place_deg}), "
+                              f"got {self.aligned_deg}")
+
+
+@dataclass(frozen=True)
 class SimParams:
     """Defaults of ``cpsnav sim``: the world (a name under config/worlds or a path), the
     duration used when the world sets no time limit, the seed, the collision radius, and the
@@ -288,6 +351,7 @@ class CpsnavConfig:
     channels: ChannelsParams = field(default_factory=ChannelsParams)
     camera: CameraParams = field(default_factory=CameraParams)
     safety: SafetyParams = field(default_factory=SafetyParams)
+    nav: NavParams = field(default_factory=NavParams)
     sim: SimParams = field(default_factory=SimParams)
     source: str | None = None
 
@@ -303,7 +367,8 @@ class CpsnavConfig:
             data = {**data, "control": _merged(ROBOT_CONTROL.to_dict(), data["control"])}
         f = build(_ConfigFile, data)
         return cls(robot_model=f.robot.model.strip().lower(), loop=f.loop, guidance=f.guidance, control=f.control,
-                   channels=f.channels, camera=f.camera, safety=f.safety, sim=f.sim, source=source)
+                   channels=f.channels, camera=f.camera, safety=f.safety, nav=f.nav, sim=f.sim,
+                   source=source)
 
     def replace(self, **changes) -> "CpsnavConfig":
         return replace(self, **changes)
@@ -337,6 +402,7 @@ class CpsnavConfig:
                          "on_command_loss": self.channels.on_command_loss},
             "camera": plain(self.camera),
             "safety": plain(self.safety),
+            "nav": plain(self.nav),
             "sim": plain(self.sim),
         }
 
@@ -364,6 +430,7 @@ class _ConfigFile:
     channels: ChannelsParams = field(default_factory=ChannelsParams)
     camera: CameraParams = field(default_factory=CameraParams)
     safety: SafetyParams = field(default_factory=SafetyParams)
+    nav: NavParams = field(default_factory=NavParams)
     sim: SimParams = field(default_factory=SimParams)
 
 

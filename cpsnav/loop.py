@@ -186,6 +186,11 @@ class Loop:
             from cpsnav.safety import Guard
 
             self.guard = Guard(config.safety, config.camera, self.params.lease_s)
+        self.nav = None
+        if self.guard is not None and config.nav.enabled:
+            from cpsnav.nav import Navigator
+
+            self.nav = Navigator(config.nav, config.safety, config.camera, self.guard)
         self._goal: tuple[float, float] | None = None
         self._robust = getattr(gp, "mode", None) == "robust"
         self.guidance = guidance
@@ -224,11 +229,15 @@ class Loop:
         (``loop.goal_gain_radps``), or None. Ignored in the paper mode."""
         if goal_xy is None or not self._robust:
             self._goal = None
+            if self.nav is not None:
+                self.nav.set_goal(None)
             return
         gx, gy = float(goal_xy[0]), float(goal_xy[1])
         if not (math.isfinite(gx) and math.isfinite(gy)):
             raise ValueError(f"goal must be finite, got {goal_xy!r}")
         self._goal = (gx, gy)
+        if self.nav is not None:
+            self.nav.set_goal(self._goal)
 
     def _pose_now(self, od: Any, now: float) -> tuple[float, float, float]:
         x, y, th = float(od.x_m), float(od.y_m), float(od.theta_rad)
@@ -280,7 +289,10 @@ class Loop:
 
         pkt, od = self._pkt, self._odom
         if self.guard is not None and frame is not None and od is not None:
-            self.guard.observe(frame, self._pose_now(od, now), now)
+            pose = self._pose_now(od, now)
+            self.guard.observe(frame, pose, now)
+            if self.nav is not None:
+                self.nav.observe(frame, pose, now)
         age_d = None if pkt is None else now - pkt.t_in
         age_o = None if od is None else now - float(od.stamp_s)
         diag["age_depth_s"] = age_d
@@ -326,7 +338,16 @@ class Loop:
                 dt = max(0.0, now - (self._last_ctrl_t if self._last_ctrl_t is not None else now - p.period_s))
             self._last_ctrl_t = now
             v_d, w_d = pkt.v_d, pkt.omega_d
-            if self._goal is not None and pkt.open and p.goal_gain_radps > 0:
+            nav = self.nav if (self.nav is not None and self.nav.active) else None
+            if nav is not None:
+                # goal-directed (or wandering) navigation over the local map; the guidance's
+                # fuzzy speed caps v (the paper's speed law as the near-field reflex), the guard
+                # governs below
+                nc = nav.command((x, y, th), now, v_cap=None if pkt.invalid else pkt.v_d)
+                v_d, w_d = nc.v_mps, nc.omega_radps
+                diag.update(nav_state=nc.state, nav_heading=nc.heading_rad, nav_cost_m=nc.cost_to_go_m,
+                            nav_error=nc.heading_error_rad)
+            elif self._goal is not None and pkt.open and p.goal_gain_radps > 0:
                 e = math.atan2(self._goal[1] - y, self._goal[0] - x) - th
                 e = math.atan2(math.sin(e), math.cos(e))
                 diag["goal_bearing_rad"] = e
@@ -336,13 +357,13 @@ class Loop:
                 if self.guard is None or self.guard.side_clear((x, y, th), 1 if e > 0 else -1, reach):
                     w_d += p.goal_gain_radps * math.tanh(2.0 * e)
                     diag["goal_bias"] = True
-            if self.guard is not None and pkt.invalid:
+            if self.guard is not None and pkt.invalid and nav is None:
                 # no usable view: an obstacle inside the camera's minimum range (the guard
                 # remembers it) -> turn in place until the view clears
                 w_d = self.guard.blind_turn((x, y, th))
                 diag["guard_blind_turn"] = w_d
             if self.guard is not None:
-                gd = self.guard.govern(v_d, w_d, (x, y, th), float(od.v_mps))
+                gd = self.guard.govern(v_d, w_d, (x, y, th), float(od.v_mps), escape=nav is None)
                 v_d, w_d = gd.v_mps, gd.omega_radps
                 diag.update(guard_v_d=v_d, guard_limited=gd.limited, guard_escape=gd.escape,
                             guard_points=gd.n_points, guard_nearest_m=gd.nearest_m)

@@ -308,10 +308,8 @@ class Lockstep:
         self.loop = build_loop(cfg, ground=make_ground(self.camera), intrinsics=self.camera.intrinsics,
                                seed=self.seed, guidance=guidance, channels=channels)
         g = self.world.goal
-        if g is not None:  # the goal in the odometry frame (its origin is the start pose)
-            x0, y0, t0 = self.start_pose
-            dx, dy = g.x_m - x0, g.y_m - y0
-            self.loop.set_goal((math.cos(t0) * dx + math.sin(t0) * dy, -math.sin(t0) * dx + math.cos(t0) * dy))
+        if g is not None:  # odometry is reset to the world start pose (connect): world = odometry frame
+            self.loop.set_goal((g.x_m, g.y_m))
         self.frame_filter = frame_filter
         self.hang_at_s = hang_at_s
         self.on_tick = on_tick

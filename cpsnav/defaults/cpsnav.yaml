@@ -68,6 +68,27 @@ camera:                       # synthetic camera of `cpsnav sim` (Kinect v1 intr
   max_range_m: 4.5
   noise: true
 
+nav:                          # robust mode: local map + planner + escape (cpsnav.nav, docs/scenarios.md)
+  enabled: true               # false = the reactive robust mode (centroid laws + goal bias + guard)
+  cell_m: 0.1                 # map cell; the window is size_m square, re-centred on the robot
+  size_m: 12.8
+  lethal_margin_m: 0.08       # never plan nearer than safety.radius_m + this to an obstacle
+  soft_range_m: 0.75          # extra cost below this clearance: paths keep to mid-passage
+  soft_cost: 4.0
+  unknown_cost: 1.3           # unexplored cells cost more than known free ones (1)
+  free_range_m: 3.5           # free space carved along each image column up to here
+  replan_s: 0.2
+  lookahead_m: 1.0            # heading rays scored against the cost-to-go
+  v_max_mps: 0.3
+  turn_in_place_deg: 50.0     # larger heading error: turn in place (direction held) ...
+  aligned_deg: 12.0           # ... until the error is below this
+  omega_max_radps: 0.8
+  k_heading: 1.5
+  stall_s: 4.0                # no progress by stall_progress_m for stall_s: escape
+  stall_progress_m: 0.2
+  escape_m: 0.8
+  wander: true                # no goal: explore frontiers, keep moving
+
 sim:
   world: two_boxes            # config/worlds/<name>.yaml or a path
   seconds: 40

@@ -1,0 +1,187 @@
+"""The rolling local map of the robust mode: occupied / free / unknown cells in the odometry frame.
+
+- **Occupied** cells are the collision guard's obstacle memory (:class:`cpsnav.safety.Guard`):
+  points above the floor from every depth frame (the same height test as the paper's ground
+  subtraction, from the camera mount), kept while out of view — nearer than the camera's
+  0.5 m minimum range, behind the robot, below the tilt — and dropped only when the camera sees
+  through where they were. The map rasterises them (one memory, two uses).
+- **Free** cells are carved from each frame: along every (subsampled) image column, from the
+  camera to the first obstacle pixel, or to the farthest floor pixel if there is none (at most
+  ``nav.free_range_m``), as one polygon per frame; the robot's own disc is free. Free is
+  sticky (the camera cannot see behind the robot, and the way just driven stays known free).
+- **Unknown** is everything else.
+
+The window is ``size_m`` square, ``cell_m`` cells, axis-aligned in the odometry frame and shifted
+by whole cells (contents kept) when the robot comes within a quarter of the window of an edge.
+Arrays are indexed ``[iy, ix]``; cell (ix, iy) covers ``[x0 + ix·cell, x0 + (ix+1)·cell)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+from cpsnav.config import CameraParams, NavParams, SafetyParams
+
+__all__ = ["LocalMap"]
+
+_SHIFT = 4   # fixed-point bits for cv2.fillPoly
+
+
+class LocalMap:
+    """Rolling occupancy grid (module docstring). ``observe`` per frame, ``set_obstacles`` with
+    the guard's points, ``clearance_m`` for the planner."""
+
+    def __init__(self, nav: NavParams, camera: CameraParams, safety: SafetyParams):
+        self.nav = nav
+        self.camera = camera
+        self.safety = safety
+        self.cell = float(nav.cell_m)
+        self.n = max(4, int(round(nav.size_m / self.cell)))
+        self.free = np.zeros((self.n, self.n), dtype=np.uint8)
+        self.occ = np.zeros((self.n, self.n), dtype=bool)
+        self.x0: float | None = None
+        self.y0: float | None = None
+        self._ray_key = None
+        self._clear: np.ndarray | None = None
+        self.shifts = 0                       # window moves so far (a plan older than one is stale)
+
+    # ------------------------------------------------------------------ geometry
+    def _place(self, x: float, y: float) -> None:
+        """Centre the window on (x, y) the first time; later shift it by whole cells once the
+        robot is within a quarter window of an edge (free space is kept, shifted)."""
+        half = 0.5 * self.n * self.cell
+        if self.x0 is None:
+            self.x0 = math.floor((x - half) / self.cell) * self.cell
+            self.y0 = math.floor((y - half) / self.cell) * self.cell
+            return
+        q = 0.25 * self.n * self.cell
+        lx, ly = x - self.x0, y - self.y0
+        size = self.n * self.cell
+        if q <= lx <= size - q and q <= ly <= size - q:
+            return
+        sx = int(round((lx - half) / self.cell))
+        sy = int(round((ly - half) / self.cell))
+        self.free = _shifted(self.free, sx, sy)
+        self.occ = _shifted(self.occ, sx, sy)
+        self.x0 += sx * self.cell
+        self.y0 += sy * self.cell
+        self._clear = None
+        self.shifts += 1
+
+    def cell_of(self, x, y):
+        """(ix, iy) integer cell indices of odometry-frame points (may be outside the window)."""
+        ix = np.floor((np.asarray(x) - self.x0) / self.cell).astype(np.int64)
+        iy = np.floor((np.asarray(y) - self.y0) / self.cell).astype(np.int64)
+        return ix, iy
+
+    def centre_of(self, ix, iy):
+        return self.x0 + (np.asarray(ix) + 0.5) * self.cell, self.y0 + (np.asarray(iy) + 0.5) * self.cell
+
+    def inside(self, ix, iy):
+        return (ix >= 0) & (ix < self.n) & (iy >= 0) & (iy < self.n)
+
+    # ------------------------------------------------------------------ updates
+    def observe(self, frame, pose: tuple[float, float, float]) -> None:
+        """Carve the free space one depth frame shows from ``pose`` (odometry frame)."""
+        x, y, th = pose
+        self._place(x, y)
+        poly = self._free_polygon(frame, pose)
+        if poly is not None:
+            cv2.fillPoly(self.free, [poly], 1, lineType=cv2.LINE_8, shift=_SHIFT)
+        # the robot stands on its own disc
+        r = max(1, int(self.safety.radius_m / self.cell))
+        cx, cy = (x - self.x0) / self.cell, (y - self.y0) / self.cell
+        cv2.circle(self.free, (int(cx), int(cy)), r, 1, -1)
+
+    def set_obstacles(self, points: np.ndarray) -> None:
+        """Occupied cells = the cells of the guard's remembered points ((N, >=2) x, y)."""
+        self.occ[:] = False
+        if points.shape[0] and self.x0 is not None:
+            ix, iy = self.cell_of(points[:, 0], points[:, 1])
+            ok = self.inside(ix, iy)
+            self.occ[iy[ok], ix[ok]] = True
+        self._clear = None
+
+    def clearance_m(self) -> np.ndarray:
+        """Per cell: distance [m] from the cell centre to the nearest occupied cell, minus half a
+        cell (an obstacle point lies anywhere in its cell); large where nothing is occupied."""
+        if self._clear is None:
+            if self.occ.any():
+                dist = cv2.distanceTransform((~self.occ).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+                self._clear = dist.astype(np.float64) * self.cell - 0.5 * self.cell
+            else:
+                self._clear = np.full(self.occ.shape, 1e3)
+        return self._clear
+
+    def known_free(self) -> np.ndarray:
+        return (self.free > 0) & ~self.occ
+
+    # ------------------------------------------------------------------ free space
+    def _free_polygon(self, frame, pose) -> np.ndarray | None:
+        cam, sp = self.camera, self.safety
+        depth = np.asarray(frame.depth_m, dtype=np.float32)
+        H, W = depth.shape
+        K = frame.intrinsics
+        s = max(1, int(round(W / 80)))           # ~80 columns and 60 rows whatever the size
+        key = (H, W, float(K.fx), float(K.fy), float(K.cx), float(K.cy), float(cam.tilt_deg), s)
+        if key != self._ray_key:
+            xc = ((np.arange(0, W, s) - K.cx) / K.fx)
+            yc = ((np.arange(0, H, s) - K.cy) / K.fy)
+            t = math.radians(cam.tilt_deg)
+            st, ct = math.sin(t), math.cos(t)
+            self._a = (st + yc * ct)[:, None]                 # height drop per metre of depth
+            self._b = (ct - yc * st)[:, None]                 # forward per metre of depth
+            self._nx = -xc[None, :]                           # left per metre of depth
+            self._hr = np.hypot(self._b, self._nx)            # horizontal range per metre of depth
+            self._ray_key = key
+        d = depth[::s, ::s].astype(np.float64)
+        with np.errstate(invalid="ignore"):
+            valid = d > 0                                      # NaN compares false
+            height = cam.height_m - d * self._a
+            bar = sp.min_height_m + sp.height_noise_per_m2 * d * d
+            obst = valid & (height >= bar) & (height <= sp.max_height_m)
+            floor = valid & (height < bar)
+            r = d * self._hr
+        r_obs = np.where(obst, r, np.inf)
+        k_obs = np.argmin(r_obs, axis=0)
+        r_flo = np.where(floor, r, -1.0)
+        k_flo = np.argmax(r_flo, axis=0)
+        cols = np.arange(d.shape[1])
+        ro = r_obs[k_obs, cols]
+        rf = r_flo[k_flo, cols]
+        has_o = np.isfinite(ro)
+        k = np.where(has_o, k_obs, k_flo)
+        rng = np.where(has_o, ro - 0.5 * self.cell, np.maximum(rf, 0.0))
+        rng = np.minimum(rng, self.nav.free_range_m)
+        if not (rng > 0.3).any():
+            return None
+        b = self._b[k, 0]
+        nx = self._nx[0, cols]
+        hn = np.hypot(b, nx)
+        ux, uy = b / hn, nx / hn                               # unit direction in the robot frame
+        fx = cam.forward_m + rng * ux
+        fy = rng * uy
+        x, y, th = pose
+        c, sn = math.cos(th), math.sin(th)
+        px = np.concatenate([[x + c * cam.forward_m], x + c * fx - sn * fy])
+        py = np.concatenate([[y + sn * cam.forward_m], y + sn * fx + c * fy])
+        scale = (1 << _SHIFT) / self.cell
+        pts = np.column_stack([(px - self.x0) * scale, (py - self.y0) * scale])
+        return np.rint(pts).astype(np.int32).reshape(-1, 1, 2)
+
+
+def _shifted(a: np.ndarray, sx: int, sy: int) -> np.ndarray:
+    """``a`` moved so that new[iy, ix] = old[iy + sy, ix + sx] (zeros where nothing was)."""
+    out = np.zeros_like(a)
+    n, m = a.shape
+    if abs(sx) >= m or abs(sy) >= n:
+        return out
+    src_y = slice(max(0, sy), n + min(0, sy))
+    dst_y = slice(max(0, -sy), n - max(0, sy))
+    src_x = slice(max(0, sx), m + min(0, sx))
+    dst_x = slice(max(0, -sx), m - max(0, sx))
+    out[dst_y, dst_x] = a[src_y, src_x]
+    return out

@@ -1,0 +1,351 @@
+"""Goal-directed navigation for the robust mode: local map → cost-to-go → heading → (v_d, ω_d).
+
+Per depth frame the :class:`~cpsnav.nav.grid.LocalMap` carves free space and (at most every
+``nav.replan_s``) takes the collision guard's obstacle memory as its occupied cells; the planner
+(:func:`~cpsnav.nav.planner.cost_to_go`) computes the cost-to-go to the goal over the map — cells
+nearer than ``radius + lethal_margin`` to an obstacle are never entered, cells near obstacles cost
+more (paths keep to the middle of passages), unknown cells cost ``unknown_cost`` (optimistic: the
+plan leads into unexplored space, so a U-trap or a dead end is left as soon as its walls are
+seen, and not circled). A goal outside the window is reached through its edge (each edge cell
+starts at its straight-line distance to the goal). Without a goal (``wander``) the sources are
+the frontier cells (unknown next to known free space) at least a metre away.
+
+Per tick :meth:`Navigator.command` picks a heading: every one of 72 straight rays of
+``lookahead_m`` from the robot is followed while it keeps the guard's clearance (or, when the
+robot is already nearer, does not get nearer), and scored by min over its points of
+(distance along the ray + cost-to-go there), plus small penalties for turning and for switching
+away from the previous choice (no dithering between two equal ways round an obstacle).
+Steering: a heading error above ``turn_in_place_deg`` turns in place, in one direction held
+until the error is below ``aligned_deg``; otherwise ω = k·error and v falls with the error.
+Speed is capped by the free length of the ray ahead (stopping distance) and, as the paper's
+near-field reflex, by the guidance's fuzzy speed; the guard's governor still has the last word.
+
+Stall and escape: if for ``stall_s`` the robot neither moved nor got closer along the plan by
+``stall_progress_m``, it escapes: it turns (held direction) to the heading with the longest run
+of known free, clear cells — usually back along the way it came, which the map knows is free —
+and drives up to ``escape_m`` along it, then plans again.
+
+Sans-I/O: pose and time come in, a :class:`NavCommand` goes out.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from cpsnav.config import CameraParams, NavParams, SafetyParams
+from cpsnav.nav.grid import LocalMap
+from cpsnav.nav.planner import cost_to_go
+
+__all__ = ["Navigator", "NavCommand", "NAV_STATES"]
+
+#: ``NavCommand.state`` values
+NAV_STATES = ("track", "turn", "escape", "arrived", "no_plan", "idle")
+
+_N_HEADINGS = 72
+_HEADINGS = np.arange(_N_HEADINGS) * (2.0 * math.pi / _N_HEADINGS)
+_COS, _SIN = np.cos(_HEADINGS), np.sin(_HEADINGS)
+_TURN_COST_M_PER_RAD = 0.12     # score penalty per radian of turn from the current heading
+_SWITCH_COST_M = 0.25           # penalty for a heading > 20° away from the previous choice
+_GOAL_CELLS_M = 0.25            # goal cells: within this of the goal (grown if all lethal)
+_HEADING_ALPHA = 0.3            # per-tick weight of a new heading choice in the low-pass
+_DEADBAND_RAD = math.radians(2.0)  # heading errors below this do not turn the robot
+
+
+def _wrap(a):
+    return (np.asarray(a) + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@dataclass(frozen=True)
+class NavCommand:
+    """One navigation decision: desired (v, ω), the state (:data:`NAV_STATES`), the chosen
+    heading (odometry frame, None without a plan), the cost-to-go at the robot [m] and the
+    heading error [rad]."""
+
+    v_mps: float
+    omega_radps: float
+    state: str
+    heading_rad: float | None
+    cost_to_go_m: float | None
+    heading_error_rad: float
+
+
+class Navigator:
+    """Map + planner + stop/escape policy (module docstring). ``guard`` is the loop's
+    :class:`cpsnav.safety.Guard` (its memory is the map's occupied layer)."""
+
+    def __init__(self, nav: NavParams, safety: SafetyParams, camera: CameraParams, guard):
+        self.params = nav
+        self.safety = safety
+        self.guard = guard
+        self.map = LocalMap(nav, camera, safety)
+        self.goal: tuple[float, float] | None = None
+        self.d: np.ndarray | None = None          # cost-to-go [m] of the last plan
+        self.plan_rounds = 0
+        self._t_plan: float | None = None
+        self._dirty = True
+        self._heading: float | None = None        # previous chosen heading
+        self._turn_dir = 0                        # held in-place turn direction
+        self._hist: deque = deque()               # (t, x, y, score) for the stall test
+        self._escape: tuple[float, float, float, float] | None = None  # heading, x0, y0, t0
+        self._r_lethal = safety.radius_m + nav.lethal_margin_m
+        self._r_ray = safety.radius_m + safety.margin_m
+        step = 0.5 * nav.cell_m
+        self._s = np.arange(1, int(math.ceil(nav.lookahead_m / step)) + 1) * step
+        self.stats = {"plans": 0, "escapes": 0}
+        self._known = None
+        self._tick = 0
+        self._plan_shifts = 0
+        self._max_rounds = 10
+        self._hv: tuple[float, float] | None = None   # low-passed heading (unit vector)
+
+    # ------------------------------------------------------------------ inputs
+    def set_goal(self, goal: tuple[float, float] | None) -> None:
+        self.goal = None if goal is None else (float(goal[0]), float(goal[1]))
+        self._dirty = True
+        self._hist.clear()
+
+    @property
+    def active(self) -> bool:
+        """True when the navigator drives (a goal is set, or wandering is on)."""
+        return self.goal is not None or self.params.wander
+
+    def observe(self, frame, pose: tuple[float, float, float], now: float) -> None:
+        """Carve one frame's free space into the map."""
+        self.map.observe(frame, pose)
+
+    # ------------------------------------------------------------------ planning
+    def _sources(self, lethal: np.ndarray, pose, win) -> tuple[np.ndarray, np.ndarray | None] | None:
+        """Source cells (and their start values, in cells) of the window ``win``."""
+        m = self.map
+        cell = m.cell
+        sy, sx = win
+        h, w = lethal.shape
+        xs, ys = m.centre_of(np.arange(sx.start, sx.stop), np.arange(sy.start, sy.stop))
+        if self.goal is None:
+            if not self.params.wander:
+                return None
+            known = m.free[win] > 0
+            front = cv2_dilate(known) & ~known & ~m.occ[win] & ~lethal
+            far = (xs[None, :] - pose[0]) ** 2 + (ys[:, None] - pose[1]) ** 2 > 1.0
+            front &= far
+            return (front, None) if front.any() else None
+        gx, gy = self.goal
+        dist = np.hypot(xs[None, :] - gx, ys[:, None] - gy) / cell
+        gix, giy = m.cell_of(gx, gy)
+        if sx.start <= gix < sx.stop and sy.start <= giy < sy.stop:
+            r = _GOAL_CELLS_M
+            while r <= 1.5:
+                src = (dist <= max(r, 0.75 * cell) / cell) & ~lethal
+                if src.any():
+                    return src, dist
+                r += 0.25
+            return None
+        # the goal is outside the window: enter through its edge, each edge cell starting at its
+        # straight-line distance to the goal through unknown space
+        edge = np.zeros((h, w), dtype=bool)
+        edge[0, :] = edge[-1, :] = edge[:, 0] = edge[:, -1] = True
+        src = edge & ~lethal
+        return (src, dist * self.params.unknown_cost) if src.any() else None
+
+    def _window(self, pose) -> tuple[slice, slice]:
+        """The part of the map worth planning over: around the robot (3 m), the goal (1 m, if
+        in the map) and every known cell (0.5 m); whole map at most."""
+        m = self.map
+        n, cell = m.n, m.cell
+        rx, ry = m.cell_of(pose[0], pose[1])
+        r = int(3.0 / cell)
+        lo_x, hi_x, lo_y, hi_y = rx - r, rx + r, ry - r, ry + r
+        if self.goal is not None:
+            gx, gy = m.cell_of(*self.goal)
+            gx, gy = int(np.clip(gx, 0, n - 1)), int(np.clip(gy, 0, n - 1))
+            g = int(1.0 / cell)
+            lo_x, hi_x, lo_y, hi_y = min(lo_x, gx - g), max(hi_x, gx + g), min(lo_y, gy - g), max(hi_y, gy + g)
+        known = (m.free > 0) | m.occ
+        cols = np.flatnonzero(known.any(axis=0))
+        rows = np.flatnonzero(known.any(axis=1))
+        if cols.size:
+            k = int(0.5 / cell)
+            lo_x, hi_x = min(lo_x, int(cols[0]) - k), max(hi_x, int(cols[-1]) + k)
+            lo_y, hi_y = min(lo_y, int(rows[0]) - k), max(hi_y, int(rows[-1]) + k)
+        return (slice(max(0, lo_y), min(n, hi_y + 1)), slice(max(0, lo_x), min(n, hi_x + 1)))
+
+    def plan(self, pose) -> None:
+        p = self.params
+        m = self.map
+        m.set_obstacles(self.guard.points)
+        clear = m.clearance_m()
+        self._known = m.known_free()
+        win = self._window(pose)
+        sy, sx = win
+        lethal = clear[win] < self._r_lethal
+        span = max(1e-6, p.soft_range_m - self._r_lethal)
+        soft = np.clip((p.soft_range_m - clear[win]) / span, 0.0, 1.0)
+        cost = 1.0 + p.soft_cost * soft * soft
+        cost += (p.unknown_cost - 1.0) * (m.free[win] == 0)
+        srcs = self._sources(lethal, pose, win)
+        self.stats["plans"] += 1
+        self.d = None
+        self.plan_rounds = 0
+        if srcs is None:
+            return
+        src, val = srcs
+        d, self.plan_rounds = cost_to_go(cost, lethal, src, val, max_rounds=self._max_rounds)
+        full = np.full((m.n, m.n), np.inf)
+        full[win] = d * m.cell
+        self.d = full
+
+    # ------------------------------------------------------------------ headings
+    def _rays(self, pose):
+        """(score, free_len) per heading: the plan score and the clear run length [m]."""
+        m = self.map
+        x, y, th = pose
+        clear = m.clearance_m()
+        px = x + np.outer(_COS, self._s)
+        py = y + np.outer(_SIN, self._s)
+        ix, iy = m.cell_of(px, py)
+        ins = m.inside(ix, iy)
+        ixc, iyc = np.clip(ix, 0, m.n - 1), np.clip(iy, 0, m.n - 1)
+        c = np.where(ins, clear[iyc, ixc], -1.0)
+        rx, ry = m.cell_of(x, y)
+        c0 = float(clear[min(max(ry, 0), m.n - 1), min(max(rx, 0), m.n - 1)]) if m.inside(rx, ry) else 0.0
+        ok = (c >= self._r_ray) | ((c >= c0 - 1e-9) & (self._s[None, :] <= 0.5))
+        ok = np.logical_and.accumulate(ok, axis=1)
+        free_len = ok.sum(axis=1) * (self._s[1] - self._s[0] if self._s.size > 1 else self._s[0])
+        if self.d is not None:
+            dv = np.where(ins, self.d[iyc, ixc], np.inf)
+            sc = np.where(ok, dv + self._s[None, :], np.inf).min(axis=1)
+        else:
+            sc = np.full(_N_HEADINGS, np.inf)
+        kf = self._known if self._known is not None else m.known_free()
+        known = np.where(ins, kf[iyc, ixc], False) & ok
+        known_len = np.logical_and.accumulate(known, axis=1).sum(axis=1) * (self._s[1] - self._s[0])
+        return sc, free_len, known_len
+
+    # ------------------------------------------------------------------ the command
+    def command(self, pose: tuple[float, float, float], now: float, v_cap: float | None = None) -> NavCommand:
+        """(v_d, ω_d) for this tick from the pose (odometry frame). ``v_cap``: the guidance's
+        fuzzy speed (None = no cap)."""
+        p = self.params
+        x, y, th = pose
+        if self.map.x0 is None:
+            return NavCommand(0.0, 0.0, "idle", None, None, 0.0)
+        if (self._dirty or self._t_plan is None or now - self._t_plan >= p.replan_s
+                or self._plan_shifts != self.map.shifts):
+            self._plan_shifts = self.map.shifts
+            self.plan(pose)
+            self._t_plan = now
+            self._dirty = False
+        score, free_len, known_len = self._rays(pose)
+        rel = _wrap(_HEADINGS - th)
+        cur = None
+        if self.d is not None:
+            rx, ry = self.map.cell_of(x, y)
+            if self.map.inside(rx, ry):
+                v = float(self.d[ry, rx])
+                cur = v if math.isfinite(v) else None
+        finite = np.isfinite(score)
+        best_score = float(score[finite].min()) if finite.any() else None
+
+        # stall test: no progress (position or plan score) by stall_progress_m for stall_s
+        self._hist.append((now, x, y, best_score if best_score is not None else math.inf))
+        while self._hist and now - self._hist[0][0] > p.stall_s:
+            self._hist.popleft()
+        self._tick += 1
+        if (self._escape is None and self._tick % 5 == 0 and self._hist
+                and now - self._hist[0][0] >= p.stall_s - 1e-9):
+            t0, x0, y0, s0 = self._hist[0]
+            moved = max(math.hypot(h[1] - x0, h[2] - y0) for h in self._hist)
+            gained = s0 - min(h[3] for h in self._hist)
+            if moved < p.stall_progress_m and not gained > p.stall_progress_m:
+                # best known-free heading, preferring lower plan scores, not the one we're stuck on
+                cand = known_len + 0.2 * free_len
+                if finite.any():
+                    cand = cand - 0.1 * np.where(finite, score - best_score, 5.0)
+                if self._heading is not None:
+                    stuck = np.abs(_wrap(_HEADINGS - self._heading)) < math.radians(30)
+                    cand = np.where(stuck, cand - 1.0, cand)
+                k = int(np.argmax(cand))
+                self._escape = (float(_HEADINGS[k]), x, y, now)
+                self._turn_dir = 0
+                self.stats["escapes"] += 1
+                self._hist.clear()
+
+        if self._escape is not None:
+            h, ex, ey, et = self._escape
+            done = math.hypot(x - ex, y - ey) >= p.escape_m or now - et > 2.0 * p.stall_s
+            k = int(round(h / (2 * math.pi / _N_HEADINGS))) % _N_HEADINGS
+            if done or (abs(_wrap(h - th)) < math.radians(p.aligned_deg) and free_len[k] < 0.15):
+                self._escape = None
+                self._hist.clear()
+                self._heading = None
+                self._hv = None
+            else:
+                return self._steer(h, pose, free_len, v_cap, "escape", cur, escape=True)
+
+        if self.goal is not None and self.d is not None:
+            gd = math.hypot(self.goal[0] - x, self.goal[1] - y)
+            if gd < 0.5 * _GOAL_CELLS_M:
+                return NavCommand(0.0, 0.0, "arrived", None, cur, 0.0)
+        if best_score is None:
+            # no plan through the map: keep moving along the longest clear ray (wander), or turn
+            k = int(np.argmax(free_len - 0.05 * np.abs(rel)))
+            if free_len[k] <= 0.0:
+                return self._turn_only(pose, "no_plan", cur)
+            return self._steer(float(_HEADINGS[k]), pose, free_len, v_cap, "no_plan", cur)
+        pen = _TURN_COST_M_PER_RAD * np.abs(rel)
+        if self._heading is not None:
+            pen = pen + _SWITCH_COST_M * (np.abs(_wrap(_HEADINGS - self._heading)) > math.radians(20))
+        tot = score + pen
+        k = int(np.argmin(tot))
+        h = float(_HEADINGS[k])
+        # sub-ray resolution: the vertex of the parabola through the best and its neighbours
+        a, b, c = float(tot[k - 1]), float(tot[k]), float(tot[(k + 1) % _N_HEADINGS])
+        den = a - 2.0 * b + c
+        if math.isfinite(den) and den > 1e-9:
+            h += max(-0.5, min(0.5, 0.5 * (a - c) / den)) * (2.0 * math.pi / _N_HEADINGS)
+        self._heading = h
+        # low-pass the chosen heading (unit vector average): the choice moves in whole rays
+        if self._hv is None:
+            self._hv = (math.cos(h), math.sin(h))
+        else:
+            al = _HEADING_ALPHA
+            self._hv = ((1 - al) * self._hv[0] + al * math.cos(h), (1 - al) * self._hv[1] + al * math.sin(h))
+        hs = math.atan2(self._hv[1], self._hv[0])
+        return self._steer(hs, pose, free_len, v_cap, "track", cur)
+
+    def _turn_only(self, pose, state, cur) -> NavCommand:
+        if not self._turn_dir:
+            self._turn_dir = 1
+        return NavCommand(0.0, self._turn_dir * self.params.omega_max_radps, state, None, cur, 0.0)
+
+    def _steer(self, h: float, pose, free_len, v_cap, state, cur, escape: bool = False) -> NavCommand:
+        p = self.params
+        th = pose[2]
+        e = float(_wrap(h - th))
+        if self._turn_dir and abs(e) < math.radians(p.aligned_deg):
+            self._turn_dir = 0
+        if not self._turn_dir and abs(e) > math.radians(p.turn_in_place_deg):
+            self._turn_dir = 1 if e > 0 else -1
+        if self._turn_dir:
+            # held until aligned: the chosen side does not flip while the robot turns
+            return NavCommand(0.0, self._turn_dir * p.omega_max_radps, "turn" if not escape else state, h, cur, e)
+        ee = 0.0 if abs(e) < _DEADBAND_RAD else e - math.copysign(_DEADBAND_RAD, e)
+        w = max(-p.omega_max_radps, min(p.omega_max_radps, p.k_heading * ee))
+        lim = math.radians(p.turn_in_place_deg)
+        v = p.v_max_mps * max(0.0, 1.0 - abs(e) / lim) ** 0.5
+        k = int(round(th / (2 * math.pi / _N_HEADINGS))) % _N_HEADINGS
+        ahead = float(free_len[k])
+        v = min(v, math.sqrt(max(0.0, 2.0 * self.safety.decel_mps2 * max(0.0, ahead - 0.1))))
+        if v_cap is not None and v_cap > 0.0:
+            v = min(v, max(v_cap, 0.1))
+        return NavCommand(v, w, state, h, cur, e)
+
+
+def cv2_dilate(mask: np.ndarray) -> np.ndarray:
+    import cv2
+
+    return cv2.dilate(mask.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0

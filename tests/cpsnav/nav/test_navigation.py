@@ -1,0 +1,140 @@
+"""Goal-directed navigation of the robust mode in closed loop (lockstep, real protocol bytes):
+the stall regression (a start 0.24 m from a wall met at 40°), a U-trap before the goal, a low
+8 cm step across the path with a gap at one end, thin legs (r = 1.5 cm) at 320×240, and wandering
+without a goal. Small images and short time limits keep each run to a few seconds."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from cpsnav.config import load_config
+
+
+def _config(w=160, h=120, **nav):
+    cfg = load_config()
+    cfg = cfg.replace(camera=replace(cfg.camera, width=w, height=h))
+    if nav:
+        cfg = cfg.replace(nav=replace(cfg.nav, **nav))
+    return cfg
+
+
+def _world(name, obstacles, goal, bounds, robot=(0.0, 0.0, 0.0), limit=40.0):
+    from hil.world import World
+
+    data = {"robot": {"x_m": robot[0], "y_m": robot[1], "theta_deg": robot[2]},
+            "obstacles": obstacles, "bounds": {**bounds, "walled": True}, "time_limit_s": limit}
+    if goal is not None:
+        data["goal"] = {"x_m": goal[0], "y_m": goal[1], "radius_m": 0.4}
+    return World.from_mapping(data, name=name)
+
+
+def _run(world, cfg=None, seconds=None):
+    from hil.lockstep import Lockstep
+
+    ls = Lockstep(cfg or _config(), world, seconds=seconds)
+    return ls.run(), ls
+
+
+def _reversals_per_min(res) -> float:
+    w = res.trace.omega_cmd
+    s = np.sign(np.where(np.abs(w) > 0.05, w, 0.0))
+    s = s[s != 0]
+    n = int(np.count_nonzero(s[1:] != s[:-1]))
+    return n / max(res.summary.sim_time_s, 1e-9) * 60.0
+
+
+def _longest_stall_s(res, window_s=5.0, progress_m=0.1) -> float:
+    """Longest stretch in which the robot got no closer to the goal than ``progress_m`` and did
+    not move (net) by more than that, measured on the true pose."""
+    t, x, y = res.trace.t, res.trace.x, res.trace.y
+    worst, i0 = 0.0, 0
+    for i in range(1, t.size):
+        if math.hypot(x[i] - x[i0], y[i] - y[i0]) > progress_m:
+            worst = max(worst, t[i] - t[i0])
+            i0 = i
+    return max(worst, t[-1] - t[i0]) if t.size else 0.0
+
+
+def test_stall_regression_start_close_to_a_wall_at_40_degrees():
+    """Issue 10: starting 0.24 m (edge to face) from a wall met at 40°, the robot used to rock in
+    place for the whole run (< 0.1 m in 60 s). It must turn away and reach a goal along the wall."""
+    w = _world("close_wall_40", [{"wall": {"x1_m": -2.0, "y1_m": 0.55, "x2_m": 8.0, "y2_m": 0.55}}],
+               (4.0, 0.0), {"x_min_m": -2.5, "x_max_m": 6.0, "y_min_m": -2.5, "y_max_m": 0.6},
+               robot=(0.0, 0.0, 40.0), limit=30.0)
+    assert w.clearance(0.0, 0.0) - 0.26 == pytest.approx(0.24, abs=1e-6)
+    res, _ = _run(w)
+    s = res.summary
+    assert not s.collided and s.min_clearance_m >= 0.05
+    assert s.reached_goal, f"final pose {s.final_pose}"
+    assert _longest_stall_s(res) < 5.0
+    assert _reversals_per_min(res) <= 6.0
+
+
+def test_u_trap_before_the_goal_is_left():
+    """A U open towards the robot stands between it and the goal: the plan leads into the U until
+    its walls are seen, then round it (the map remembers the walls it no longer sees)."""
+    walls = [{"wall": {"x1_m": 2.5, "y1_m": -0.9, "x2_m": 2.5, "y2_m": 0.9}},
+             {"wall": {"x1_m": 1.2, "y1_m": 0.9, "x2_m": 2.5, "y2_m": 0.9}},
+             {"wall": {"x1_m": 1.2, "y1_m": -0.9, "x2_m": 2.5, "y2_m": -0.9}}]
+    w = _world("u_trap", walls, (4.5, 0.0), {"x_min_m": -1.5, "x_max_m": 6.0, "y_min_m": -2.6, "y_max_m": 2.6},
+               limit=45.0)
+    res, ls = _run(w)
+    s = res.summary
+    assert not s.collided and s.min_clearance_m >= 0.05
+    assert s.reached_goal, f"final pose {s.final_pose}"
+    assert _longest_stall_s(res) < 5.0
+
+
+def test_low_step_across_the_path_is_passed_through_the_gap():
+    """An 8 cm step (above the 4 cm obstacle bar, below the 0.5 m camera) blocks the way except
+    for a gap at one end; it drops out of view below the tilt as the robot nears it, so only the
+    map remembers it. No collision, goal reached through the gap."""
+    w = _world("low_step", [{"box": {"x_m": 2.0, "y_m": -0.6, "length_m": 0.3, "width_m": 3.8, "height_m": 0.08}}],
+               (4.0, 0.0), {"x_min_m": -1.0, "x_max_m": 5.5, "y_min_m": -2.5, "y_max_m": 2.5}, limit=40.0)
+    res, _ = _run(w)
+    s = res.summary
+    assert not s.collided and s.min_clearance_m >= 0.05
+    assert s.reached_goal, f"final pose {s.final_pose}"
+    # it went round the end of the step (the gap is at y > 1.3)
+    crossing = np.flatnonzero((res.trace.x[:-1] < 2.0) & (res.trace.x[1:] >= 2.0))
+    assert crossing.size and res.trace.y[crossing[0]] > 1.3 + 0.2
+
+
+def test_thin_legs_at_320x240():
+    """Table and chair legs of r = 1.5 cm (2–4 px wide at 320×240): seen, remembered, avoided."""
+    legs = [(1.8, -0.35), (1.8, 0.35), (3.0, -0.35), (3.0, 0.35), (2.2, 0.9), (2.6, 0.9), (2.2, 1.3), (2.6, 1.3)]
+    obst = [{"cylinder": {"x_m": x, "y_m": y, "radius_m": 0.015, "height_m": 0.75}} for x, y in legs]
+    w = _world("thin_legs", obst, (4.5, 0.0), {"x_min_m": -1.0, "x_max_m": 5.5, "y_min_m": -2.0, "y_max_m": 2.0},
+               limit=30.0)
+    res, _ = _run(w, _config(320, 240))
+    s = res.summary
+    assert not s.collided and s.min_clearance_m >= 0.05
+    assert s.reached_goal, f"final pose {s.final_pose}"
+
+
+def test_without_a_goal_the_robot_wanders_and_keeps_moving():
+    """No goal: frontier exploration keeps the robot moving (no stall), without chatter."""
+    w = _world("room", [{"box": {"x_m": 2.0, "y_m": 0.3, "length_m": 0.6, "width_m": 0.6, "height_m": 0.8}}],
+               None, {"x_min_m": -2.0, "x_max_m": 4.0, "y_min_m": -2.5, "y_max_m": 2.5})
+    res, ls = _run(w, seconds=25.0)
+    s = res.summary
+    assert not s.collided and s.min_clearance_m >= 0.05
+    assert s.distance_m > 3.0
+    assert _longest_stall_s(res) < 5.0
+    assert _reversals_per_min(res) <= 6.0
+    assert ls.loop.nav is not None and ls.loop.nav.goal is None
+
+
+def test_nav_disabled_is_the_reactive_robust_mode_and_paper_has_no_navigator():
+    from cpsnav.config import CpsnavConfig
+    from hil.lockstep import build_loop
+
+    assert build_loop(_config(enabled=False)).nav is None
+    assert build_loop(_config()).nav is not None
+    assert build_loop(_config().with_guidance_mode("paper")).nav is None
+    with pytest.raises(Exception, match="nav.cell_m"):
+        CpsnavConfig.from_mapping({"nav": {"cell_m": 0}})
