@@ -45,6 +45,8 @@ from cpsnav.params import GuidanceParams
 __all__ = [
     "Guidance",
     "GuidanceOutput",
+    "PaperStrategy",
+    "RobustStrategy",
     "GroundModel",
     "law_facing",
     "law_open",
@@ -214,6 +216,111 @@ class GuidanceOutput:
 # --------------------------------------------------------------------------- guidance
 
 
+@dataclass
+class _Segmentation:
+    """Step 1 of :meth:`Guidance.step`: the ROI, its obstacle mask and per-column counts."""
+
+    D: np.ndarray          # contiguous ROI depth
+    b1: np.ndarray         # bits(D) − 1 as uint32 (see _segment)
+    mask: np.ndarray       # obstacle pixels
+    wi: np.ndarray         # obstacle depth bits, 0 elsewhere (int32)
+    counts: np.ndarray     # obstacle pixels per ROI column
+    n_pix: int
+    valid_frac: float
+    n_obst: int
+    min_bits: int          # bits of the smallest obstacle depth (0 if none)
+
+
+@dataclass
+class _Regime:
+    """Step 2: facing / open / narrow, the fuzzy input and the passage width."""
+
+    regime: str
+    facing: bool
+    center_m: float
+    width_m: float | None
+
+
+class PaperStrategy:
+    """The paper as printed: depth weights, turns towards the centroid, every obstacle up to
+    R_max counts for facing/narrow, and no stop."""
+
+    name = "paper"
+    sign = 1.0             # law (2)/(3) turn towards the centroid
+    limits_patch = False   # the centre patch is not limited to a reaction range
+
+    def column_weights(self, g: "Guidance", seg: _Segmentation) -> np.ndarray:
+        return seg.wi.view(np.float32).sum(axis=0)
+
+    def reaction_range(self, g: "Guidance") -> float:
+        return g.params.max_range_m
+
+    def steer(self, g: "Guidance", regime: str, xc_n: float) -> float:
+        return g._steer(regime, xc_n, self.sign)
+
+    def stop(self, g: "Guidance", v: float, omega: float, regime: str, xc_n: float,
+             min_depth: float | None) -> tuple[float, float, bool]:
+        return v, omega, False
+
+
+class RobustStrategy(PaperStrategy):
+    """Robust: proximity weights (1/Z or R_max − Z), steers away from the centroid, only
+    obstacles within the reaction range count for facing/narrow, and stops (v = 0, turning at
+    least at κ1/2 in a direction held until ``latch_release_frames`` frames without a stop)
+    when an obstacle in the ROI is nearer than ``stop_depth_m``."""
+
+    name = "robust"
+    sign = -1.0
+    limits_patch = True
+
+    def column_weights(self, g: "Guidance", seg: _Segmentation) -> np.ndarray:
+        p = g.params
+        mask = seg.mask
+        wd = seg.wi.view(np.float32)
+        if p.robust_weight == "inverse":
+            with np.errstate(divide="ignore"):
+                inv = np.float32(1) / wd     # inf where not obstacle ...
+            wgt = (inv.view(np.int32) * mask).view(np.float32)  # ... zeroed by the mask
+        else:
+            wgt = ((np.float32(p.max_range_m) - wd).view(np.int32) * mask).view(np.float32)
+        return wgt.sum(axis=0)
+
+    def reaction_range(self, g: "Guidance") -> float:
+        return g.react_range_m
+
+    def stop(self, g: "Guidance", v: float, omega: float, regime: str, xc_n: float,
+             min_depth: float | None) -> tuple[float, float, bool]:
+        p = g.params
+        stopped = False
+        if min_depth is not None and min_depth < p.stop_depth_m:
+            v = 0.0
+            stopped = True
+            if regime == "facing" and omega == 0.0 and not g._stop_dir:
+                pass  # law (2) without latch, exactly symmetric: sign(0) = 0 (as in paper mode)
+            else:
+                if not g._stop_dir:
+                    if abs(omega) >= 0.5 * p.kappa1_radps or (regime == "facing" and omega != 0.0):
+                        g._stop_dir = 1 if omega > 0 else -1
+                    else:  # away from the centroid side
+                        side = (1 if xc_n > 0 else -1) if xc_n != 0 else (
+                            g._latch or int(p.latch_default * self.sign) or 1)
+                        g._stop_dir = int(self.sign * side)
+                # stopped, turn in place at >= kappa1/2 (turning slowly would never clear the
+                # obstacle) in the direction chosen when the stop began: the centroid side flips
+                # while the robot turns, and alternating turns would cancel out (a deadlock)
+                mag = abs(omega) if omega * g._stop_dir > 0 else 0.0
+                omega = g._stop_dir * max(mag, 0.5 * p.kappa1_radps)
+            g._free = 0
+        if not stopped:
+            g._free += 1
+            if g._free >= p.latch_release_frames:
+                g._stop_dir = 0
+        return v, omega, stopped
+
+
+_STRATEGIES = {"paper": PaperStrategy, "robust": RobustStrategy}
+
+
 class Guidance:
     """Stateful guidance block: ``step(frame) -> GuidanceOutput`` once per depth frame.
 
@@ -227,7 +334,9 @@ class Guidance:
         self.params = params or GuidanceParams()
         self.intrinsics = intrinsics
         self.ground = ground
+        self.strategy = _STRATEGIES[self.params.mode]()
         self._geom_key: tuple | None = None
+        self._last_valid_frac = 0.0
         self.reset()
 
     @property
@@ -298,13 +407,42 @@ class Guidance:
         return d, m
 
     def step(self, frame: DepthFrame) -> GuidanceOutput:
-        p = self.params
+        """One frame: segment → regime → steering → stop policy (the last three through the
+        mode's strategy, :class:`PaperStrategy` or :class:`RobustStrategy`)."""
         depth = frame.depth_m
         if depth.ndim != 2:
             raise FrameError(f"guidance: expected a 2-D depth image, got shape {depth.shape}")
         if depth.dtype != np.float32:
             depth = depth.astype(np.float32)
         self._prepare(depth.shape)
+        seg = self._segment(depth)
+        if seg is None:
+            return self._safe(frame, self._last_valid_frac)
+        st = self.strategy
+        xc_px = centroid_px(st.column_weights(self, seg), self._x)
+        r0, r1, c0, c1 = self._roi
+        half = (c1 - c0) / 2.0
+        xc_n = max(-1.0, min(1.0, xc_px / half))
+        reg = self._regime(seg, depth, frame)
+        omega = st.steer(self, reg.regime, xc_n)
+        v = fuzzy_speed(reg.center_m, self.params.fuzzy)
+        min_depth = None
+        if seg.n_obst:
+            min_depth = float(np.array(seg.min_bits, dtype=np.uint32).view(np.float32))
+        v, omega, stopped = st.stop(self, v, omega, reg.regime, xc_n, min_depth)
+        return GuidanceOutput(
+            v_d_mps=_finite(v), omega_d_radps=_finite(omega), mode=self.params.mode, regime=reg.regime,
+            facing=reg.facing, xc_px=_finite(xc_px), xc_n=_finite(xc_n), center_depth_m=_finite(reg.center_m),
+            obstacle_fraction=seg.n_obst / seg.n_pix, valid_fraction=seg.valid_frac,
+            passage_width_m=None if reg.width_m is None else _finite(reg.width_m),
+            min_obstacle_depth_m=min_depth, stopped=stopped, latch=self._latch,
+            seq=int(frame.seq), stamp_s=_finite(frame.stamp_s),
+        )
+
+    # ---------------------------------------------------------------- 1. segment
+    def _segment(self, depth: np.ndarray) -> "_Segmentation | None":
+        """Threshold segmentation of the ROI (Sec. III-B); None if too few pixels are valid."""
+        p = self.params
         r0, r1, c0, c1 = self._roi
         # Work on a contiguous copy and on the float32 bit patterns as int32: for IEEE floats,
         # 0 < D < L (L > 0) is exactly 0 < bits(D) < bits(L), and NaN/-x/+inf fall outside without
@@ -318,45 +456,32 @@ class Guidance:
         mask = b1 < self._limit_m1
         n_valid = int(np.count_nonzero(b1 < np.uint32(0x7F7FFFFF)))
         valid_frac = n_valid / n_pix
+        self._last_valid_frac = valid_frac
         if n_valid == 0 or valid_frac < p.min_valid_frac:
-            return self._safe(frame, valid_frac)
+            return None
         wi = Di * mask                       # obstacle depth, exactly 0.0 elsewhere
-        wd = wi.view(np.float32)
-        if p.mode == "paper":
-            wgt = wd
-        elif p.robust_weight == "inverse":
-            with np.errstate(divide="ignore"):
-                inv = np.float32(1) / wd     # inf where not obstacle ...
-            wgt = (inv.view(np.int32) * mask).view(np.float32)  # ... zeroed by the mask
-        else:
-            wgt = ((np.float32(p.max_range_m) - wd).view(np.int32) * mask).view(np.float32)
-        colw = wgt.sum(axis=0)
         counts = np.add.reduce(mask.view(np.uint8), axis=0, dtype=np.uint16)
         n_obst = int(np.count_nonzero(mask))
         # smallest obstacle depth: zeros wrap to the largest uint32 when 1 is subtracted
         min_bits = int((wi.view(np.uint32) - np.uint32(1)).min()) + 1 if n_obst else 0
-        xc_px = centroid_px(colw, self._x)
-        half = (c1 - c0) / 2.0
-        xc_n = max(-1.0, min(1.0, xc_px / half))
+        return _Segmentation(D, b1, mask, wi, counts, n_pix, valid_frac, n_obst, min_bits)
 
-        # centre test and fuzzy input
+    # ---------------------------------------------------------------- 2. regime
+    def _regime(self, seg: "_Segmentation", depth: np.ndarray, frame: DepthFrame) -> "_Regime":
+        """Centre test (facing), passage width (narrow/open) and the fuzzy input: only obstacles
+        within the strategy's reaction range count for facing and narrow."""
+        p = self.params
         pd, pm = self._patch_mask(depth)
-        react = p.max_range_m
-        if p.mode == "robust":
-            # only obstacles within the reaction range matter for "facing" and "narrow": farther
-            # ones (a side wall 2 m away) leave room to turn later (react_range_m)
-            react = self.react_range_m
+        react = self.strategy.reaction_range(self)
+        counts, mask_pw = seg.counts, seg.mask
+        if react < p.max_range_m or self.strategy.limits_patch:
             with np.errstate(invalid="ignore"):
                 pm = pm & (pd <= react)
             if react < p.max_range_m:
                 rb1 = np.uint32(int(np.array(react, dtype=np.float32).view(np.uint32)) - 1)
-                near = mask & (b1 <= rb1)
+                near = seg.mask & (seg.b1 <= rb1)
                 counts = np.add.reduce(near.view(np.uint8), axis=0, dtype=np.uint16)
                 mask_pw = near
-            else:
-                mask_pw = mask
-        else:
-            mask_pw = mask
         facing = bool(pm.size and np.count_nonzero(pm) * 2 >= pm.size)
         if facing:
             center = _median(pd[pm])
@@ -366,16 +491,20 @@ class Guidance:
         if not math.isfinite(center):
             center = p.fuzzy.open_space_depth_m
         center = min(max(center, 0.0), p.fuzzy.max_input_m)
-
         width = None
         if facing:
             regime = "facing"
         else:
-            width = self._passage_width(D, mask_pw, counts, frame)
+            width = self._passage_width(seg.D, mask_pw, counts, frame)
             wide = width is None or width >= p.robot_width_m + p.passage_margin_m
             regime = "open" if wide else "narrow"
+        return _Regime(regime, facing, center, width)
 
-        sign_mode = 1.0 if p.mode == "paper" else -1.0  # robust steers away from the centroid
+    # ---------------------------------------------------------------- 3. steering (shared)
+    def _steer(self, regime: str, xc_n: float, sign_mode: float) -> float:
+        """Law (3) in the open regime, else law (2) (with the turn latch if enabled); the sign
+        of the turn relative to the centroid is the strategy's (+1 towards, −1 away)."""
+        p = self.params
         if regime == "open":
             omega = sign_mode * law_open(xc_n, p.kappa2_radps)
             self._outside += 1
@@ -394,43 +523,7 @@ class Guidance:
             omega = sign_mode * p.kappa1_radps * self._latch * (1.0 - math.tanh(abs(xc_n)))
         else:
             omega = sign_mode * law_facing(xc_n, p.kappa1_radps)
-
-        v = fuzzy_speed(center, p.fuzzy)
-        min_depth = None
-        stopped = False
-        if n_obst:
-            min_depth = float(np.array(min_bits, dtype=np.uint32).view(np.float32))
-            if p.mode == "robust" and min_depth < p.stop_depth_m:
-                v = 0.0
-                stopped = True
-                if regime == "facing" and omega == 0.0 and not self._stop_dir:
-                    pass  # law (2) without latch, exactly symmetric: sign(0) = 0 (as in paper mode)
-                else:
-                    if not self._stop_dir:
-                        if abs(omega) >= 0.5 * p.kappa1_radps or (regime == "facing" and omega != 0.0):
-                            self._stop_dir = 1 if omega > 0 else -1
-                        else:  # away from the centroid side
-                            side = (1 if xc_n > 0 else -1) if xc_n != 0 else (
-                                self._latch or int(p.latch_default * sign_mode) or 1)
-                            self._stop_dir = int(sign_mode * side)
-                    # stopped, turn in place at >= kappa1/2 (turning slowly would never clear the
-                    # obstacle) in the direction chosen when the stop began: the centroid side flips
-                    # while the robot turns, and alternating turns would cancel out (a deadlock)
-                    mag = abs(omega) if omega * self._stop_dir > 0 else 0.0
-                    omega = self._stop_dir * max(mag, 0.5 * p.kappa1_radps)
-                self._free = 0
-        if not stopped:
-            self._free += 1
-            if self._free >= p.latch_release_frames:
-                self._stop_dir = 0
-        return GuidanceOutput(
-            v_d_mps=_finite(v), omega_d_radps=_finite(omega), mode=p.mode, regime=regime, facing=facing,
-            xc_px=_finite(xc_px), xc_n=_finite(xc_n), center_depth_m=_finite(center),
-            obstacle_fraction=n_obst / n_pix, valid_fraction=valid_frac,
-            passage_width_m=None if width is None else _finite(width),
-            min_obstacle_depth_m=min_depth, stopped=stopped, latch=self._latch,
-            seq=int(frame.seq), stamp_s=_finite(frame.stamp_s),
-        )
+        return omega
 
     def _safe(self, frame: DepthFrame, valid_frac: float) -> GuidanceOutput:
         p = self.params

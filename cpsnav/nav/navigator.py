@@ -13,7 +13,8 @@ the frontier cells (unknown next to known free space) at least a metre away.
 Per tick :meth:`Navigator.command` picks a heading: every one of 72 straight rays of
 ``lookahead_m`` from the robot is followed while it keeps the guard's clearance (or, when the
 robot is already nearer, does not get nearer), and scored by min over its points of
-(distance along the ray + cost-to-go there), plus small penalties for turning and for switching
+(cost-to-go there + ½ × distance along the ray): the best ray is the one that gains the most
+on the plan per metre driven and can be followed farthest, plus small penalties for turning and for switching
 away from the previous choice (no dithering between two equal ways round an obstacle).
 Steering: a heading error above ``turn_in_place_deg`` turns in place, in one direction held
 until the error is below ``aligned_deg``; otherwise ω = k·error and v falls with the error.
@@ -51,6 +52,7 @@ _COS, _SIN = np.cos(_HEADINGS), np.sin(_HEADINGS)
 _TURN_COST_M_PER_RAD = 0.12     # score penalty per radian of turn from the current heading
 _SWITCH_COST_M = 0.25           # penalty for a heading > 20° away from the previous choice
 _GOAL_CELLS_M = 0.25            # goal cells: within this of the goal (grown if all lethal)
+_PROGRESS_WEIGHT = 0.5          # ray score: min over its points of cost-to-go + this × distance
 _HEADING_ALPHA = 0.3            # per-tick weight of a new heading choice in the low-pass
 _DEADBAND_RAD = math.radians(2.0)  # heading errors below this do not turn the robot
 
@@ -217,7 +219,7 @@ class Navigator:
         free_len = ok.sum(axis=1) * (self._s[1] - self._s[0] if self._s.size > 1 else self._s[0])
         if self.d is not None:
             dv = np.where(ins, self.d[iyc, ixc], np.inf)
-            sc = np.where(ok, dv + self._s[None, :], np.inf).min(axis=1)
+            sc = np.where(ok, dv + _PROGRESS_WEIGHT * self._s[None, :], np.inf).min(axis=1)
         else:
             sc = np.full(_N_HEADINGS, np.inf)
         kf = self._known if self._known is not None else m.known_free()
