@@ -267,7 +267,7 @@ class NavParams:
     soft_cost: float = spec(4.0, lo=0.0, hi=100.0)
     unknown_cost: float = spec(1.3, lo=1.0, hi=100.0)
     free_range_m: float = spec(3.5, lo=0.0, hi=20.0)
-    replan_s: float = spec(0.2, lo=0.0, hi=10.0)
+    replan_s: float = spec(0.3, lo=0.0, hi=10.0)
     lookahead_m: float = spec(1.0, lo=0.1, open_lo=False, hi=5.0)
     v_max_mps: float = spec(0.3, lo=0.0, hi=2.0)
     turn_in_place_deg: float = spec(50.0, lo=0.0, hi=180.0)

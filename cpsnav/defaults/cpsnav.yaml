@@ -77,7 +77,7 @@ nav:                          # robust mode: local map + planner + escape (cpsna
   soft_cost: 4.0
   unknown_cost: 1.3           # unexplored cells cost more than known free ones (1)
   free_range_m: 3.5           # free space carved along each image column up to here
-  replan_s: 0.2
+  replan_s: 0.3
   lookahead_m: 1.0            # heading rays scored against the cost-to-go
   v_max_mps: 0.3
   turn_in_place_deg: 50.0     # larger heading error: turn in place (direction held) ...

@@ -35,6 +35,7 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from cpsnav.config import CameraParams, NavParams, SafetyParams
@@ -52,6 +53,7 @@ _COS, _SIN = np.cos(_HEADINGS), np.sin(_HEADINGS)
 _TURN_COST_M_PER_RAD = 0.12     # score penalty per radian of turn from the current heading
 _SWITCH_COST_M = 0.25           # penalty for a heading > 20° away from the previous choice
 _GOAL_CELLS_M = 0.25            # goal cells: within this of the goal (grown if all lethal)
+_LOOK_AHEAD_M = 0.6             # within this the disc keeps its radius from never-seen cells
 _PROGRESS_WEIGHT = 0.5          # ray score: min over its points of cost-to-go + this × distance
 _HEADING_ALPHA = 0.3            # per-tick weight of a new heading choice in the low-pass
 _DEADBAND_RAD = math.radians(2.0)  # heading errors below this do not turn the robot
@@ -95,10 +97,11 @@ class Navigator:
         self._escape: tuple[float, float, float, float] | None = None  # heading, x0, y0, t0
         self._r_lethal = safety.radius_m + nav.lethal_margin_m
         self._r_ray = safety.radius_m + safety.margin_m
-        step = 0.5 * nav.cell_m
+        step = 0.75 * nav.cell_m
         self._s = np.arange(1, int(math.ceil(nav.lookahead_m / step)) + 1) * step
         self.stats = {"plans": 0, "escapes": 0}
         self._known = None
+        self._unk: np.ndarray | None = None          # distance [m] to the nearest never-seen cell
         self._tick = 0
         self._plan_shifts = 0
         self._max_rounds = 10
@@ -181,6 +184,9 @@ class Navigator:
         m.set_obstacles(self.guard.points)
         clear = m.clearance_m()
         self._known = m.known_free()
+        seen = ((m.free > 0) | m.occ).astype(np.uint8)
+        self._unk = cv2.distanceTransform(seen, cv2.DIST_L2, cv2.DIST_MASK_PRECISE).astype(np.float64) * m.cell \
+            - 0.5 * m.cell
         win = self._window(pose)
         sy, sx = win
         lethal = clear[win] < self._r_lethal
@@ -215,6 +221,16 @@ class Navigator:
         rx, ry = m.cell_of(x, y)
         c0 = float(clear[min(max(ry, 0), m.n - 1), min(max(rx, 0), m.n - 1)]) if m.inside(rx, ry) else 0.0
         ok = (c >= self._r_ray) | ((c >= c0 - 1e-9) & (self._s[None, :] <= 0.5))
+        # look before you go: near the robot its disc must stay in space seen free (a box face
+        # that was never in view is not in the guard's memory either)
+        if self._unk is not None:
+            u = np.where(ins, self._unk[iyc, ixc], 0.0)
+            u0 = float(self._unk[min(max(ry, 0), m.n - 1), min(max(rx, 0), m.n - 1)]) if m.inside(rx, ry) else 0.0
+            r = self.safety.radius_m
+            # standing in seen space: keep it; not yet (start, a view filled by a near wall): any
+            # ray that does not cut deep into the unknown (turning in place reveals the rest)
+            thr = r if u0 >= r else max(0.0, u0 - 0.15)
+            ok &= (u >= thr) | (self._s[None, :] > _LOOK_AHEAD_M)
         ok = np.logical_and.accumulate(ok, axis=1)
         free_len = ok.sum(axis=1) * (self._s[1] - self._s[0] if self._s.size > 1 else self._s[0])
         if self.d is not None:
@@ -340,7 +356,8 @@ class Navigator:
         lim = math.radians(p.turn_in_place_deg)
         v = p.v_max_mps * max(0.0, 1.0 - abs(e) / lim) ** 0.5
         k = int(round(th / (2 * math.pi / _N_HEADINGS))) % _N_HEADINGS
-        ahead = float(free_len[k])
+        kh = int(round(h / (2 * math.pi / _N_HEADINGS))) % _N_HEADINGS
+        ahead = float(free_len[k]) if abs(e) > math.radians(p.aligned_deg) else float(max(free_len[k], free_len[kh]))
         v = min(v, math.sqrt(max(0.0, 2.0 * self.safety.decel_mps2 * max(0.0, ahead - 0.1))))
         if v_cap is not None and v_cap > 0.0:
             v = min(v, max(v_cap, 0.1))
