@@ -54,6 +54,7 @@ _TURN_COST_M_PER_RAD = 0.12     # score penalty per radian of turn from the curr
 _SWITCH_COST_M = 0.25           # penalty for a heading > 20° away from the previous choice
 _GOAL_CELLS_M = 0.25            # goal cells: within this of the goal (grown if all lethal)
 _LOOK_AHEAD_M = 0.6             # within this the disc keeps its radius from never-seen cells
+_COARSE = 2                     # the cost-to-go is solved on blocks of _COARSE x _COARSE cells
 _PROGRESS_WEIGHT = 0.5          # ray score: min over its points of cost-to-go + this × distance
 _HEADING_ALPHA = 0.3            # per-tick weight of a new heading choice in the low-pass
 _DEADBAND_RAD = math.radians(2.0)  # heading errors below this do not turn the robot
@@ -201,8 +202,34 @@ class Navigator:
         if srcs is None:
             return
         src, val = srcs
-        d, self.plan_rounds = cost_to_go(cost, lethal, src, val, max_rounds=self._max_rounds)
         full = np.full((m.n, m.n), np.inf)
+        if _COARSE > 1:
+            # plan on 2x2 blocks (a quarter of the cells): a block is passable if any of its cells
+            # is (optimistic: a door stays open), at the cheapest of them; the rays then check the
+            # fine clearance, and the field is read back per fine cell
+            k = _COARSE
+            h, w = lethal.shape
+            H, W = -(-h // k) * k, -(-w // k) * k
+            def pool(a, fill, fn):
+                b = np.full((H, W), fill, dtype=a.dtype)
+                b[:h, :w] = a
+                return fn(fn(b.reshape(H // k, k, W // k, k), axis=3), axis=1)
+            cost_f = np.where(lethal, np.inf, cost)
+            cost_c = pool(cost_f, np.inf, np.min)
+            lethal_c = ~np.isfinite(cost_c)
+            cost_c = np.where(lethal_c, 1.0, cost_c)
+            src_c = pool(src, False, np.any)
+            val_c = pool(np.where(src, val if val is not None else 0.0, np.inf), np.inf, np.min) / k
+            d, self.plan_rounds = cost_to_go(cost_c, lethal_c, src_c, val_c, max_rounds=self._max_rounds)
+            # bilinear read-back (a blocky field would make the ray scores, and so the heading, jump)
+            fin = np.isfinite(d)
+            dd = np.where(fin, d * k, 1e6).astype(np.float32)
+            up = cv2.resize(dd, (W, H), interpolation=cv2.INTER_LINEAR)[:h, :w].astype(np.float64)
+            near_inf = cv2.resize((~fin).astype(np.uint8), (W, H), interpolation=cv2.INTER_NEAREST)[:h, :w] > 0
+            d = np.where((up > 1e5) | lethal, np.inf, up)
+            d[near_inf] = np.inf
+        else:
+            d, self.plan_rounds = cost_to_go(cost, lethal, src, val, max_rounds=self._max_rounds)
         full[win] = d * m.cell
         self.d = full
 
