@@ -71,6 +71,9 @@ KINECT_RAW_B = 3.3309495161
 KINECT_BASELINE_M = 0.075
 
 
+_F32_MAX = float(np.finfo(np.float32).max)  # depth maps are float32
+
+
 @dataclass(frozen=True)
 class Mount:
     """Where the camera sits on the robot. Default: a Kinect on a P3-DX top plate mast.
@@ -154,8 +157,9 @@ class SimDepthCamera:
         self.mount = mount or Mount()
         self.noise = bool(noise)
         self.noise_model = noise_model or KinectNoise()
-        if not (0.0 <= min_range_m < max_range_m):
-            raise ConfigError(f"range: need 0 <= min_range_m < max_range_m, got {min_range_m!r}, {max_range_m!r}")
+        if not (0.0 <= min_range_m < max_range_m <= _F32_MAX):  # float32 depths: 1e300 overflowed
+            raise ConfigError(f"range: need 0 <= min_range_m < max_range_m <= {_F32_MAX:.3g}, "
+                              f"got {min_range_m!r}, {max_range_m!r}")
         self.min_range_m = float(min_range_m)
         self.max_range_m = float(max_range_m)
         self._rng = np.random.default_rng(seed)
