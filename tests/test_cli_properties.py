@@ -173,3 +173,26 @@ def test_bad_yaml_configs_and_worlds_one_line_exit_1_or_2(files, kind, data):
     assert rc in (0, 1, 2), (text, rc, out)
     if rc != 0:
         assert len([ln for ln in out.splitlines() if ln.strip()]) == 1, (text, rc, out)
+
+
+# the YAML loader's own limits (issue 9): each is one line, exit 2
+YAML_LIMIT_CASES = {
+    "deep nesting (config)": ("config", "loop: " + "[" * 5000 + "]" * 5000 + "\n"),
+    "deep nesting (world)": ("world", "obstacles: " + "{a: " * 3000 + "1" + "}" * 3000 + "\n"),
+    "400-digit rate_hz": ("config", "loop:\n  rate_hz: " + "9" * 400 + "\n"),
+    "400-digit world number": ("world", "robot: {x_m: " + "9" * 400 + ", y_m: 0, theta_rad: 0}\n"),
+    "duplicate key (config)": ("config", "loop:\n  rate_hz: 10\n  rate_hz: 20\n"),
+    "duplicate key (world)": ("world", "time_limit_s: 5\ntime_limit_s: 6\n"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(YAML_LIMIT_CASES))
+def test_yaml_limits_one_line_exit_2(files, name, capsys):
+    kind, text = YAML_LIMIT_CASES[name]
+    path = files / f"limit-{kind}.yaml"
+    path.write_text(text)
+    argv = (["sim", "empty", "--seconds", "0.1", "--config", str(path), "--json"] if kind == "config"
+            else ["sim", str(path), "--seconds", "0.1", "--config", str(files / "small.yaml"), "--json"])
+    assert main(argv) == 2, name
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
