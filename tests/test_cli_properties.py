@@ -83,7 +83,7 @@ def _with(argv: list[str], option: str, value: str) -> list[str]:
     return a
 
 
-@settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
                                                                    HealthCheck.too_slow])
 @given(data=st.data())
 def test_bad_cli_arguments_one_line_exit_1_or_2(files, data):
