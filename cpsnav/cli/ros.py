@@ -165,6 +165,11 @@ def _controller(rospy) -> int:
     if goal is not None and not kw:
         loop.set_goal(goal)
     rospy.on_shutdown(rt.stop_requested.set)
+    # the sensor first (a fresh process may spend many seconds importing / compiling its camera
+    # kernels), then the motors: the run's clock starts with both ready, as in sim --realtime
+    rospy.loginfo("controller: waiting for the sensor's first frame")
+    while source.pairs == 0 and not rospy.is_shutdown():
+        source.wait_pair(0.1)
     _await_motors(rospy, rospy.get_param("~motors_topic", "/RosAria/motors_state"),
                   rospy.get_param("~enable_service", "/RosAria/enable_motors") if rospy.get_param("~enable", False) else None)
     if rospy.is_shutdown():

@@ -86,6 +86,7 @@ class RosAriaParams:
     baud: int = 9600
     connect_timeout_s: float = 5.0
     tick_hz: float = 20.0
+    lost_link_s: float = 0.5          # no SIP for this long = link lost (the driver's default)
     depth: str | None = None          # optional depth URL -> /camera/depth/image_raw + camera_info
     depth_encoding: str = "16UC1"
 
@@ -95,6 +96,8 @@ class RosAriaParams:
         if not (isinstance(self.cmd_vel_timeout_s, (int, float)) and math.isfinite(self.cmd_vel_timeout_s)
                 and self.cmd_vel_timeout_s > 0):
             raise ConfigError(f"~cmd_vel_timeout must be a positive number of seconds, got {self.cmd_vel_timeout_s!r}")
+        if not (isinstance(self.lost_link_s, (int, float)) and 0.2 <= self.lost_link_s <= 10.0):
+            raise ConfigError(f"~lost_link_timeout must be 0.2..10 s, got {self.lost_link_s!r}")
         if not 1.0 <= self.tick_hz <= 100.0:
             raise ConfigError(f"~tick_hz must be 1..100, got {self.tick_hz!r}")
         if self.depth_encoding not in ("16UC1", "32FC1"):
@@ -119,6 +122,7 @@ def params_from_ros(rospy, defaults: RosAriaParams | None = None) -> RosAriaPara
         odom_frame=str(get("odom_frame", d.odom_frame)), base_link_frame=str(get("base_link_frame", d.base_link_frame)),
         model=None if model in (None, "") else str(model), baud=int(get("baud", d.baud)),
         connect_timeout_s=float(get("connect_timeout", d.connect_timeout_s)), tick_hz=float(get("tick_hz", d.tick_hz)),
+        lost_link_s=float(get("lost_link_timeout", d.lost_link_s)),
         depth=None if depth in (None, "") else str(depth), depth_encoding=str(get("depth_encoding", d.depth_encoding)),
     ).check()
 
@@ -166,7 +170,7 @@ class RosAriaNode:
             try:
                 self.robot = p2os.connect(self.p.port, baud=self.p.baud,
                                           timeout_s=max(0.5, deadline - self.clock()),
-                                          model=model, on_event=self._on_event)
+                                          model=model, on_event=self._on_event, lost_link_s=self.p.lost_link_s)
                 break
             except p2os.PortError:
                 if self.clock() >= deadline or rospy.is_shutdown():

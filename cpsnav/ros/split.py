@@ -245,6 +245,11 @@ class GuidedFrameSource:
         self.pairs += 1
         self._cond.notify_all()
 
+    def wait_pair(self, timeout_s: float) -> bool:
+        """Wait until at least one frame has been paired (without taking it)."""
+        with self._cond:
+            return self._cond.wait_for(lambda: self.pairs > 0 or self._closed, timeout_s)
+
     def read(self) -> GuidedFrame | None:
         with self._cond:
             while self._ready is None and not self._closed and not self.rospy.is_shutdown():

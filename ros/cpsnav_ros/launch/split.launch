@@ -22,6 +22,7 @@
   <arg name="enable" default="false"/>
   <arg name="seconds" default=""/>
   <arg name="cmd_vel_timeout" default="0.5"/>  <!-- = loop.lease_s of the default config -->
+  <arg name="lost_link_timeout" default="0.5"/>  <!-- the driver's default; more on an overloaded host -->
 
   <node if="$(arg emulator)" name="emulator" pkg="cpsnav_ros" type="cpsnav_emulate" required="true"
         args="--tcp 127.0.0.1:$(arg emulator_port) --world $(arg world_file) --truth $(arg truth)"/>
@@ -30,6 +31,7 @@
     <param name="port" value="$(arg port)"/>
     <param name="cmd_vel_timeout" value="$(arg cmd_vel_timeout)"/>
     <param name="connect_timeout" value="15"/>
+    <param name="lost_link_timeout" value="$(arg lost_link_timeout)"/>
   </node>
 
   <node name="cpsnav_sensor" pkg="cpsnav_ros" type="cpsnav_node" args="ros --role sensor">

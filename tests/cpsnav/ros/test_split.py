@@ -81,6 +81,7 @@ def test_three_node_split_reaches_the_goal_like_sim_realtime_and_latency(roscore
     truth = tmp_path / "split-truth.jsonl"
     env = dict(roscore, ROS_PACKAGE_PATH=str(ROOT / "ros"), CPSNAV_PYTHON=sys.executable, PYTHONUNBUFFERED="1")
     launch = subprocess.Popen(["roslaunch", "--wait", "cpsnav_ros", "split.launch", "enable:=true", f"seconds:={SECONDS}", f"world:={WORLD}",
+                               "lost_link_timeout:=2.0",   # CI hosts are shared: no SIP for 0.5 s happens
                                f"world_file:={ROOT / 'hil' / 'worlds' / (WORLD + '.yaml')}",
                                f"emulator_port:={_free_port()}", f"truth:={truth}"], env=env, cwd=tmp_path,
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
