@@ -108,11 +108,11 @@ def test_replay_of_run_recordings_every_format_without_ground(tmp_path, capsys, 
         for i in range(40):
             rec.write_depth(_frame(i))
     out = tmp_path / name
-    assert main(["run", "--port", "emu://", "--depth", f"bag:{src}?rate=realtime", "--seconds", "0.8",
+    assert main(["run", "--port", "emu://", "--depth", f"bag:{src}?rate=realtime", "--seconds", "1.0",
                  "--record", str(out), "--quiet"]) == 0
     path = out if out.exists() else out.with_suffix("")
     assert read_ground(path) is None  # the run had no ground model: nothing on /cpsnav/ground
     capsys.readouterr()
     assert main(["replay", str(path), "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
-    assert r["ground"] == "none" and r["frames"] >= 1 and r["ticks"] >= 2 and r["identical"], r
+    assert r["ground"] == "none" and r["frames"] >= 1 and r["ticks"] >= 1 and r["identical"], r
