@@ -155,8 +155,14 @@ def test_scheduler_and_workers_as_processes_survive_a_killed_worker(serial, tmp_
             procs.append(subprocess.Popen(dask + ["worker", addr, "--nthreads", "1", "--no-nanny", "--name", f"w{i}",
                                                   "--no-dashboard"], stdout=subprocess.DEVNULL,
                                           stderr=subprocess.DEVNULL, env=env))
-        with Client(addr, timeout="30s") as c:
-            c.wait_for_workers(2, timeout=60)
+        def listening() -> bool:
+            assert procs[0].poll() is None, "dask scheduler exited"
+            with socket.socket() as s:
+                return s.connect_ex(("127.0.0.1", port)) == 0
+
+        _wait_for(listening, 180, "the dask scheduler to listen")   # slow imports on a loaded machine
+        with Client(addr, timeout="60s") as c:
+            c.wait_for_workers(2, timeout=180)
             pids = c.run(os.getpid)
         victim = procs[1]
         assert victim.pid in pids.values()
