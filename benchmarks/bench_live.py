@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 import statistics
-import threading
 import time
 
 from cpsnav.config import load_config
@@ -15,39 +14,45 @@ from cpsnav.config import load_config
 PHASE_TICKS = 150
 
 
-def _client(port: int, stop: threading.Event, counts: dict) -> threading.Thread:
-    from websockets.sync.client import connect
+_CLIENT = r"""
+import json, sys
+from websockets.sync.client import connect
+n = nbytes = 0
+with connect(sys.argv[1], subprotocols=["foxglove.websocket.v1", "foxglove.sdk.v1"], max_size=None) as ws:
+    subscribed = set()
+    try:
+        for m in ws:
+            if isinstance(m, str):
+                j = json.loads(m)
+                if j.get("op") == "advertise":
+                    subs = [{"id": c["id"], "channelId": c["id"]} for c in j["channels"] if c["id"] not in subscribed]
+                    subscribed.update(s["id"] for s in subs)
+                    ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+            else:
+                n += 1
+                nbytes += len(m)
+                if n == 1:
+                    print("first", flush=True)
+    except Exception:
+        pass
+print(n, nbytes, flush=True)
+"""
 
-    def run():
-        with connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.websocket.v1", "foxglove.sdk.v1"],
-                     max_size=None) as ws:
-            subscribed: set = set()
-            while not stop.is_set():
-                try:
-                    m = ws.recv(timeout=0.2)
-                except TimeoutError:
-                    continue
-                except Exception:  # noqa: BLE001 - server closed
-                    return
-                if isinstance(m, str):
-                    j = json.loads(m)
-                    if j.get("op") == "advertise":
-                        subs = [{"id": c["id"], "channelId": c["id"]} for c in j["channels"] if c["id"] not in subscribed]
-                        subscribed.update(s["id"] for s in subs)
-                        ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
-                else:
-                    counts["messages"] = counts.get("messages", 0) + 1
-                    counts["bytes"] = counts.get("bytes", 0) + len(m)
 
-    th = threading.Thread(target=run, daemon=True)
-    th.start()
-    return th
+def _client(port: int):
+    """A Foxglove WebSocket client in its own process (as a viewer is): subscribes to every
+    channel, reads everything; prints the message and byte counts when the server closes."""
+    import subprocess
+    import sys
+
+    return subprocess.Popen([sys.executable, "-c", _CLIENT, f"ws://127.0.0.1:{port}"], stdout=subprocess.PIPE,
+                            text=True)
 
 
 def latencies(n: int = PHASE_TICKS) -> dict:
     """Phases A (no viewer), B (sink + reading client), A again; each tick paced at the loop
     period like ``cpsnav run``; latency = frame in -> command bytes out (as bench_loop)."""
-    from cpsnav.live import FoxgloveSink
+    from cpsnav.live import LIVE_IMAGE_HZ, FoxgloveSink
     from cpsnav.loop import apply_decision
     from cpsnav.runtime import RunInfo, TickRecord
     from hil.lockstep import Lockstep
@@ -60,19 +65,23 @@ def latencies(n: int = PHASE_TICKS) -> dict:
     t = ls.t
     out: dict = {"A": [], "B": [], "on_tick": []}
     sink = None
-    stop = threading.Event()
     counts: dict = {}
     k = 0
     for phase in ("A", "B", "A"):
         if phase == "B":
-            sink = FoxgloveSink(live=("127.0.0.1", 0))
+            sink = FoxgloveSink(live=("127.0.0.1", 0), image_hz=LIVE_IMAGE_HZ)
             sink.bind_stack(ls.loop)
             sink.on_start(RunInfo(t, cfg, 0, "two_boxes", (0.0, 0.0, 0.0)))
-            cl = _client(sink.port, stop, counts)
-            t_wait = time.monotonic() + 5.0
-            while sink.server is not None and not counts and time.monotonic() < t_wait:
+            cl = _client(sink.port)
+            import select
+
+            t_wait = time.monotonic() + 30.0
+            while time.monotonic() < t_wait:   # warm-up (not measured) until the client receives
                 sink.on_tick(TickRecord(t, 0.0, 0, None, ls.conn.odometry, None, (0.0, 0.0)))
-                time.sleep(0.05)  # warm-up until the client receives (not measured)
+                if select.select([cl.stdout], [], [], 0.05)[0]:
+                    break
+            first = cl.stdout.readline()
+            assert first.strip() == "first", f"the client received nothing: {first!r}"
         next_wall = time.perf_counter()
         for _ in range(n):
             k += 1
@@ -96,9 +105,9 @@ def latencies(n: int = PHASE_TICKS) -> dict:
             if rest > 0:
                 time.sleep(rest)   # the loop period, as WallClock paces cpsnav run
         if phase == "B":
-            stop.set()
             sink.close()
-            cl.join(2.0)
+            n_msg, n_bytes = (int(x) for x in cl.communicate(timeout=60)[0].split())
+            counts.update(messages=n_msg, bytes=n_bytes)
             out["published"], out["dropped"] = sink.published, sink.dropped
     ls.safe_stop()
     out["client_messages"] = counts.get("messages", 0)

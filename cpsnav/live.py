@@ -41,8 +41,8 @@ DEFAULT_PORT = 8765
 #: topic -> (schema, what it carries, when)
 TOPICS = {
     "/depth": ("foxglove.RawImage", "depth image, 16UC1 millimetres (0 = no data)", "each frame"),
-    "/cpsnav/mask": ("foxglove.RawImage", "obstacle mask overlay, rgba8 (red: obstacle in the ROI, "
-                     "dim red: outside it, transparent elsewhere)", "each frame"),
+    "/cpsnav/mask": ("foxglove.RawImage", "obstacle mask overlay, rgb8: grey depth, red obstacle pixels "
+                     "(bright: in the ROI); half resolution from 320 px wide on", "each frame"),
     "/depth/annotations": ("foxglove.ImageAnnotations", "ROI, centre patch, centroid, regime / passage / stop "
                            "text", "each frame"),
     "/cpsnav/guidance": ("cpsnav.Guidance", "regime, centroid, passage width, stop state as numbers",
@@ -60,6 +60,9 @@ TOPICS = {
 
 #: path channels are re-sent at most this often [s of run time]; a point is kept every PATH_STEP_M
 PATH_PERIOD_S = 0.2
+#: image channels of a live (not lossless) sink at most this often [Hz]: a person watching needs no
+#: more, and the worker's share of the CPU (and of the GIL) stays small
+LIVE_IMAGE_HZ = 10.0
 PATH_STEP_M = 0.02
 SCENE_PERIOD_S = 2.0
 
@@ -206,12 +209,15 @@ class FoxgloveSink:
 
     The server starts in the constructor (an address in use raises :class:`LiveError` before
     the run starts). ``port``: the bound port. ``dropped``: ticks not streamed (queue full);
-    ``published``: ticks streamed."""
+    ``published``: ticks streamed. ``image_hz``: the image channels (depth, mask, annotations,
+    guidance) at most this often (frames in between are skipped and counted in
+    ``images_skipped``; not with ``lossless``)."""
 
     def __init__(self, *, live: tuple[str, int] | None = None, mcap: str | Path | None = None,
                  scene: WorldScene | None = None, guidance_params: Any = None, ground: Any = None,
                  guidance_output: Callable[[], Any] | None = None, world_frame: bool = False,
-                 queue_size: int = 8, lossless: bool = False, allow_overwrite: bool = False):
+                 queue_size: int = 8, lossless: bool = False, allow_overwrite: bool = False,
+                 image_hz: float | None = None):
         if live is None and mcap is None:
             raise ValueError("FoxgloveSink: nothing to do (neither live nor mcap)")
         try:
@@ -224,6 +230,10 @@ class FoxgloveSink:
         self.guidance_output = guidance_output
         self.world_frame = world_frame
         self.lossless = lossless
+        # image channels at most this often (None: every frame); lossless sinks keep every frame
+        self.image_hz = None if lossless or not image_hz else float(image_hz)
+        self.images_skipped = 0
+        self._last_img_t: float | None = None
         self.dropped = 0
         self.published = 0
         self.error: BaseException | None = None
@@ -443,7 +453,11 @@ class FoxgloveSink:
         t, ns, dg = s.t, _ns(s.t), s.diagnostics
         ts = _ts(t)
         if s.frame is not None:
-            self._publish_frame(s, ts, ns)
+            if self.image_hz is None or self._last_img_t is None or t - self._last_img_t >= 1.0 / self.image_hz - 1e-6:
+                self._last_img_t = t
+                self._publish_frame(s, ts, ns)
+            else:
+                self.images_skipped += 1
         # transforms
         if self.world_frame:
             self.ch_tf.log(FrameTransform(timestamp=ts, parent_frame_id="world", child_frame_id="odom",
@@ -521,13 +535,19 @@ class FoxgloveSink:
 
             mask = segment(d, self.ground if _shape_ok(self.ground, d.shape) else None, gp)
             r0, r1, c0, c1 = roi = roi_bounds(h, w, gp)
-            rgba = np.zeros((h, w, 4), np.uint8)
-            rgba[mask] = (255, 40, 40, 90)
-            inroi = np.zeros_like(mask)
-            inroi[r0:r1, c0:c1] = True
-            rgba[mask & inroi] = (255, 0, 0, 170)
-            self.ch_mask.log(RawImage(timestamp=ts, frame_id=fid, width=w, height=h, encoding="rgba8", step=4 * w,
-                                      data=rgba.tobytes()), log_time=ns)
+            # the overlay: grey depth (near = bright) with the obstacle pixels in red, at half
+            # resolution from 320 px wide on (a quarter of the bytes to serialise and send)
+            f = 2 if w >= 320 else 1
+            sm, sd = mask[::f, ::f], mm[::f, ::f]
+            hh, ww = sm.shape
+            grey = np.where(sd > 0, 230 - np.minimum(sd, 5000) // 25, 30).astype(np.uint8)
+            rgb = np.repeat(grey[:, :, None], 3, axis=2)
+            inroi = np.zeros((hh, ww), bool)
+            inroi[r0 // f:(r1 + f - 1) // f, c0 // f:(c1 + f - 1) // f] = True
+            rgb[sm & ~inroi] = (150, 40, 40)
+            rgb[sm & inroi] = (255, 0, 0)
+            self.ch_mask.log(RawImage(timestamp=ts, frame_id=fid, width=ww, height=hh, encoding="rgb8", step=3 * ww,
+                                      data=rgb.tobytes()), log_time=ns)
         g, dg = s.gout, s.diagnostics
         regime = getattr(g, "regime", None) or _dg(dg, "regime")
         xc_n = _num(getattr(g, "xc_n", None) if g is not None else _dg(dg, "xc_n"))

@@ -77,7 +77,7 @@ def make_live_sinks(args, *, scene: Any = None, world_frame: bool = False, lossl
         check_output_file(mcap, "--mcap", (".mcap",))
     rate = _rate(getattr(args, "live_rate", None)) if pace and live is not None else None
     sink = lv.FoxgloveSink(live=addr, mcap=mcap, scene=scene, world_frame=world_frame, lossless=lossless,
-                           allow_overwrite=True)
+                           allow_overwrite=True, image_hz=lv.LIVE_IMAGE_HZ)
     if sink.port is not None:
         print(f"{prog}: Foxglove live view on ws://{addr[0]}:{sink.port} (open connection -> Foxglove WebSocket; "
               f"layout: docs/foxglove-layout.json)", file=sys.stderr, flush=True)
@@ -89,6 +89,8 @@ def make_live_sinks(args, *, scene: Any = None, world_frame: bool = False, lossl
 
 def report(sinks: list, prog: str = "cpsnav") -> None:
     """One line on stderr: what the live sink streamed and dropped, and a worker error if any."""
+    from cpsnav import live as lv
+
     for s in sinks:
         if hasattr(s, "published"):
             s.close()
@@ -97,5 +99,6 @@ def report(sinks: list, prog: str = "cpsnav") -> None:
                 where.append(f"live :{s.port}")
             if s.mcap_path is not None:
                 where.append(f"mcap {s.mcap_path}")
-            print(f"{prog}: foxglove ({', '.join(where)}): {s.published} ticks published, {s.dropped} dropped"
+            print(f"{prog}: foxglove ({', '.join(where)}): {s.published} ticks published, {s.dropped} dropped, "
+                  f"{s.images_skipped} frames not imaged (images at most {lv.LIVE_IMAGE_HZ:g} Hz)"
                   + (f"; error: {s.error}" if s.error is not None else ""), file=sys.stderr)
