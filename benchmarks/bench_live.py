@@ -53,7 +53,7 @@ def latencies(n: int = PHASE_TICKS) -> dict:
     """Phases A (no viewer), B (sink + reading client), A again; each tick paced at the loop
     period like ``cpsnav run``; latency = frame in -> command bytes out (as bench_loop)."""
     from cpsnav.live import LIVE_IMAGE_HZ, FoxgloveSink
-    from cpsnav.loop import apply_decision
+    from benchmarks.bench_loop import timed_tick
     from cpsnav.runtime import RunInfo, TickRecord
     from hil.lockstep import Lockstep
 
@@ -86,15 +86,9 @@ def latencies(n: int = PHASE_TICKS) -> dict:
         for _ in range(n):
             k += 1
             t += period
-            ls.pump.advance(t)
             f = frames[k % len(frames)]
-            t0 = time.perf_counter()
-            d = ls.loop.tick(t, f, ls.conn.odometry)
-            apply_decision(ls.conn, d, t, 0.5)
-            cmd = ls.conn.tick(t)
-            t1 = time.perf_counter()
-            ls.emu.feed(cmd, t)
-            out[phase].append((t1 - t0) * 1e3)
+            d, ms = timed_tick(ls, t, f)
+            out[phase].append(ms)
             if phase == "B":
                 rec = TickRecord(t, t - ls._t0, k, f, ls.conn.odometry, d, (d.v_mps, d.omega_radps))
                 t2 = time.perf_counter()

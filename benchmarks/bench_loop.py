@@ -31,7 +31,6 @@ def latency_ms(n: int = 200, mode: str | None = None) -> tuple[float, float]:
     from dataclasses import replace
 
     from hil.lockstep import Lockstep
-    from cpsnav.loop import apply_decision
 
     cfg = load_config()
     if mode is not None:
@@ -43,16 +42,24 @@ def latency_ms(n: int = 200, mode: str | None = None) -> tuple[float, float]:
     t = ls.t
     for i in range(n):
         t += ls.config.loop.period_s
-        ls.pump.advance(t)
-        f = frames[i % len(frames)]
-        t0 = time.perf_counter()
-        d = ls.loop.tick(t, f, ls.conn.odometry)
-        apply_decision(ls.conn, d, t, 0.5)
-        out = ls.conn.tick(t)
-        lat.append((time.perf_counter() - t0) * 1e3)
-        ls.emu.feed(out, t)
+        lat.append(timed_tick(ls, t, frames[i % len(frames)])[1])
     ls.safe_stop()
     return statistics.median(lat), sorted(lat)[int(0.99 * len(lat)) - 1]
+
+
+def timed_tick(ls, t: float, frame) -> tuple:
+    """One tick of a connected :class:`hil.lockstep.Lockstep` at ``t``: returns (decision, ms from
+    the frame in to the VEL/RVEL bytes out); the bytes then go to the emulator."""
+    from cpsnav.loop import apply_decision
+
+    ls.pump.advance(t)
+    t0 = time.perf_counter()
+    d = ls.loop.tick(t, frame, ls.conn.odometry)
+    apply_decision(ls.conn, d, t, 0.5)
+    out = ls.conn.tick(t)
+    ms = (time.perf_counter() - t0) * 1e3
+    ls.emu.feed(out, t)
+    return d, ms
 
 
 def tick_components_ms(n: int = 150, width: int = 640, height: int = 480, clock=time.perf_counter,
