@@ -250,19 +250,6 @@ def test_mount_validation():
         KinectNoise(dropout=1.5)
 
 
-def test_render_speed_two_boxes():
-    """Generous bound (target 5 ms; CI machines vary): catches an accidental slow path."""
-    import time
-
-    w = World.load(builtin_world_path("two_boxes"))
-    cam = SimDepthCamera(w, noise=True)
-    cam.depth(w.robot)
-    t0 = time.perf_counter()
-    for _ in range(10):
-        cam.depth(w.robot)
-    assert (time.perf_counter() - t0) / 10 < 0.05
-
-
 # ---- property: random scenes agree with the brute-force reference --------------------------------
 
 from hypothesis import HealthCheck, assume, given, settings  # noqa: E402

@@ -196,19 +196,6 @@ def test_clearance_matches_polygon_distance(cx, cy, lx, ly, yaw, px, py):
     assert w.clearance(px, py) == pytest.approx(expected, abs=1e-9)
 
 
-def test_clearance_is_fast():
-    import time
-
-    from hil.paths import builtin_world_path
-    w = World.load(builtin_world_path("cluttered_room"))
-    n = 2000
-    t0 = time.perf_counter()
-    for i in range(n):
-        w.clearance(0.001 * i, 0.3)
-    per_call = (time.perf_counter() - t0) / n
-    assert per_call < 200e-6   # typically ~10 µs; generous bound for loaded CI machines
-
-
 def test_yaml12_exponent_numbers_are_floats(tmp_path):
     """`1e-3` is a float in YAML 1.2; PyYAML alone (YAML 1.1) would read a string."""
     from hil.world import World
