@@ -93,21 +93,21 @@ def test_full_queue_drops_and_counts_and_never_blocks_the_tick(tmp_path):
 
     sink = FoxgloveSink(mcap=tmp_path / "d.mcap", queue_size=2)
     gate = threading.Event()
+    timed_out = []
     orig = sink._publish_tick
 
     def held(s):
-        gate.wait(10.0)
+        if not gate.wait(30.0):   # released only after all 20 ticks returned, unless a put blocked
+            timed_out.append(s.k)
         orig(s)
 
     sink._publish_tick = held
     sink.on_start(RunInfo(0.0, CpsnavConfig(), 0, None, (0.0, 0.0, 0.0)))
-    t0 = time.perf_counter()
     for k in range(1, 21):
         sink.on_tick(TickRecord(k * 0.1, k * 0.1, k, None, None, None, (0.0, 0.0)))
-    took = time.perf_counter() - t0
     gate.set()
     sink.close()
-    assert took < 5.0  # a blocked put would have waited the 10 s gate
+    assert not timed_out  # no on_tick waited for the held worker
     assert sink.dropped >= 17 and sink.published + sink.dropped == 20 and sink.error is None
 
 
