@@ -344,7 +344,7 @@ class CpsnavConfig:
     spells out exactly these values (a test keeps the two equal), so ``CpsnavConfig()``,
     ``load_config()`` and the CLI drive the robot with the same gains."""
 
-    robot_model: str = "p3dx-sh"
+    robot_model: str = spec("p3dx-sh", internal=True)   # the file's robot.model
     loop: LoopParams = field(default_factory=LoopParams)
     guidance: GuidanceParams = ROBOT_GUIDANCE
     control: ControlParams = ROBOT_CONTROL
@@ -353,7 +353,7 @@ class CpsnavConfig:
     safety: SafetyParams = field(default_factory=SafetyParams)
     nav: NavParams = field(default_factory=NavParams)
     sim: SimParams = field(default_factory=SimParams)
-    source: str | None = None
+    source: str | None = spec(None, internal=True)
 
     @classmethod
     def from_mapping(cls, data: Any, source: str | None = None) -> "CpsnavConfig":
@@ -365,10 +365,12 @@ class CpsnavConfig:
             data = {**data, "guidance": _merged(ROBOT_GUIDANCE.to_dict(), data["guidance"])}
         if isinstance(data, Mapping) and isinstance(data.get("control"), Mapping):
             data = {**data, "control": _merged(ROBOT_CONTROL.to_dict(), data["control"])}
-        f = build(_ConfigFile, data)
-        return cls(robot_model=f.robot.model.strip().lower(), loop=f.loop, guidance=f.guidance, control=f.control,
-                   channels=f.channels, camera=f.camera, safety=f.safety, nav=f.nav, sim=f.sim,
-                   source=source)
+        robot = None
+        if isinstance(data, Mapping) and "robot" in data:
+            robot = build(RobotSection, data["robot"], "robot.")
+            data = {k: v for k, v in data.items() if k != "robot"}
+        cfg = build(cls, data)
+        return replace(cfg, robot_model=robot.model.strip().lower() if robot else cfg.robot_model, source=source)
 
     def replace(self, **changes) -> "CpsnavConfig":
         return replace(self, **changes)
@@ -417,21 +419,6 @@ def _merged(base: dict, over: Mapping) -> dict:
     for k, v in over.items():
         out[k] = _merged(base[k], v) if isinstance(base.get(k), dict) and isinstance(v, Mapping) else v
     return out
-
-
-@dataclass(frozen=True)
-class _ConfigFile:
-    """The file's layout (top-level sections), validated by :func:`cpsnav.schema.build`."""
-
-    robot: RobotSection = field(default_factory=RobotSection)
-    loop: LoopParams = field(default_factory=LoopParams)
-    guidance: GuidanceParams = ROBOT_GUIDANCE
-    control: ControlParams = ROBOT_CONTROL
-    channels: ChannelsParams = field(default_factory=ChannelsParams)
-    camera: CameraParams = field(default_factory=CameraParams)
-    safety: SafetyParams = field(default_factory=SafetyParams)
-    nav: NavParams = field(default_factory=NavParams)
-    sim: SimParams = field(default_factory=SimParams)
 
 
 def default_config_path() -> Path:

@@ -35,7 +35,7 @@ import math
 import signal
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import KW_ONLY, dataclass, field
 from typing import Any, Callable, Iterable, Iterator, Protocol
 
 import numpy as np
@@ -226,20 +226,19 @@ class Referee:
 
 
 # ------------------------------------------------------------------------------- drivers
+@dataclass(eq=False)
 class ConnectionDriver:
     """A sans-I/O driver connection plus a byte pump (``advance(t)``, ``flush_driver(t)``) that
     moves the robot side on the run's clock. ``on_events(events)`` may raise to end the run
     (a lost link). Used by the lockstep simulator."""
 
-    def __init__(self, conn: Any, pump: Any, lease_s: float, on_events: Callable | None = None,
-                 stopped: Callable[[], bool] | None = None, step_s: float = 0.01):
-        self.conn = conn
-        self.pump = pump
-        self.lease_s = lease_s
-        self.on_events = on_events
-        self.stopped = stopped
-        self.step_s = step_s
-        self.t = 0.0
+    conn: Any
+    pump: Any
+    lease_s: float
+    on_events: Callable | None = None
+    stopped: Callable[[], bool] | None = None
+    step_s: float = 0.01
+    t: float = 0.0
 
     @property
     def odometry(self):
@@ -425,6 +424,7 @@ class WallClock:
 
 
 # ------------------------------------------------------------------------------- the runner
+@dataclass(eq=False)
 class Runner:
     """One run: ``clock`` ticks, each tick ``driver.advance(t)``, the true pose (``truth()``,
     simulation), ``frames(t, k, truth)``, the loop tick, ``driver.apply``, the referee (on the
@@ -432,26 +432,28 @@ class Runner:
     end condition (referee, stop request, clock end) ends the run; the robot is stopped on every
     exit path. ``hang_at_s``: from then on the loop does not tick (the lockstep deadman test)."""
 
-    def __init__(self, stack: Any, driver: Any, frames: Callable, clock: Iterable[float], *,
-                 t0: float = 0.0, referee: Referee | None = None, sinks: Iterable[Any] = (),
-                 truth: Callable[[], TruePose | None] | None = None, judge_odometry: bool = False,
-                 stop: threading.Event | None = None, hang_at_s: float | None = None):
-        self.stack = stack
-        self.driver = driver
-        self.frames = frames
-        self.clock = clock
-        self.t0 = t0
-        self.referee = referee
-        self.sinks = list(sinks)
-        self.truth = truth
-        self.judge_odometry = judge_odometry
-        self.stop = stop or threading.Event()
-        self.hang_at_s = hang_at_s
-        self.ticks = 0
-        self.last_decision = None
+    stack: Any
+    driver: Any
+    frames: Callable
+    clock: Iterable[float]
+    _: KW_ONLY
+    t0: float = 0.0
+    referee: Referee | None = None
+    sinks: list = field(default_factory=list)
+    truth: Callable[[], TruePose | None] | None = None
+    judge_odometry: bool = False
+    stop: threading.Event = field(default_factory=threading.Event)
+    hang_at_s: float | None = None
+    ticks: int = field(default=0, init=False)
+    last_decision: Any = field(default=None, init=False)
+
+    def __post_init__(self) -> None:
+        self.sinks = list(self.sinks)
+        if self.stop is None:
+            self.stop = threading.Event()
         for s in self.sinks:  # optional hook: a sink that reads the stack's newest guidance output
             if hasattr(s, "bind_stack"):
-                s.bind_stack(stack)
+                s.bind_stack(self.stack)
 
     def start(self, info: RunInfo) -> None:
         for s in self.sinks:
@@ -761,6 +763,7 @@ class StatusSink:
             self.show(status_line(self.rate, d, r.odometry, self._seen, self.goal_distance(r.odometry)))
 
 
+@dataclass(eq=False)
 class RealtimeLoop:
     """The real-time configuration of the runner: a threaded robot (``p2os.Robot``-like), a depth
     source read on its own thread, the loop ticked on ``clock`` at ``loop.rate_hz``.
@@ -772,27 +775,30 @@ class RealtimeLoop:
     (recorded through :class:`RecordingSink`; ``info`` is the :class:`RunInfo` it gets).
     ``sinks``: more tick observers. :meth:`run` stops the robot on every exit path."""
 
-    def __init__(self, config: Any, robot: Any, source: Any, loop: Any, recorder: Any = None,
-                 status: Any = None, clock=time.monotonic, *, goal: tuple[float, float] | None = None,
-                 goal_radius_m: float = GOAL_RADIUS_M, sinks: Iterable[Any] = (), info: RunInfo | None = None):
-        self.config = config
-        self.robot = robot
-        self.source = source
-        self.loop = loop
-        self.recorder = recorder
-        self.status = status
-        self.clock = clock
-        self.sinks = list(sinks)
-        self.info = info
-        self.stop_requested = threading.Event()
-        self.ticks = 0
-        self.last_decision = None
-        if not (math.isfinite(goal_radius_m) and goal_radius_m > 0):
-            raise ValueError(f"goal radius must be a positive number, got {goal_radius_m!r}")
-        self.goal = None if goal is None else (float(goal[0]), float(goal[1]))
-        self.goal_radius_m = float(goal_radius_m)
+    config: Any
+    robot: Any
+    source: Any
+    loop: Any
+    recorder: Any = None
+    status: Any = None
+    clock: Callable[[], float] = time.monotonic
+    _: KW_ONLY
+    goal: tuple[float, float] | None = None
+    goal_radius_m: float = GOAL_RADIUS_M
+    sinks: list = field(default_factory=list)
+    info: RunInfo | None = None
+    stop_requested: threading.Event = field(default_factory=threading.Event, init=False)
+    ticks: int = field(default=0, init=False)
+    last_decision: Any = field(default=None, init=False)
+
+    def __post_init__(self) -> None:
+        self.sinks = list(self.sinks)
+        if not (math.isfinite(self.goal_radius_m) and self.goal_radius_m > 0):
+            raise ValueError(f"goal radius must be a positive number, got {self.goal_radius_m!r}")
+        self.goal_radius_m = float(self.goal_radius_m)
         if self.goal is not None:
-            loop.set_goal(self.goal)
+            self.goal = (float(self.goal[0]), float(self.goal[1]))
+            self.loop.set_goal(self.goal)
 
     def goal_distance(self, od: Any) -> float | None:
         if self.goal is None or od is None:

@@ -41,12 +41,12 @@ MAX_INT_DIGITS = 30     # digits of a YAML integer
 
 def spec(default: Any = dataclasses.MISSING, *, lo: float | None = None, hi: float | None = None,
          open_lo: bool = False, allow_inf: bool = False, choices: tuple | None = None, length: int | None = None,
-         nonempty: bool = False, default_factory: Any = dataclasses.MISSING):
+         nonempty: bool = False, default_factory: Any = dataclasses.MISSING, internal: bool = False):
     """A dataclass field with validation rules: ``lo``/``hi`` bounds (``open_lo``: > instead of >=),
     ``allow_inf`` (+inf accepted: "no limit"), ``choices`` for strings, ``length`` for tuples,
-    ``nonempty`` for strings."""
+    ``nonempty`` for strings; ``internal``: not a key of the file (set by the code)."""
     meta = {"lo": lo, "hi": hi, "open_lo": open_lo, "allow_inf": allow_inf, "choices": choices,
-            "length": length, "nonempty": nonempty}
+            "length": length, "nonempty": nonempty, "internal": internal}
     if default_factory is not dataclasses.MISSING:
         return dataclasses.field(default_factory=default_factory, metadata=meta)
     return dataclasses.field(default=default, metadata=meta)
@@ -229,7 +229,8 @@ def build(cls: type, data: Any, prefix: str = ""):
     where = prefix.rstrip(".")
     if not isinstance(data, Mapping):
         raise fail(where, f"must be a mapping, got {describe(data)}")
-    fields = {f.name: f for f in dataclasses.fields(cls) if f.init and not f.name.startswith("_")}
+    fields = {f.name: f for f in dataclasses.fields(cls)
+              if f.init and not f.name.startswith("_") and not f.metadata.get("internal")}
     hints = _hints(cls)
     kw = {}
     for k, v in data.items():

@@ -28,6 +28,8 @@ from cpsnav.schema import build, describe, load_yaml_file, spec
 
 __all__ = ["Pose2D", "Box", "Wall", "Cylinder", "Goal", "Bounds", "World", "P3DX_RADIUS_M"]
 
+_POS = {"lo": 0.0, "open_lo": True}   # validator rule: > 0
+
 #: Radius of the disc that covers a Pioneer 3-DX body (455 x 381 mm footprint, 425 mm with wheels).
 P3DX_RADIUS_M = 0.26
 
@@ -47,10 +49,10 @@ class Box:
 
     x_m: float
     y_m: float
-    length_m: float
-    width_m: float
+    length_m: float = spec(**_POS)
+    width_m: float = spec(**_POS)
     yaw_rad: float = 0.0
-    height_m: float = 1.0
+    height_m: float = spec(1.0, **_POS)
 
     def corners(self) -> list[tuple[float, float]]:
         """The four footprint corners, counter-clockwise."""
@@ -70,8 +72,12 @@ class Wall:
     y1_m: float
     x2_m: float
     y2_m: float
-    thickness_m: float = 0.1
-    height_m: float = 1.0
+    thickness_m: float = spec(0.1, **_POS)
+    height_m: float = spec(1.0, **_POS)
+
+    def _validate(self, prefix: str) -> None:
+        if self.x1_m == self.x2_m and self.y1_m == self.y2_m:
+            raise ConfigError(f"{prefix.rstrip('.')}: zero-length wall (both endpoints equal); use a box")
 
     def as_box(self) -> Box:
         dx, dy = self.x2_m - self.x1_m, self.y2_m - self.y1_m
@@ -91,8 +97,8 @@ class Cylinder:
 
     x_m: float
     y_m: float
-    radius_m: float
-    height_m: float = 1.0
+    radius_m: float = spec(**_POS)
+    height_m: float = spec(1.0, **_POS)
 
 
 @dataclass(frozen=True)
@@ -101,7 +107,7 @@ class Goal:
 
     x_m: float
     y_m: float
-    radius_m: float = 0.3
+    radius_m: float = spec(0.3, **_POS)
 
 
 @dataclass(frozen=True)
@@ -244,8 +250,6 @@ class _Geometry:
 #: Longest ``time_limit_s`` a world may set, as for ``--seconds`` of ``cpsnav sim`` (config ``sim.seconds``).
 MAX_TIME_LIMIT_S = 3600.0
 
-_POS = {"lo": 0.0, "open_lo": True}
-
 
 def _either(prefix: str, rad: float | None, deg: float | None, base: str, default: float = 0.0) -> float:
     if rad is not None and deg is not None:
@@ -255,30 +259,30 @@ def _either(prefix: str, rad: float | None, deg: float | None, base: str, defaul
     return default if rad is None else rad
 
 
-@dataclass(frozen=True)
-class _RobotSpec:
-    x_m: float
-    y_m: float
-    theta_rad: float | None = None
-    theta_deg: float | None = None
+class _AngleEither:
+    """A spec whose angle ``<_angle>_rad`` may also be given as ``<_angle>_deg`` (not both)."""
+
+    _angle = ""
 
     def _validate(self, prefix: str) -> None:
-        _either(prefix, self.theta_rad, self.theta_deg, "theta")
+        a = self._angle
+        _either(prefix, getattr(self, f"{a}_rad"), getattr(self, f"{a}_deg"), a)
+
+
+def _angle_spec(base: type, angle: str, doc: str) -> type:
+    """``base`` as a file spec whose angle ``<angle>_rad`` may also be given as ``<angle>_deg``."""
+    ns = {"__annotations__": {f"{angle}_rad": "float | None", f"{angle}_deg": "float | None"},
+          f"{angle}_rad": None, f"{angle}_deg": None, "_angle": angle, "__doc__": doc, "__module__": __name__}
+    return dataclass(frozen=True)(type(f"_{base.__name__}Spec", (_AngleEither, base), ns))
+
+
+_RobotSpec = _angle_spec(Pose2D, "theta", "``robot:``: a pose with the heading in radians or degrees.")
 
 
 @dataclass(frozen=True)
-class _GoalSpec:
-    x_m: float
-    y_m: float
-    radius_m: float = spec(0.3, **_POS)
+class _BoundsSpec(Bounds):
+    """``bounds:``: the rectangle, optionally walled."""
 
-
-@dataclass(frozen=True)
-class _BoundsSpec:
-    x_min_m: float
-    x_max_m: float
-    y_min_m: float
-    y_max_m: float
     walled: bool = False
     wall_thickness_m: float | None = spec(None, **_POS)
     wall_height_m: float | None = spec(None, **_POS)
@@ -292,47 +296,14 @@ class _BoundsSpec:
             raise ConfigError(f"{prefix.rstrip('.')}: wall_thickness_m/wall_height_m need walled: true")
 
 
-@dataclass(frozen=True)
-class _BoxSpec:
-    x_m: float
-    y_m: float
-    length_m: float = spec(**_POS)
-    width_m: float = spec(**_POS)
-    yaw_rad: float | None = None
-    yaw_deg: float | None = None
-    height_m: float = spec(1.0, **_POS)
-
-    def _validate(self, prefix: str) -> None:
-        _either(prefix, self.yaw_rad, self.yaw_deg, "yaw")
-
-
-@dataclass(frozen=True)
-class _WallSpec:
-    x1_m: float
-    y1_m: float
-    x2_m: float
-    y2_m: float
-    thickness_m: float = spec(0.1, **_POS)
-    height_m: float = spec(1.0, **_POS)
-
-    def _validate(self, prefix: str) -> None:
-        if self.x1_m == self.x2_m and self.y1_m == self.y2_m:
-            raise ConfigError(f"{prefix.rstrip('.')}: zero-length wall (both endpoints equal); use a box")
-
-
-@dataclass(frozen=True)
-class _CylinderSpec:
-    x_m: float
-    y_m: float
-    radius_m: float = spec(**_POS)
-    height_m: float = spec(1.0, **_POS)
+_BoxSpec = _angle_spec(Box, "yaw", "``box:``: the yaw in radians or degrees.")
 
 
 @dataclass(frozen=True)
 class _ObstacleSpec:
     box: _BoxSpec | None = None
-    wall: _WallSpec | None = None
-    cylinder: _CylinderSpec | None = None
+    wall: Wall | None = None
+    cylinder: Cylinder | None = None
 
 
 @dataclass(frozen=True)
@@ -346,7 +317,7 @@ class _WorldSpec:
     description: str = ""
     floor: bool | _FloorSpec = True
     robot: _RobotSpec | None = None
-    goal: _GoalSpec | None = None
+    goal: Goal | None = None
     bounds: _BoundsSpec | None = None
     time_limit_s: float | None = spec(None, lo=0.0, open_lo=True, hi=MAX_TIME_LIMIT_S)
     obstacles: tuple[_ObstacleSpec, ...] | None = None
@@ -384,7 +355,7 @@ def _parse_world(d: Any, name: str, label: str) -> World:
     robot = None
     if s.robot is not None:
         robot = Pose2D(s.robot.x_m, s.robot.y_m, _either("robot.", s.robot.theta_rad, s.robot.theta_deg, "theta"))
-    goal = None if s.goal is None else Goal(s.goal.x_m, s.goal.y_m, s.goal.radius_m)
+    goal = s.goal
     boxes: list[Box] = []
     walls: list[Wall] = []
     cylinders: list[Cylinder] = []
@@ -406,11 +377,9 @@ def _parse_world(d: Any, name: str, label: str) -> World:
             boxes.append(Box(bx.x_m, bx.y_m, bx.length_m, bx.width_m, _either("", bx.yaw_rad, bx.yaw_deg, "yaw"),
                              bx.height_m))
         elif o.wall is not None:
-            w = o.wall
-            walls.append(Wall(w.x1_m, w.y1_m, w.x2_m, w.y2_m, w.thickness_m, w.height_m))
+            walls.append(o.wall)
         elif o.cylinder is not None:
-            c = o.cylinder
-            cylinders.append(Cylinder(c.x_m, c.y_m, c.radius_m, c.height_m))
+            cylinders.append(o.cylinder)
     return World(name=(s.name or "").strip() or name, description=s.description.strip(), floor=floor,
                  boxes=tuple(boxes), walls=tuple(walls), cylinders=tuple(cylinders), robot=robot, goal=goal,
                  bounds=bounds, time_limit_s=s.time_limit_s, source=label)
