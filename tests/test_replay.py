@@ -76,7 +76,22 @@ def test_replay_of_a_cpsnav_run_recording_is_exact(tmp_path, capsys, monkeypatch
     assert r["identical"] and r["max_dv_mps"] == 0.0 and r["max_domega_radps"] == 0.0
     assert any(t.get("reason") == "track" and abs(t["omega"]) > 0.05 for t in ticks)  # it really steered
 
-    # the recorded ground model is what makes it exact: without it, replay differs
+
+
+def test_paper_mode_replay_needs_the_recorded_ground_model(tmp_path, capsys, monkeypatch):
+    """The paper's guidance segments by ground-plane subtraction, so its commands depend on the
+    ground model: the recorded one makes replay exact, without it replay differs. (Robust mode's
+    navigator maps obstacles by height above the floor plane from the camera geometry, so its
+    commands need not change without the ground model.)"""
+    cfg = tmp_path / "paper.yaml"
+    cfg.write_text("guidance: {mode: paper}\n")
+    bag = tmp_path / "run.bag"
+    assert main(["run", "--port", "emu://", "--depth", "sim:builtin:two_boxes?realtime=1", "--config", str(cfg),
+                 "--seconds", "1.5", "--record", str(bag), "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["replay", str(bag), "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["ground"] == "recorded" and r["identical"] and r["guidance_mode"] == "paper"
     import cpsnav.record
 
     monkeypatch.setattr(cpsnav.record, "read_ground", lambda path: None)
