@@ -164,7 +164,9 @@ def test_run_cli_goal_reached_exits_0_and_says_so(capsys, tmp_path):
     from cpsnav.record import read_recording
 
     ticks = [d.values for d in read_recording(bag).diagnostics if d.values.get("kind") == "tick"]
-    assert any(t.get("goal_bias") for t in ticks)  # the robust goal bias steered towards it
+    # robust mode with a goal: the navigator (map + planner) was in charge of the steering
+    assert ticks and all(t.get("nav_state") for t in ticks if t.get("frame_seq") is not None and "v_d" in t)
+    assert any(t.get("nav_state") for t in ticks)
 
 
 def test_goal_not_reached_in_time_ends_on_time(capsys):
