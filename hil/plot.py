@@ -68,14 +68,7 @@ def _path(ax: Any, result: Any, patches: Any, color: str = "tab:blue", discs: bo
 
 
 def _limits(ax: Any, world: Any, result: Any | None = None) -> None:
-    xs, ys = [], []
-    for b in world.solid_boxes():
-        for x, y in b.corners():
-            xs.append(x)
-            ys.append(y)
-    for c in world.cylinders:
-        xs += [c.x_m - c.radius_m, c.x_m + c.radius_m]
-        ys += [c.y_m - c.radius_m, c.y_m + c.radius_m]
+    xs, ys = world.obstacle_extent_points()
     if world.goal is not None:
         xs.append(world.goal.x_m)
         ys.append(world.goal.y_m)

@@ -164,17 +164,12 @@ def _grid(world: Any, radius_m: float, cell_m: float, goal: tuple | None, margin
     if b is not None:
         xa, xb, ya, yb = b.x_min_m, b.x_max_m, b.y_min_m, b.y_max_m
     else:
-        xs, ys = [gx], [gy]
+        xs, ys = world.obstacle_extent_points()
+        xs.append(gx)
+        ys.append(gy)
         if world.robot is not None:
             xs.append(world.robot.x_m)
             ys.append(world.robot.y_m)
-        for bx in world.solid_boxes():
-            for cx, cy in bx.corners():
-                xs.append(cx)
-                ys.append(cy)
-        for c in world.cylinders:
-            xs += [c.x_m - c.radius_m, c.x_m + c.radius_m]
-            ys += [c.y_m - c.radius_m, c.y_m + c.radius_m]
         xa, xb, ya, yb = min(xs) - margin_m, max(xs) + margin_m, min(ys) - margin_m, max(ys) + margin_m
     nx = int(math.floor((xb - xa) / cell_m + 1e-9)) + 1
     ny = int(math.floor((yb - ya) / cell_m + 1e-9)) + 1

@@ -173,6 +173,20 @@ class World:
         """Boxes plus walls converted to boxes: every rectangular obstacle."""
         return tuple(self.boxes) + tuple(w.as_box() for w in self.walls)
 
+    def obstacle_extent_points(self) -> tuple[list[float], list[float]]:
+        """x and y coordinates that span every obstacle: box and wall corners, cylinder extremes
+        (plot limits, the reachability grid of worlds without bounds)."""
+        xs: list[float] = []
+        ys: list[float] = []
+        for b in self.solid_boxes():
+            for x, y in b.corners():
+                xs.append(x)
+                ys.append(y)
+        for c in self.cylinders:
+            xs += [c.x_m - c.radius_m, c.x_m + c.radius_m]
+            ys += [c.y_m - c.radius_m, c.y_m + c.radius_m]
+        return xs, ys
+
     @property
     def n_obstacles(self) -> int:
         return len(self.boxes) + len(self.walls) + len(self.cylinders)
