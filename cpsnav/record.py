@@ -68,7 +68,7 @@ from cpsnav.sources import rosmsg
 __all__ = [
     "Recorder", "DEFAULT_TOPICS", "FORMATS", "format_for_path",
     "OdometrySample", "CommandSample", "DiagnosticsSample", "Recording",
-    "read_recording", "iter_recording", "read_ground",
+    "read_recording", "iter_recording", "read_ground", "diagnostics_json",
 ]
 
 FORMATS = ("ros1", "mcap", "sqlite3")
@@ -260,10 +260,7 @@ class Recorder:
     def write_diagnostics(self, stamp_s: float, values: dict, *, topic: str | None = None) -> None:
         """A flat diagnostics record as JSON in std_msgs/String; ``stamp_s`` is added to it."""
         ns = rosmsg.stamp_to_ns(stamp_s)
-        try:
-            text = json.dumps({"stamp_s": stamp_s, **values}, default=_json_default, sort_keys=True)
-        except (TypeError, ValueError) as exc:
-            raise RecordError(f"diagnostics not JSON-serialisable: {exc}") from None
+        text = diagnostics_json(stamp_s, values)
         self._write(topic or self.topics["diagnostics"], rosmsg.STRING, ns,
                     rosmsg.encode_string(self.ts, text))
 
@@ -352,6 +349,15 @@ def _McapFileWriter(path: Path):
     w = FileWriter(path, version=9, storage_plugin=StoragePlugin.MCAP)
     w.metapath = path.with_name(f".{path.name}.metadata.yaml")
     return w
+
+
+def diagnostics_json(stamp_s: float, values: dict) -> str:
+    """The JSON text of one diagnostics record (``stamp_s`` added), as every writer of
+    ``/cpsnav/diagnostics`` puts it in its std_msgs/String (the recorder, the ROS nodes)."""
+    try:
+        return json.dumps({"stamp_s": stamp_s, **values}, default=_json_default, sort_keys=True)
+    except (TypeError, ValueError) as exc:
+        raise RecordError(f"diagnostics not JSON-serialisable: {exc}") from None
 
 
 def _json_default(obj):

@@ -161,7 +161,15 @@ def _controller(rospy) -> int:
         dx, dy = g.x_m - sx, g.y_m - sy
         goal = (math.cos(sth) * dx + math.sin(sth) * dy, -math.sin(sth) * dx + math.cos(sth) * dy)
     kw = {"goal": goal, "goal_radius_m": g.radius_m} if goal is not None and cfg.sim.stop_at_goal else {}
-    rt = RealtimeLoop(cfg, robot, source, TracingLoop(loop, robot), None, None, clock=rospy.get_time, **kw)
+    from cpsnav.runtime import RunInfo
+    from cpsnav.ros.split import RosRecorder
+
+    s = world.robot
+    info = RunInfo(0.0, cfg, seed, world.name, (s.x_m, s.y_m, s.theta_rad) if s is not None else (0.0, 0.0, 0.0),
+                   extra={"ros": "split controller", "odometry_frame": "odom (origin at the start pose)"})
+    # the loop's records, as `cpsnav run --record` writes them, on /cpsnav/diagnostics & co.
+    rt = RealtimeLoop(cfg, robot, source, TracingLoop(loop, robot), RosRecorder(rospy), None, clock=rospy.get_time,
+                      info=info, **kw)
     if goal is not None and not kw:
         loop.set_goal(goal)
     rospy.on_shutdown(rt.stop_requested.set)

@@ -14,7 +14,13 @@ Topics (all real TCPROS):
   ``/cpsnav/cmd_trace`` (TwistStamped: the command with the stamp and seq of the depth frame
   that produced it, for the end-to-end latency);
 - robot: ``/RosAria/cmd_wire`` (TwistStamped: every command as written to the robot's port,
-  stamped at the write).
+  stamped at the write);
+- controller: the loop's own records, exactly as ``cpsnav run --record`` writes them
+  (:class:`cpsnav.runtime.RecordingSink` through :class:`RosRecorder`): ``/cpsnav/diagnostics``
+  (std_msgs/String, one JSON tick record per tick), ``/cpsnav/config`` and ``/cpsnav/run``
+  (latched String: the config and run records) and ``/cpsnav/ground`` (latched Image 32FC1: the
+  ground model). With the sensor's ``/camera/depth/image`` + ``camera_info`` these make a
+  ``rosbag record`` of the split replayable by ``cpsnav replay`` (:data:`REPLAY_TOPICS`).
 
 The controller runs the very :class:`cpsnav.loop.Loop` of ``cpsnav run`` / ``sim --realtime``,
 with its guidance replaced by the packets that arrived from the sensor node; so the loop's
@@ -38,13 +44,19 @@ import numpy as np
 from cpsnav.depth import DepthFrame, Intrinsics
 
 __all__ = ["GUIDANCE_TOPIC", "DEPTH_TOPIC", "SensorNode", "RemoteGuidance", "GuidedFrame", "RosRobot",
-           "GuidedFrameSource", "TracingLoop"]
+           "GuidedFrameSource", "TracingLoop", "RosRecorder", "REPLAY_TOPICS"]
 
 GUIDANCE_TOPIC = "/cpsnav/guidance"
 DEPTH_TOPIC = "/camera/depth/image"
 INFO_TOPIC = "/camera/depth/camera_info"
 DESIRED_TOPIC = "/cpsnav/cmd_desired"
 TRACE_TOPIC = "/cpsnav/cmd_trace"
+DIAG_TOPIC = "/cpsnav/diagnostics"
+CONFIG_TOPIC = "/cpsnav/config"
+RUN_TOPIC = "/cpsnav/run"
+GROUND_TOPIC = "/cpsnav/ground"
+#: what ``rosbag record`` needs for ``cpsnav replay`` of a split run (docs/ros.md)
+REPLAY_TOPICS = (DEPTH_TOPIC, INFO_TOPIC, DIAG_TOPIC, CONFIG_TOPIC, RUN_TOPIC, GROUND_TOPIC)
 
 
 # ------------------------------------------------------------------------------- sensor node
@@ -334,3 +346,64 @@ class RosRobot:
 
     def close(self) -> None:
         self.sub.unregister()
+
+
+# ------------------------------------------------------------------------------- tick records
+class RosRecorder:
+    """The part of :class:`cpsnav.record.Recorder` that :class:`cpsnav.runtime.RecordingSink`
+    writes to, as ROS topics, so the controller's records are those of ``cpsnav run --record``
+    and a ``rosbag record`` of :data:`REPLAY_TOPICS` replays with ``cpsnav replay``:
+
+    - tick records (``kind: tick``) -> ``/cpsnav/diagnostics``, in the JSON form of
+      :meth:`Recorder.write_diagnostics` (the bag time of a rosbag is the receive time; the
+      exact tick time is the record's ``t_exact``);
+    - the config and run records -> ``/cpsnav/config`` / ``/cpsnav/run``, and the ground model
+      -> ``/cpsnav/ground``: latched, so a recorder started late still gets them;
+    - depth frames: not republished. The sensor already published each one on
+      ``/camera/depth/image`` with the very stamp the tick record names (``frame_stamp_ns``),
+      which is how the replay finds it in a rosbag that holds every sensor frame;
+    - odometry and commands: not republished either (the tick record carries the odometry sample
+      and the command; ``/RosAria/pose`` and ``/RosAria/cmd_vel`` are on the wire anyway). A
+      plain Twist has no stamp, so ``/cmd_vel`` by tick time (replay's ``commands_in_bag``) has
+      no ROS counterpart."""
+
+    def __init__(self, rospy) -> None:
+        from sensor_msgs.msg import Image
+        from std_msgs.msg import String
+
+        self.rospy = rospy
+        self._String = String
+        # a tick record is ~2 kB at the loop rate: a deep queue so a slow recorder loses none
+        self.pub_diag = rospy.Publisher(DIAG_TOPIC, String, queue_size=1000)
+        self.pub_cfg = rospy.Publisher(CONFIG_TOPIC, String, queue_size=1, latch=True)
+        self.pub_run = rospy.Publisher(RUN_TOPIC, String, queue_size=1, latch=True)
+        self.pub_ground = rospy.Publisher(GROUND_TOPIC, Image, queue_size=1, latch=True)
+        self.counts = {"tick": 0, "config": 0, "run": 0, "ground": 0}
+
+    def write_diagnostics(self, stamp_s: float, values: dict, *, topic: str | None = None) -> None:
+        from cpsnav.record import diagnostics_json
+
+        kind = values.get("kind")
+        pub = {"config": self.pub_cfg, "run": self.pub_run}.get(kind, self.pub_diag)
+        pub.publish(self._String(data=diagnostics_json(stamp_s, values)))
+        self.counts[kind if kind in self.counts else "tick"] += 1
+
+    def write_ground(self, stamp_s: float, depth_m: np.ndarray) -> None:
+        from sensor_msgs.msg import Image
+
+        d = np.ascontiguousarray(depth_m, dtype="<f4")
+        h, w = d.shape
+        img = Image(height=h, width=w, encoding="32FC1", is_bigendian=0, step=4 * w, data=d.tobytes())
+        img.header.stamp = self.rospy.Time.from_sec(stamp_s)
+        img.header.frame_id = "cpsnav_ground"
+        self.pub_ground.publish(img)
+        self.counts["ground"] += 1
+
+    def write_depth(self, frame, *, camera_info: bool = True) -> None:
+        pass    # published by the sensor node with this stamp (see the class docstring)
+
+    def write_odometry(self, *args, **kw) -> None:
+        pass    # in the tick record; /RosAria/pose on the wire
+
+    def write_command(self, *args, **kw) -> None:
+        pass    # in the tick record; /RosAria/cmd_vel on the wire
