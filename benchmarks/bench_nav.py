@@ -1,23 +1,33 @@
-"""Local map + planner cost per 640x480 depth frame (target <= 2 ms, i.e. <= 6 % of the 33 ms
-tick) on a recorded closed-loop run: the frames and odometry poses of a lockstep run through a
-cluttered room are fed again to a fresh guard (untimed: its memory is the map's occupied layer and
-existed before the map) and a fresh navigator, and the navigator's work per frame is timed —
-free-space carving, and, when due (every ``nav.replan_s``), rasterising the guard's memory,
-clearance, cost map and the cost-to-go sweeps, plus the heading choice. Printed: mean, 95th
-percentile and maximum per frame, the plan alone, each as a ratio to the 33 ms tick."""
+"""Local map + planner cost per 640x480 depth frame (issue 10 target: <= 2 ms per frame, i.e.
+<= 6 % of the 33 ms tick at 30 Hz) on a recorded closed-loop run: the frames and odometry poses
+of a lockstep run through a cluttered room with its goal are fed again to a fresh guard
+(untimed: its memory is the map's occupied layer and existed before the map) and a fresh
+navigator, and the navigator's work per frame is timed — free-space carving, and, when due
+(every ``nav.replan_s``), rasterising the guard's memory, clearance, cost map and the
+cost-to-go sweeps, plus the heading choice.
+
+The machine may be shared: times are this process's CPU time (``time.process_time``), with the
+load average. Printed per frame: mean, median, 95th percentile and maximum, each as a ratio to
+the 33 ms tick and to the 2 ms target, for all frames and for the frames that replanned; once
+with the compiled kernels (:mod:`cpsnav.nav._kernels`, warmed up first: the compile is not a
+frame's cost) and once with the numpy fallback (``CPSNAV_NUMBA=0``), in the same run, and the
+two runs' commands and cost-to-go fields are checked to be identical.
+"""
 
 from __future__ import annotations
 
-import statistics
+import hashlib
+import os
 import time
 from dataclasses import replace
 
 import numpy as np
 
 FRAME_BUDGET_S = 1 / 30
+TARGET_S = 2e-3
 
 
-def _record(seconds: float = 12.0, world: str = "cluttered_room"):
+def _record(seconds: float = 15.0, world: str = "cluttered_room"):
     from cpsnav.config import load_config
     from hil.lockstep import Lockstep
 
@@ -41,35 +51,71 @@ def _record(seconds: float = 12.0, world: str = "cluttered_room"):
     return cfg, frames, poses, goal
 
 
-def main() -> None:
+def replay(cfg, frames, poses, goal):
+    """Per-frame CPU seconds, replan flags and a digest of every command and cost-to-go field."""
     from cpsnav.nav import Navigator
     from cpsnav.safety import Guard
 
-    cfg, frames, poses, goal = _record()
     guard = Guard(cfg.safety, cfg.camera, cfg.loop.lease_s)
     nav = Navigator(cfg.nav, cfg.safety, cfg.camera, guard)
     nav.set_goal(goal)
-    per_frame, per_plan = [], []
+    per_frame, replanned = [], []
+    digest = hashlib.sha256()
     for frame, (t, pose) in zip(frames, poses):
         if pose is None:
             continue
         guard.observe(frame, pose, t)
         plans = nav.stats["plans"]
-        t0 = time.perf_counter()
+        c0 = time.process_time()
         nav.observe(frame, pose, t)
-        nav.command(pose, t)
-        dt = time.perf_counter() - t0
-        per_frame.append(dt)
-        if nav.stats["plans"] > plans:
-            per_plan.append(dt)
-    a = np.array(per_frame)
-    mean, p95, mx = float(a.mean()), float(np.percentile(a, 95)), float(a.max())
-    plan = statistics.median(per_plan) if per_plan else float("nan")
-    print(f"nav map+planner 640x480 ({a.size} frames, {len(per_plan)} plans, {nav.map.n}x{nav.map.n} cells): "
-          f"mean {mean * 1e3:.2f} ms/frame ({mean / FRAME_BUDGET_S:.3f} of the 33 ms tick; target <= 2 ms = 0.06), "
-          f"p95 {p95 * 1e3:.2f} ms ({p95 / FRAME_BUDGET_S:.3f}), max {mx * 1e3:.2f} ms ({mx / FRAME_BUDGET_S:.3f})")
-    print(f"nav frame with a replan: median {plan * 1e3:.2f} ms ({plan / FRAME_BUDGET_S:.3f} of the tick); "
-          f"frames without: median {statistics.median([d for d in per_frame if d not in per_plan]) * 1e3:.2f} ms")
+        nc = nav.command(pose, t)
+        per_frame.append(time.process_time() - c0)
+        replanned.append(nav.stats["plans"] > plans)
+        digest.update(repr((nc.v_mps, nc.omega_radps, nc.state, nc.heading_rad)).encode())
+        if replanned[-1] and nav.d is not None:
+            digest.update(nav.d.tobytes())
+    return np.array(per_frame), np.array(replanned), digest.hexdigest(), nav
+
+
+def _line(label: str, a: np.ndarray) -> str:
+    if a.size == 0:
+        return f"  {label}: none"
+    parts = []
+    for name, v in (("mean", a.mean()), ("median", np.median(a)), ("p95", np.percentile(a, 95)), ("max", a.max())):
+        parts.append(f"{name} {v * 1e3:.2f} ms ({v / FRAME_BUDGET_S:.3f} tick, {v / TARGET_S:.2f}x target)")
+    return f"  {label} ({a.size}): " + ", ".join(parts)
+
+
+def main() -> None:
+    from cpsnav.nav import _kernels
+
+    cfg, frames, poses, goal = _record()
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    results = {}
+    modes = [True, False] if _kernels.ENABLED else [False]
+    for enabled in modes:
+        _kernels.ENABLED = enabled
+        if enabled:
+            c0 = time.process_time()
+            _kernels.warm()
+            warm = time.process_time() - c0
+        per, rep, dig, nav = replay(cfg, frames, poses, goal)
+        results[enabled] = (per, rep, dig)
+        name = "numba kernels" if enabled else "numpy fallback (CPSNAV_NUMBA=0)"
+        extra = f"; compile/cache load before the run {warm:.2f} s CPU" if enabled else ""
+        print(f"nav map+planner 640x480, {name}: {per.size} frames, {int(rep.sum())} replans, "
+              f"{nav.map.n}x{nav.map.n} cells, CPU time (load {load:.1f}){extra}")
+        print(_line("every frame", per))
+        print(_line("frames with a replan", per[rep]))
+        print(_line("frames without", per[~rep]))
+    _kernels.ENABLED = modes[0]
+    if len(results) == 2:
+        (pk, _, dk), (pn, _, dn) = results[True], results[False]
+        print(f"nav kernels vs numpy fallback: {pn.mean() / pk.mean():.1f}x less CPU per frame (mean), "
+              f"{pn.max() / pk.max():.1f}x (max); commands and cost-to-go fields "
+              f"{'identical' if dk == dn else 'DIFFER'} ({dk[:12]})")
+        if dk != dn:
+            raise AssertionError("numba and numpy paths differ")
 
 
 if __name__ == "__main__":

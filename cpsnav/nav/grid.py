@@ -24,6 +24,7 @@ import cv2
 import numpy as np
 
 from cpsnav.config import CameraParams, NavParams, SafetyParams
+from cpsnav.nav import _kernels
 
 __all__ = ["LocalMap"]
 
@@ -47,6 +48,7 @@ class LocalMap:
         self._ray_key = None
         self._clear: np.ndarray | None = None
         self.shifts = 0                       # window moves so far (a plan older than one is stale)
+        _kernels.warm()                       # compile before the loop runs, not in its first frame
 
     # ------------------------------------------------------------------ geometry
     def _place(self, x: float, y: float) -> None:
@@ -120,6 +122,28 @@ class LocalMap:
         return (self.free > 0) & ~self.occ
 
     # ------------------------------------------------------------------ free space
+    def _column_ranges(self, depth: np.ndarray, s: int):
+        """Per subsampled column: the row and range of the nearest obstacle pixel (inf if none)
+        and of the farthest floor pixel (−1 if none); the numpy path of
+        ``_kernels.column_ranges``."""
+        cam, sp = self.camera, self.safety
+        d = depth[::s, ::s].astype(np.float64)
+        with np.errstate(invalid="ignore"):
+            valid = d > 0                                      # NaN compares false
+            height = cam.height_m - d * self._a
+            bar = sp.min_height_m + sp.height_noise_per_m2 * d * d
+            obst = valid & (height >= bar) & (height <= sp.max_height_m)
+            floor = valid & (height < bar)
+            r = d * self._hr
+        r_obs = np.where(obst, r, np.inf)
+        k_obs = np.argmin(r_obs, axis=0)
+        r_flo = np.where(floor, r, -1.0)
+        k_flo = np.argmax(r_flo, axis=0)
+        cols = np.arange(d.shape[1])
+        ro = r_obs[k_obs, cols]
+        rf = r_flo[k_flo, cols]
+        return k_obs, ro, k_flo, rf
+
     def _free_polygon(self, frame, pose) -> np.ndarray | None:
         cam, sp = self.camera, self.safety
         depth = np.asarray(frame.depth_m, dtype=np.float32)
@@ -137,21 +161,16 @@ class LocalMap:
             self._nx = -xc[None, :]                           # left per metre of depth
             self._hr = np.hypot(self._b, self._nx)            # horizontal range per metre of depth
             self._ray_key = key
-        d = depth[::s, ::s].astype(np.float64)
-        with np.errstate(invalid="ignore"):
-            valid = d > 0                                      # NaN compares false
-            height = cam.height_m - d * self._a
-            bar = sp.min_height_m + sp.height_noise_per_m2 * d * d
-            obst = valid & (height >= bar) & (height <= sp.max_height_m)
-            floor = valid & (height < bar)
-            r = d * self._hr
-        r_obs = np.where(obst, r, np.inf)
-        k_obs = np.argmin(r_obs, axis=0)
-        r_flo = np.where(floor, r, -1.0)
-        k_flo = np.argmax(r_flo, axis=0)
-        cols = np.arange(d.shape[1])
-        ro = r_obs[k_obs, cols]
-        rf = r_flo[k_flo, cols]
+        if _kernels.ENABLED:
+            ncol = -(-W // s)
+            k_obs, ro = np.empty(ncol, np.int64), np.empty(ncol)
+            k_flo, rf = np.empty(ncol, np.int64), np.empty(ncol)
+            _kernels.column_ranges(depth, s, self._a.ravel(), self._hr, float(cam.height_m),
+                                   float(sp.min_height_m), float(sp.height_noise_per_m2), float(sp.max_height_m),
+                                   k_obs, ro, k_flo, rf)
+        else:
+            k_obs, ro, k_flo, rf = self._column_ranges(depth, s)
+        cols = np.arange(k_obs.size)
         has_o = np.isfinite(ro)
         k = np.where(has_o, k_obs, k_flo)
         rng = np.where(has_o, ro - 0.5 * self.cell, np.maximum(rf, 0.0))

@@ -27,11 +27,14 @@ import math
 import numpy as np
 from numpy.lib.stride_tricks import as_strided
 
+from cpsnav.nav import _kernels
+
 __all__ = ["cost_to_go"]
 
 _BIG = 1.0e7          # entry cost of a lethal cell: far above any path cost (cells)
 _LIM = 0.5 * _BIG     # a swept value at or above this crossed a lethal cell: unreachable
 _SQRT2 = math.sqrt(2.0)
+_TOL = 1e-6          # a round that improves no cell by more than this ends the sweeps
 
 
 class _Sweep:
@@ -74,7 +77,10 @@ def cost_to_go(cost: np.ndarray, lethal: np.ndarray, sources: np.ndarray, source
     """Cost-to-go field (n×m float64, in cell steps; inf = unreachable) and the rounds run.
 
     ``cost``: per-cell entry cost (>= 1 for free space); ``lethal``: bool mask; ``sources``:
-    bool mask of the cells the paths end at, with initial value ``source_value`` (0 if None)."""
+    bool mask of the cells the paths end at, with initial value ``source_value`` (0 if None).
+
+    The sweeps run in a compiled kernel (:mod:`cpsnav.nav._kernels`) when numba is there, else
+    in numpy (:func:`_sweeps_numpy`); both give bit-identical fields and round counts."""
     n, m = cost.shape
     src = sources & ~lethal
     d = np.full((n, m), np.inf)
@@ -82,6 +88,17 @@ def cost_to_go(cost: np.ndarray, lethal: np.ndarray, sources: np.ndarray, source
         return d, 0
     d[src] = 0.0 if source_value is None else np.asarray(source_value, dtype=np.float64)[src]
     c = np.where(lethal, _BIG, cost).astype(np.float64)
+    if _kernels.ENABLED:
+        rounds = int(_kernels.sweep_rounds(d, c, int(max_rounds), _BIG * _SQRT2, _SQRT2, _LIM, _TOL))
+    else:
+        rounds = _sweeps_numpy(d, c, max_rounds)
+    d[lethal] = np.inf
+    return d, rounds
+
+
+def _sweeps_numpy(d: np.ndarray, c: np.ndarray, max_rounds: int) -> int:
+    """The rounds of 8 sweeps in place on ``d`` with entry costs ``c`` (the numpy path)."""
+    n, m = d.shape
     rows = _Sweep(d.T, c.T)           # axis 0 of d.T runs along the rows of d
     cols = _Sweep(d, c)
     diag = []
@@ -102,7 +119,6 @@ def cost_to_go(cost: np.ndarray, lethal: np.ndarray, sources: np.ndarray, source
             sw.run()
             d[...] = view
         # (a − C) + C may differ from a in the last bit: stop when nothing improves by > 1e-6
-        if not bool((d < before - 1e-6).any()):
+        if not bool((d < before - _TOL).any()):
             break
-    d[lethal] = np.inf
-    return d, rounds
+    return rounds

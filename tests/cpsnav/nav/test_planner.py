@@ -1,4 +1,5 @@
-"""The sweep cost-to-go solver against a plain Dijkstra on random grids, and its guarantees."""
+"""The sweep cost-to-go solver against a plain Dijkstra on random grids, and its guarantees; its
+compiled kernel (:mod:`cpsnav.nav._kernels`) against the numpy fallback, bit for bit."""
 
 from __future__ import annotations
 
@@ -7,7 +8,10 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
+from cpsnav.nav import _kernels, planner
 from cpsnav.nav.planner import cost_to_go
 
 
@@ -16,7 +20,7 @@ def _dijkstra(cost, lethal, src, val):
     d = np.full((n, m), np.inf)
     heap = []
     for i, j in zip(*np.nonzero(src & ~lethal)):
-        d[i, j] = val[i, j]
+        d[i, j] = 0.0 if val is None else val[i, j]
         heap.append((d[i, j], i, j))
     heapq.heapify(heap)
     while heap:
@@ -85,3 +89,73 @@ def test_no_source_and_bounded_rounds_give_real_path_costs():
     assert r == 1
     fin = np.isfinite(rough)
     assert (rough[fin] >= exact[fin] - 1e-9).all()
+
+
+@st.composite
+def grids(draw):
+    """A random planning problem: entry costs, lethal cells (sparse to wall-like), sources with
+    or without start values; also rows and columns of one cell (the skew's edge cases)."""
+    n = draw(st.integers(1, 24))
+    m = draw(st.integers(1, 24))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    cost = 1.0 + rng.random((n, m)) * draw(st.sampled_from([0.0, 0.5, 4.0, 40.0]))
+    lethal = rng.random((n, m)) < draw(st.sampled_from([0.0, 0.1, 0.3, 0.6]))
+    if draw(st.booleans()) and n > 2:                     # a wall with one gap
+        r = int(rng.integers(1, n - 1))
+        lethal[r, :] = True
+        lethal[r, int(rng.integers(m))] = False
+    src = rng.random((n, m)) < 0.03
+    src[int(rng.integers(n)), int(rng.integers(m))] = True
+    val = rng.random((n, m)) * 30.0 if draw(st.booleans()) else None
+    return cost, lethal, src, val
+
+
+@pytest.mark.skipif(not _kernels.ENABLED, reason="numba not importable (or CPSNAV_NUMBA=0)")
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(grids(), st.integers(0, 14))
+def test_sweep_kernel_bit_identical_to_numpy(monkeypatch, grid, max_rounds):
+    cost, lethal, src, val = grid
+    out = []
+    for enabled in (True, False):
+        monkeypatch.setattr(_kernels, "ENABLED", enabled)
+        out.append(planner.cost_to_go(cost, lethal, src, val, max_rounds=max_rounds))
+    (a, ra), (b, rb) = out
+    assert ra == rb
+    assert a.tobytes() == b.tobytes()           # every bit, infinities included
+
+
+@settings(max_examples=80, deadline=None)
+@given(grids())
+def test_planner_equals_dijkstra(grid):
+    """Whichever path is active: converged sweeps are the exact 8-connected shortest paths."""
+    cost, lethal, src, val = grid
+    d, rounds = planner.cost_to_go(cost, lethal, src, val, max_rounds=1000)
+    ref = _dijkstra(cost, lethal, src, val)
+    assert rounds < 1000
+    assert np.array_equal(np.isinf(d), np.isinf(ref))
+    fin = np.isfinite(ref)
+    assert np.allclose(d[fin], ref[fin], rtol=0, atol=1e-6)
+
+
+@pytest.mark.skipif(not _kernels.ENABLED, reason="numba not importable (or CPSNAV_NUMBA=0)")
+@pytest.mark.parametrize("shape", [(64, 37), (37, 64), (64, 64)])
+def test_sweep_kernel_bit_identical_on_map_sized_grids(monkeypatch, shape):
+    """Grids of the navigator's size (a 12.8 m window in 2x2 blocks of 0.1 m), with walls and a
+    goal outside (edge sources with start values), converged and cut off at 10 rounds."""
+    rng = np.random.default_rng(sum(shape))
+    n, m = shape
+    cost = 1.0 + 4.0 * rng.random((n, m)) ** 4 + 0.3 * (rng.random((n, m)) < 0.5)
+    lethal = rng.random((n, m)) < 0.05
+    for k in range(6, n - 6, 9):
+        lethal[k, : m - 8] = True
+    src = np.zeros((n, m), bool)
+    src[0, :] = src[:, -1] = True
+    val = rng.random((n, m)) * 50.0
+    for rounds in (10, 200):
+        out = []
+        for enabled in (True, False):
+            monkeypatch.setattr(_kernels, "ENABLED", enabled)
+            out.append(planner.cost_to_go(cost, lethal, src, val, max_rounds=rounds))
+        (a, ra), (b, rb) = out
+        assert ra == rb and a.tobytes() == b.tobytes()
+        assert np.isfinite(a).sum() > n * m // 2

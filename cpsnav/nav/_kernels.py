@@ -1,0 +1,169 @@
+"""Compiled kernels of the navigation map and planner (:mod:`cpsnav.nav.planner`,
+:mod:`cpsnav.nav.grid`), by numba.
+
+Each kernel does what the pure-numpy code beside it does with whole-array passes and
+temporaries, as one loop with the same float64 operations in the same order (no fast-math, no
+fused multiply-add, numpy's error model), so both paths give bit-identical results;
+``tests/cpsnav/nav/test_planner.py`` checks that on random grids and on recorded maps.
+
+The numpy path is the fallback: it is used when numba cannot be imported, or when the
+environment variable ``CPSNAV_NUMBA=0`` is set (read when this module is first imported; the
+same switch as the synthetic camera's kernels in ``hil``, which cpsnav may not import).
+Compiled code is cached on disk (numba's ``cache=True``), so only the first run on a machine
+pays the compile (~1 s).
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+__all__ = ["ENABLED", "sweep_rounds", "column_ranges", "warm"]
+
+ENABLED = False
+sweep_rounds = column_ranges = None
+_warm = False
+
+
+def warm() -> None:
+    """Compile (or load from the cache) every kernel once, on tiny inputs, so that the first
+    frame of a run does not pay it: called when a :class:`cpsnav.nav.grid.LocalMap` is made,
+    before the control loop starts. A no-op on the numpy path and after the first call."""
+    global _warm
+    if not ENABLED or _warm:
+        return
+    _warm = True
+    d = np.zeros((2, 2))
+    sweep_rounds(d, np.ones((2, 2)), 1, 1.0, 1.0, 1.0, 1e-6)
+    k, r = np.zeros(1, np.int64), np.zeros(1)
+    for depth in (np.ones((1, 1), np.float32), np.ones((2, 2), np.float32)[:, ::2]):
+        column_ranges(depth, 1, np.ones(1), np.ones((1, 1)), 0.0, 0.0, 0.0, 0.0, k, r, k, r)
+
+if os.environ.get("CPSNAV_NUMBA", "1").strip() not in ("0", "false", "no", "off"):
+    try:
+        import numba
+    except ImportError:  # the documented fallback: the numpy paths
+        numba = None
+    if numba is not None:
+        ENABLED = True
+        _jit = numba.njit(cache=True, error_model="numpy", nogil=True, fastmath=False)
+
+        @_jit
+        def _step(d, i, j, cij, off, run, k, lim):
+            """One cell of a min-plus scan (``planner._Sweep.run``): the line's running offset
+            ``off[k]`` gains the cell's entry cost, its running minimum ``run[k]`` of value − offset
+            takes the cell's value from before the scan (numpy computes ``v = a − C`` first), and
+            the cell keeps the smaller of its value and running minimum + offset (inf at or above
+            ``lim``: the path crossed a lethal cell)."""
+            o = off[k] + cij
+            off[k] = o
+            a = d[i, j]
+            r = min(run[k], a - o)
+            run[k] = r
+            w = r + o
+            w = np.inf if w >= lim else w
+            d[i, j] = min(a, w)
+
+        @_jit
+        def _rows(d, c, lim, off, run):
+            """Every row forwards, then backwards (each row is one line)."""
+            n, m = d.shape
+            for i in range(n):
+                off[0], run[0] = 0.0, np.inf
+                for j in range(m):
+                    _step(d, i, j, c[i, j], off, run, 0, lim)
+                off[0], run[0] = 0.0, np.inf
+                for j in range(m - 1, -1, -1):
+                    _step(d, i, j, c[i, j], off, run, 0, lim)
+
+        @_jit
+        def _cols(d, c, lim, off, run):
+            """Every column forwards, then backwards, all columns at once row by row."""
+            n, m = d.shape
+            for rev in (False, True):
+                off[:m] = 0.0
+                run[:m] = np.inf
+                for ii in range(n):
+                    i = n - 1 - ii if rev else ii
+                    for j in range(m):
+                        _step(d, i, j, c[i, j], off, run, j, lim)
+
+        @_jit
+        def _diags(d, c, sign, lim, scale, padsum, off, run):
+            """The diagonal sweeps of one skew (``planner._skewed``), all lines at once row by
+            row. Line k (a column of the skewed buffer, n rows) holds the cells (i, k − i) for
+            sign +1 (anti-diagonals) or (i, k − n + 1 + i) for sign −1; its rows outside the
+            grid are padding cells of entry cost BIG·√2 that come before (forwards) or after
+            its cells and only add to its offset: ``padsum[p]`` is p of them summed in order,
+            as the cumulative sum over the buffer does."""
+            n, m = d.shape
+            for rev in (False, True):
+                for k in range(n + m):
+                    if sign > 0:
+                        lo, hi = max(0, k - m + 1), min(n - 1, k)
+                    else:
+                        lo, hi = max(0, n - 1 - k), min(n - 1, m + n - 2 - k)
+                    off[k] = padsum[n - 1 - hi] if rev else padsum[lo]
+                    run[k] = np.inf
+                for ii in range(n):
+                    i = n - 1 - ii if rev else ii
+                    for j in range(m):
+                        k = i + j if sign > 0 else j - i + n - 1
+                        _step(d, i, j, c[i, j] * scale, off, run, k, lim)
+
+        @_jit
+        def sweep_rounds(d, c, max_rounds, pad, scale, lim, tol):  # noqa: F811
+            """The rounds of ``planner.cost_to_go`` in place on ``d`` (values) with entry costs
+            ``c`` (lethal = BIG already; ``pad`` = BIG·√2, ``scale`` = √2): rows, columns,
+            anti-diagonals, diagonals, until no cell improves by more than ``tol`` or
+            ``max_rounds``; returns the rounds run."""
+            n, m = d.shape
+            before = np.empty_like(d)
+            off = np.empty(n + m)
+            run = np.empty(n + m)
+            padsum = np.empty(n + 1)
+            padsum[0] = 0.0
+            for p in range(1, n + 1):
+                padsum[p] = padsum[p - 1] + pad
+            rounds = 0
+            for r in range(1, max_rounds + 1):
+                rounds = r
+                before[:, :] = d
+                _rows(d, c, lim, off, run)
+                _cols(d, c, lim, off, run)
+                _diags(d, c, 1, lim, scale, padsum, off, run)
+                _diags(d, c, -1, lim, scale, padsum, off, run)
+                better = False
+                for i in range(n):
+                    for j in range(m):
+                        if d[i, j] < before[i, j] - tol:
+                            better = True
+                    if better:
+                        break
+                if not better:
+                    break
+            return rounds
+
+        @_jit
+        def column_ranges(depth, s, a, hr, cam_h, min_h, noise, max_h, k_obs, r_obs, k_flo, r_flo):  # noqa: F811
+            """Per subsampled column j (pixels ``depth[i·s, j·s]``): the nearest obstacle pixel
+            (row k_obs[j], horizontal range r_obs[j], inf if none) and the farthest floor pixel
+            (k_flo[j], r_flo[j], −1 if none), as ``LocalMap._free_polygon``'s numpy path
+            classifies them: valid d > 0, height = cam_h − d·a[i] against the bar
+            min_h + noise·d·d (floor below it, obstacle from it up to max_h), range d·hr[i, j].
+            Ties keep the first row (``np.argmin``/``np.argmax``)."""
+            for j in range(k_obs.shape[0]):
+                ko, ro, kf, rf = 0, np.inf, 0, -1.0
+                for i in range(a.shape[0]):
+                    d = np.float64(depth[i * s, j * s])
+                    if d > 0.0:
+                        height = cam_h - d * a[i]
+                        bar = min_h + noise * d * d
+                        r = d * hr[i, j]
+                        if height >= bar:
+                            if height <= max_h and r < ro:
+                                ko, ro = i, r
+                        elif r > rf:
+                            kf, rf = i, r
+                k_obs[j], r_obs[j], k_flo[j], r_flo[j] = ko, ro, kf, rf
