@@ -95,16 +95,12 @@ def main() -> None:
     modes = [True, False] if _kernels.ENABLED else [False]
     for enabled in modes:
         _kernels.ENABLED = enabled
-        if enabled:
-            c0 = time.process_time()
-            _kernels.warm()
-            warm = time.process_time() - c0
+        _kernels.warm()          # a no-op on the numpy path; the lockstep run above compiled already
         per, rep, dig, nav = replay(cfg, frames, poses, goal)
         results[enabled] = (per, rep, dig)
         name = "numba kernels" if enabled else "numpy fallback (CPSNAV_NUMBA=0)"
-        extra = f"; compile/cache load before the run {warm:.2f} s CPU" if enabled else ""
         print(f"nav map+planner 640x480, {name}: {per.size} frames, {int(rep.sum())} replans, "
-              f"{nav.map.n}x{nav.map.n} cells, CPU time (load {load:.1f}){extra}")
+              f"{nav.map.n}x{nav.map.n} cells, CPU time (load {load:.1f})")
         print(_line("every frame", per))
         print(_line("frames with a replan", per[rep]))
         print(_line("frames without", per[~rep]))
