@@ -195,6 +195,8 @@ class World:
         """Signed distance [m] from (x, y) to the nearest obstacle surface: positive outside,
         negative inside, +inf in a world without obstacles. Scalars give a float; arrays
         broadcast and give an array."""
+        if x.__class__ is float and y.__class__ is float:   # the per-tick callers: skip np.ndim
+            return self._geo.clearance_scalar(x, y)
         if np.ndim(x) == 0 and np.ndim(y) == 0:
             return self._geo.clearance_scalar(float(x), float(y))
         return self._geo.clearance_array(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
