@@ -35,6 +35,11 @@ What :class:`Guard` does, per loop tick (sans-I/O, odometry frame, SI units):
    ``escape_omega_radps`` away from the nearer remembered points. The direction is latched
    until a request is admissible again (also over the guidance's own turns, which would
    otherwise alternate with it and cancel out).
+
+Speed: with numba (a dependency) the memory update of step 1-2 runs as fused kernels
+(:mod:`cpsnav._kernels`: points, cells, merge, seen-through in four passes); the numpy code
+here is their documented fallback (no numba, or ``CPSNAV_NUMBA=0``) and gives bit-identical
+memories (``tests/cpsnav/test_kernels.py``).
 """
 
 from __future__ import annotations
@@ -45,6 +50,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from cpsnav import _kernels
 from cpsnav.config import CameraParams, SafetyParams
 
 __all__ = ["Guard", "GuardDecision", "obstacle_points"]
@@ -81,6 +87,14 @@ def _rays(h: int, w: int, fx: float, fy: float, cx: float, cy: float, tilt_deg: 
     for arr in (a, b, nx):
         arr.flags.writeable = False
     return a, b, nx, hs, ws
+
+
+@lru_cache(maxsize=16)
+def _ray_rows(h: int, w: int, fx: float, fy: float, cx: float, cy: float, tilt_deg: float, stride: int):
+    """:func:`_rays` per row and column (the kernel path): ``a`` and ``b`` of each subsampled row,
+    ``nx`` of each subsampled column (contiguous float32), and the number of subsampled pixels."""
+    a, b, nx, hs, ws = _rays(h, w, fx, fy, cx, cy, tilt_deg, stride)
+    return (np.ascontiguousarray(a[:, 0]), np.ascontiguousarray(b[::ws]), np.ascontiguousarray(nx[:ws]), hs * ws)
 
 
 def _points_robot(depth: np.ndarray, intrinsics, camera: CameraParams, params: SafetyParams,
@@ -189,6 +203,8 @@ class Guard:
         self._kx = np.empty(0, np.int64)  # grid cell of each point: floor(x / cell_m), floor(y / cell_m)
         self._ky = np.empty(0, np.int64)
         self._esc = 0                     # latched escape direction (+1 left, -1 right, 0 none)
+        self._bufs: tuple | None = None   # per-frame point buffers of the kernel path
+        self._grid = np.empty(0, np.intp)  # its dense cell grid
 
     @property
     def points(self) -> np.ndarray:
@@ -247,6 +263,8 @@ class Guard:
         x, y, th = pose
         c, s = math.cos(th), math.sin(th)
         depth = np.asarray(frame.depth_m, dtype=np.float32)
+        if _kernels.ENABLED and self._observe_kernels(depth, frame.intrinsics, x, y, c, s, now):
+            return
         old, seen, okx, oky = self._pts, self._seen, self._kx, self._ky
         live = self._keep(depth, frame.intrinsics, x, y, c, s, now) if old.shape[0] else None
         fwd, left, hz = _points_robot(depth, frame.intrinsics, self.camera, p, self.stride(frame.intrinsics))
@@ -284,6 +302,60 @@ class Guard:
         self._seen = np.insert(seen, pos, float(now))
         self._kx = np.insert(okx, pos, nkx)
         self._ky = np.insert(oky, pos, nky)
+
+    def _observe_kernels(self, depth: np.ndarray, K, x: float, y: float, c: float, s: float, now: float) -> bool:
+        """:meth:`observe` through the fused kernels (:mod:`cpsnav._kernels`), with the same
+        result. False (nothing changed) where a kernel cannot decide a case bit for bit (a point
+        within the hypot band of the memory range) or the cell grid is too large: then the numpy
+        code does the whole update."""
+        p, cam = self.params, self.camera
+        old, seen, okx, oky = self._pts, self._seen, self._kx, self._ky
+        r2 = float(p.memory_range_m) * float(p.memory_range_m)
+        r2lo, r2hi = r2 * (1.0 - _HYPOT_BAND), r2 * (1.0 + _HYPOT_BAND)
+        n_old = old.shape[0]
+        live = np.empty(n_old, dtype=bool)
+        if n_old:
+            t = math.radians(cam.tilt_deg)
+            if _kernels.guard_keep(old, seen, depth, float(now), float(p.memory_s), x, y, r2lo, r2hi, c, s,
+                                   float(cam.forward_m), float(cam.height_m), math.sin(t), math.cos(t),
+                                   float(K.fx), float(K.fy), float(K.cx), float(K.cy), cam.min_range_m + 0.05,
+                                   cam.max_range_m - 0.1, live):
+                return False
+        H, W = depth.shape
+        stride = self.stride(K)
+        arow, brow, ncol, npx = _ray_rows(H, W, float(K.fx), float(K.fy), float(K.cx), float(K.cy),
+                                          float(cam.tilt_deg), int(stride))
+        if self._bufs is None or self._bufs[0].size < npx:
+            self._bufs = (np.empty(npx), np.empty(npx), np.empty(npx), np.empty(npx, np.int64),
+                          np.empty(npx, np.int64), np.empty(npx, np.intp))
+        wx, wy, hz, kx, ky, first = self._bufs
+        f32 = np.float32
+        n, amb = _kernels.guard_points(depth, stride, arow, brow, ncol, f32(cam.height_m), f32(p.min_height_m),
+                                       f32(p.height_noise_per_m2), f32(p.max_height_m), float(cam.forward_m),
+                                       x, y, c, s, r2lo, r2hi, float(p.cell_m), wx, wy, hz, kx, ky)
+        if amb:
+            return False
+        m = 0
+        if n:
+            kxn, kyn = kx[:n], ky[:n]
+            kx0, ky0 = int(kxn.min()), int(kyn.min())
+            nxg, nyg = int(kxn.max()) - kx0 + 1, int(kyn.max()) - ky0 + 1
+            # the grid's (kx, ky) order is the key order while a grid column is shorter than _KEY_MUL
+            if nxg * nyg > max(_GRID_MAX_CELLS, 4 * n) or nyg > _KEY_MUL:
+                return False
+            if self._grid.size < nxg * nyg:
+                self._grid = np.empty(nxg * nyg, np.intp)
+            dup = np.empty(n_old, dtype=bool)
+            m, anydup = _kernels.guard_cells(kxn, kyn, n, kx0, ky0, nxg, nyg, okx, oky, self._grid, first, dup)
+            if anydup:   # a remembered cell the frame saw again takes the new point
+                live &= ~dup
+        total = n_old + m
+        pts, sn = np.empty((total, 3)), np.empty(total)
+        nkx, nky = np.empty(total, np.int64), np.empty(total, np.int64)
+        o = _kernels.guard_merge(old, seen, okx, oky, live, wx, wy, hz, kx, ky, first, m, _KEY_MUL, float(now),
+                                 pts, sn, nkx, nky)
+        self._pts, self._seen, self._kx, self._ky = pts[:o], sn[:o], nkx[:o], nky[:o]
+        return True
 
     # ------------------------------------------------------------------ governor
     def _local(self, pose, reach: float) -> np.ndarray:

@@ -1,0 +1,182 @@
+"""Fused per-tick kernels of the cpsnav core (the guard's obstacle memory, :mod:`cpsnav.safety`),
+compiled by numba.
+
+Each kernel does in one pass what the numpy code in its module does with many whole-array
+passes and temporaries, with the same floating-point operations in the same order and the same
+types (float32 where numpy computes in float32, float64 elsewhere; no fast-math, no fused
+multiply-add, numpy's error model), so both paths give bit-identical results;
+``tests/cpsnav/test_kernels.py`` checks that. Where numpy calls a libm function whose result
+numba need not reproduce to the last bit (``np.hypot`` near a threshold), the kernel reports the
+case and the caller takes the numpy path for that call.
+
+The numpy code is the fallback: it is used when numba cannot be imported, or when the
+environment variable ``CPSNAV_NUMBA=0`` is set (read when this module is first imported; the
+same switch as the synthetic camera's kernels, :mod:`hil._kernels`). Compiled code is cached on
+disk (numba's ``cache=True``).
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+__all__ = ["ENABLED", "guard_points", "guard_cells", "guard_merge", "guard_keep"]
+
+ENABLED = False
+guard_points = guard_cells = guard_merge = guard_keep = None
+
+if os.environ.get("CPSNAV_NUMBA", "1").strip() not in ("0", "false", "no", "off"):
+    try:
+        import numba
+    except ImportError:  # the documented fallback: the numpy code of each module
+        numba = None
+    if numba is not None:
+        ENABLED = True
+        _jit = numba.njit(cache=True, error_model="numpy", nogil=True, fastmath=False)
+
+        @_jit
+        def guard_points(d, stride, arow, brow, ncol, hc, minh, noise, maxh, fwd_m, x, y, c, s, r2lo, r2hi,
+                         cell, owx, owy, ohz, okx, oky):  # noqa: F811
+            """``safety._points_robot`` and the memory-range/cell part of ``Guard.observe`` in one
+            pass over the subsampled pixels (row-major): the obstacle pixels within the memory
+            range, as odometry-frame x, y, the height, and the grid cell. float32 as numpy for
+            the height test, float64 after. Returns (n, ambiguous): ``ambiguous`` > 0 if some
+            point lies within the hypot band of the range (the caller then uses numpy)."""
+            H, W = d.shape
+            n = 0
+            amb = 0
+            zero = np.float32(0.0)
+            i = 0
+            for r in range(0, H, stride):
+                a = arow[i]
+                b = np.float64(brow[i])
+                j = 0
+                for col in range(0, W, stride):
+                    z32 = d[r, col]
+                    h = hc - z32 * a
+                    ok = (h >= minh + noise * z32 * z32) & (h <= maxh) & (z32 > zero)
+                    if ok:
+                        z = np.float64(z32)
+                        f = fwd_m + z * b
+                        le = z * np.float64(ncol[j])
+                        wx = x + c * f - s * le
+                        wy = y + s * f + c * le
+                        dx = wx - x
+                        dy = wy - y
+                        q = dx * dx + dy * dy
+                        if q <= r2lo:
+                            owx[n] = wx
+                            owy[n] = wy
+                            ohz[n] = np.float64(h)
+                            okx[n] = np.int64(np.floor(wx / cell))
+                            oky[n] = np.int64(np.floor(wy / cell))
+                            n += 1
+                        elif not q >= r2hi:
+                            amb += 1
+                    j += 1
+                i += 1
+            return n, amb
+
+        @_jit
+        def guard_cells(kx, ky, n, kx0, ky0, nxg, nyg, okx, oky, grid, first, dup):  # noqa: F811
+            """``safety._first_per_cell`` on its dense grid: the index of the first point in every
+            cell the frame touches, in the grid's (kx, ky) order, into ``first`` (returns their
+            number m); ``dup[k]``: remembered cell k is touched (returns whether any is)."""
+            ng = nxg * nyg
+            for g in range(ng):
+                grid[g] = n
+            for i in range(n):
+                lin = (kx[i] - kx0) * nyg + (ky[i] - ky0)
+                if grid[lin] == n:
+                    grid[lin] = i
+            m = 0
+            for g in range(ng):
+                if grid[g] < n:
+                    first[m] = grid[g]
+                    m += 1
+            anydup = False
+            for k in range(okx.size):
+                ix = okx[k] - kx0
+                iy = oky[k] - ky0
+                t = False
+                if ix >= 0 and ix < nxg and iy >= 0 and iy < nyg:
+                    t = grid[ix * nyg + iy] < n
+                dup[k] = t
+                anydup = anydup or t
+            return m, anydup
+
+        @_jit
+        def guard_merge(pts, seen, okx, oky, live, wx, wy, hz, kx, ky, first, m, mul, now,
+                        opts, oseen, onkx, onky):  # noqa: F811
+            """The memory after a frame: the surviving remembered points (``live``) and the new
+            ones (``first[:m]``, whose keys kx·mul + ky increase), merged by key, as the sorted
+            memory that ``Guard.observe`` builds with np.insert. Returns the count."""
+            no = pts.shape[0]
+            i = 0
+            j = 0
+            o = 0
+            while True:
+                while i < no and not live[i]:
+                    i += 1
+                if i < no and j < m:
+                    take_old = okx[i] * mul + oky[i] < kx[first[j]] * mul + ky[first[j]]
+                elif i < no:
+                    take_old = True
+                elif j < m:
+                    take_old = False
+                else:
+                    break
+                if take_old:
+                    opts[o, 0] = pts[i, 0]
+                    opts[o, 1] = pts[i, 1]
+                    opts[o, 2] = pts[i, 2]
+                    oseen[o] = seen[i]
+                    onkx[o] = okx[i]
+                    onky[o] = oky[i]
+                    i += 1
+                else:
+                    f = first[j]
+                    opts[o, 0] = wx[f]
+                    opts[o, 1] = wy[f]
+                    opts[o, 2] = hz[f]
+                    oseen[o] = now
+                    onkx[o] = kx[f]
+                    onky[o] = ky[f]
+                    j += 1
+                o += 1
+            return o
+
+        @_jit
+        def guard_keep(pts, seen, depth, now, memory_s, x, y, r2lo, r2hi, c, s, fwd_m, hc, st, ct, fx, fy, cx, cy,
+                       zlo, zhi, keep):  # noqa: F811
+            """``Guard._keep`` per remembered point: age, memory range and seen-through. Returns
+            the number of points within the hypot band of the range (then the caller uses
+            numpy)."""
+            H, W = depth.shape
+            ulim = W - 1.5
+            vlim = H - 1.5
+            amb = 0
+            for k in range(pts.shape[0]):
+                kp = (now - seen[k]) <= memory_s
+                dx = pts[k, 0] - x
+                dy = pts[k, 1] - y
+                q = dx * dx + dy * dy
+                if not q <= r2lo:
+                    if not q >= r2hi:
+                        amb += 1
+                    kp = False
+                if kp:
+                    fr = c * dx + s * dy - fwd_m
+                    lr = -s * dx + c * dy
+                    dz = pts[k, 2] - hc
+                    zc = fr * ct - dz * st
+                    uu = cx + fx * (-lr) / zc
+                    vv = cy + fy * (-fr * st - dz * ct) / zc
+                    if (zc >= zlo) & (zc <= zhi) & (uu >= 0.5) & (uu <= ulim) & (vv >= 0.5) & (vv <= vlim):
+                        dobs = np.float64(depth[np.intp(np.rint(vv)), np.intp(np.rint(uu))])
+                        tol = 0.08 + 0.03 * (zc * zc)
+                        if np.isfinite(dobs) and dobs > zc + tol:
+                            kp = False
+                keep[k] = kp
+            return amb

@@ -1,0 +1,111 @@
+"""The numba kernels of the cpsnav core (cpsnav._kernels) give bit-identical results to the numpy
+fallback (CPSNAV_NUMBA=0): the guard's obstacle memory, frame by frame."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cpsnav import _kernels, safety
+from cpsnav.config import CameraParams, SafetyParams
+from cpsnav.depth import DepthFrame
+
+pytestmark = pytest.mark.skipif(not _kernels.ENABLED, reason="numba not importable (or CPSNAV_NUMBA=0): "
+                                "only the numpy path exists here")
+
+P = SafetyParams()
+
+
+def _frame(rng, K):
+    """Floor-like depth rows, random nearer boxes, noise, holes and a few inf/negative pixels."""
+    v = np.arange(K.height)[:, None]
+    d = np.where(v > K.height * 0.5, 0.5 / np.maximum((v - K.cy) / K.fy * 0.97 + 0.26, 1e-3), np.nan)
+    d = np.broadcast_to(d, (K.height, K.width)).astype(np.float32).copy()
+    for _ in range(rng.integers(1, 6)):
+        r0, c0 = rng.integers(0, K.height - 5), rng.integers(0, K.width - 5)
+        d[r0:r0 + rng.integers(3, K.height // 2), c0:c0 + rng.integers(3, K.width // 2)] = rng.uniform(0.4, 5.0)
+    d += rng.normal(0, 0.01, d.shape).astype(np.float32)
+    d[rng.random(d.shape) < 0.05] = np.nan
+    d[rng.random(d.shape) < 0.002] = np.inf
+    d[rng.random(d.shape) < 0.002] = -1.0
+    return DepthFrame(0.0, d, K, 0)
+
+
+def _state(g):
+    return tuple(a.copy() for a in (g._pts, g._seen, g._kx, g._ky))
+
+
+def _same(a, b):
+    for x, y in zip(a, b):
+        assert x.dtype == y.dtype and x.shape == y.shape
+        assert np.array_equal(x, y)
+
+
+@pytest.mark.parametrize("size,seed", [((160, 120), 0), ((320, 240), 1), ((640, 480), 2)])
+def test_guard_memory_kernels_match_numpy(monkeypatch, size, seed):
+    cam = CameraParams(width=size[0], height=size[1], noise=False)
+    K = cam.intrinsics()
+    rng = np.random.default_rng(seed)
+    gk, gn = safety.Guard(P, cam, lease_s=0.5), safety.Guard(P, cam, lease_s=0.5)
+    used = []
+    real = safety.Guard._observe_kernels
+
+    def spy(self, *a):
+        used.append(real(self, *a))
+        return used[-1]
+
+    monkeypatch.setattr(safety.Guard, "_observe_kernels", spy)
+    pose = np.array([0.0, 0.0, 0.0])
+    for k in range(12):
+        f = _frame(rng, K)
+        pose += (rng.uniform(-0.2, 0.6), rng.uniform(-0.2, 0.2), rng.uniform(-0.6, 0.6))
+        # frame 9: the first frame's points are exactly memory_s old (kept); then all age out
+        now = 0.1 * k if k < 9 else (P.memory_s if k == 9 else 400.0 + k)
+        gk.observe(f, tuple(pose), now)
+        monkeypatch.setattr(_kernels, "ENABLED", False)
+        gn.observe(f, tuple(pose), now)
+        monkeypatch.setattr(_kernels, "ENABLED", True)
+        _same(_state(gk), _state(gn))
+        assert gk.govern(0.3, 0.2, tuple(pose), 0.25) == gn.govern(0.3, 0.2, tuple(pose), 0.25)
+    assert gk.points.shape[0] > 0 and all(used)   # the kernels did the updates
+
+
+def test_guard_kernels_defer_to_numpy_in_the_hypot_band(monkeypatch):
+    """A remembered point at exactly the memory range (x² + y² cannot decide hypot <= r there):
+    the kernel path declines and the numpy path gives the update."""
+    cam = CameraParams(width=160, height=120, noise=False)
+    K = cam.intrinsics()
+    f = _frame(np.random.default_rng(3), K)
+    g = safety.Guard(P, cam, lease_s=0.5)
+    g.observe(f, (0.0, 0.0, 0.0), 0.0)
+    r = P.memory_range_m
+    pts = np.array([[r, 0.0, 0.3], [0.0, -r, 0.3]])
+    g._pts, g._seen = pts, np.zeros(2)
+    g._kx = np.floor(pts[:, 0] / P.cell_m).astype(np.int64)
+    g._ky = np.floor(pts[:, 1] / P.cell_m).astype(np.int64)
+    before = _state(g)
+    depth = np.asarray(f.depth_m, np.float32)
+    assert g._observe_kernels(depth, K, 0.0, 0.0, 1.0, 0.0, 0.1) is False
+    _same(_state(g), before)                     # declined without touching the memory
+    g2 = safety.Guard(P, cam, lease_s=0.5)
+    g2._pts, g2._seen, g2._kx, g2._ky = (a.copy() for a in before)
+    g.observe(f, (0.0, 0.0, 0.0), 0.1)
+    monkeypatch.setattr(_kernels, "ENABLED", False)
+    g2.observe(f, (0.0, 0.0, 0.0), 0.1)
+    _same(_state(g), _state(g2))
+
+
+def test_numpy_fallback_switch(monkeypatch):
+    """CPSNAV_NUMBA=0 at import leaves only the numpy path."""
+    import importlib
+
+    monkeypatch.setenv("CPSNAV_NUMBA", "0")
+    try:
+        mod = importlib.reload(_kernels)
+        assert mod.ENABLED is False and mod.guard_points is None
+    finally:
+        monkeypatch.delenv("CPSNAV_NUMBA")
+        importlib.reload(_kernels)
+    assert _kernels.ENABLED
