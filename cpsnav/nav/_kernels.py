@@ -19,10 +19,10 @@ import os
 
 import numpy as np
 
-__all__ = ["ENABLED", "sweep_rounds", "column_ranges", "warm"]
+__all__ = ["ENABLED", "sweep_rounds", "column_ranges", "free_polygon", "warm"]
 
 ENABLED = False
-sweep_rounds = column_ranges = None
+sweep_rounds = column_ranges = free_polygon = None
 _warm = False
 
 
@@ -37,8 +37,12 @@ def warm() -> None:
     d = np.zeros((2, 2))
     sweep_rounds(d, np.ones((2, 2)), 1, 1.0, 1.0, 1.0, 1e-6)
     k, r = np.zeros(1, np.int64), np.zeros(1)
+    one = np.ones(1)
+    pts = np.zeros((2, 1, 2), np.int32)
     for depth in (np.ones((1, 1), np.float32), np.ones((2, 2), np.float32)[:, ::2]):
-        column_ranges(depth, 1, np.ones(1), np.ones((1, 1)), 0.0, 0.0, 0.0, 0.0, k, r, k, r)
+        column_ranges(depth, 1, one, np.ones((1, 1)), 0.0, 0.0, 0.0, 0.0, k, r, k, r)
+        free_polygon(depth, 1, one, np.ones((1, 1)), 0.0, 0.0, 0.0, 0.0, one, one, 0.0, 0.0, 0.0,
+                     (0.0, 0.0, 0.0, 1.0, 0.0), 0.0, 0.0, 1.0, k, r, k, r, pts)
 
 if os.environ.get("CPSNAV_NUMBA", "1").strip() not in ("0", "false", "no", "off"):
     try:
@@ -167,3 +171,42 @@ if os.environ.get("CPSNAV_NUMBA", "1").strip() not in ("0", "false", "no", "off"
                         elif r > rf:
                             kf, rf = i, r
                 k_obs[j], r_obs[j], k_flo[j], r_flo[j] = ko, ro, kf, rf
+
+        @_jit
+        def free_polygon(depth, s, a, hr, cam_h, min_h, noise, max_h, b, nx, half_cell, free_range,  # noqa: F811
+                         forward, pose_cs, x0, y0, scale, k_obs, r_obs, k_flo, r_flo, pts):
+            """``LocalMap._free_polygon`` after its ray tables, operation for operation: the
+            column ranges (:func:`column_ranges`), each column's free range (to half a cell
+            before the nearest obstacle, else to the farthest floor pixel, at most
+            ``free_range``) along its floor direction (b[k], nx[j]) from the camera, in the
+            odometry frame (``pose_cs`` = x, y, θ, cos θ, sin θ), in fixed-point cells from
+            (x0, y0) (``scale``), camera point first, into ``pts`` ((ncol+1, 1, 2) int32).
+            Returns False when no column is free beyond 0.3 m (no polygon)."""
+            column_ranges(depth, s, a, hr, cam_h, min_h, noise, max_h, k_obs, r_obs, k_flo, r_flo)
+            x, y, th, c, sn = pose_cs
+            ncol = k_obs.shape[0]
+            anyfree = False
+            pts[0, 0, 0] = np.int32(np.rint(((x + c * forward) - x0) * scale))
+            pts[0, 0, 1] = np.int32(np.rint(((y + sn * forward) - y0) * scale))
+            for j in range(ncol):
+                ro = r_obs[j]
+                if np.isfinite(ro):
+                    k = k_obs[j]
+                    rng = ro - half_cell
+                else:
+                    k = k_flo[j]
+                    rng = max(r_flo[j], 0.0)
+                rng = min(rng, free_range)
+                if rng > 0.3:
+                    anyfree = True
+                bk = b[k]
+                hn = np.hypot(bk, nx[j])
+                ux = bk / hn
+                uy = nx[j] / hn
+                fx = forward + rng * ux
+                fy = rng * uy
+                px = x + c * fx - sn * fy
+                py = y + sn * fx + c * fy
+                pts[j + 1, 0, 0] = np.int32(np.rint((px - x0) * scale))
+                pts[j + 1, 0, 1] = np.int32(np.rint((py - y0) * scale))
+            return anyfree

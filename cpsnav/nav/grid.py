@@ -47,6 +47,9 @@ class LocalMap:
         self.y0: float | None = None
         self._ray_key = None
         self._clear: np.ndarray | None = None
+        self._seen: np.ndarray | None = None   # (free > 0) | occ, until either changes
+        self._unk: np.ndarray | None = None    # unknown_m() and the seen mask it was made from
+        self._unk_seen: np.ndarray | None = None
         self.shifts = 0                       # window moves so far (a plan older than one is stale)
         _kernels.warm()                       # compile before the loop runs, not in its first frame
 
@@ -70,7 +73,7 @@ class LocalMap:
         self.occ = _shifted(self.occ, sx, sy)
         self.x0 += sx * self.cell
         self.y0 += sy * self.cell
-        self._clear = None
+        self._clear = self._seen = self._unk = None
         self.shifts += 1
 
     def cell_of(self, x, y):
@@ -97,15 +100,19 @@ class LocalMap:
         r = max(1, int(self.safety.radius_m / self.cell))
         cx, cy = (x - self.x0) / self.cell, (y - self.y0) / self.cell
         cv2.circle(self.free, (int(cx), int(cy)), r, 1, -1)
+        self._seen = None
 
     def set_obstacles(self, points: np.ndarray) -> None:
-        """Occupied cells = the cells of the guard's remembered points ((N, >=2) x, y)."""
-        self.occ[:] = False
+        """Occupied cells = the cells of the guard's remembered points ((N, >=2) x, y). The
+        clearance is kept if no cell changed (a third of the plans in a cluttered room)."""
+        occ = np.zeros_like(self.occ)
         if points.shape[0] and self.x0 is not None:
             ix, iy = self.cell_of(points[:, 0], points[:, 1])
             ok = self.inside(ix, iy)
-            self.occ[iy[ok], ix[ok]] = True
-        self._clear = None
+            occ[iy[ok], ix[ok]] = True
+        if not np.array_equal(occ, self.occ):
+            self._clear = self._seen = None
+        self.occ = occ
 
     def clearance_m(self) -> np.ndarray:
         """Per cell: distance [m] from the cell centre to the nearest occupied cell, minus half a
@@ -121,29 +128,23 @@ class LocalMap:
     def known_free(self) -> np.ndarray:
         return (self.free > 0) & ~self.occ
 
-    # ------------------------------------------------------------------ free space
-    def _column_ranges(self, depth: np.ndarray, s: int):
-        """Per subsampled column: the row and range of the nearest obstacle pixel (inf if none)
-        and of the farthest floor pixel (−1 if none); the numpy path of
-        ``_kernels.column_ranges``."""
-        cam, sp = self.camera, self.safety
-        d = depth[::s, ::s].astype(np.float64)
-        with np.errstate(invalid="ignore"):
-            valid = d > 0                                      # NaN compares false
-            height = cam.height_m - d * self._a
-            bar = sp.min_height_m + sp.height_noise_per_m2 * d * d
-            obst = valid & (height >= bar) & (height <= sp.max_height_m)
-            floor = valid & (height < bar)
-            r = d * self._hr
-        r_obs = np.where(obst, r, np.inf)
-        k_obs = np.argmin(r_obs, axis=0)
-        r_flo = np.where(floor, r, -1.0)
-        k_flo = np.argmax(r_flo, axis=0)
-        cols = np.arange(d.shape[1])
-        ro = r_obs[k_obs, cols]
-        rf = r_flo[k_flo, cols]
-        return k_obs, ro, k_flo, rf
+    def seen(self) -> np.ndarray:
+        """Cells ever seen: free or occupied (bool; do not modify, it is cached)."""
+        if self._seen is None:
+            self._seen = (self.free > 0) | self.occ
+        return self._seen
 
+    def unknown_m(self) -> np.ndarray:
+        """Per cell: distance [m] from the cell centre to the nearest never-seen cell, minus half a
+        cell (do not modify; recomputed only when the seen cells changed)."""
+        seen = self.seen()
+        if self._unk is None or not np.array_equal(seen, self._unk_seen):
+            dist = cv2.distanceTransform(seen.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+            self._unk = dist.astype(np.float64) * self.cell - 0.5 * self.cell
+            self._unk_seen = seen
+        return self._unk
+
+    # ------------------------------------------------------------------ free space
     def _free_polygon(self, frame, pose) -> np.ndarray | None:
         cam, sp = self.camera, self.safety
         depth = np.asarray(frame.depth_m, dtype=np.float32)
@@ -161,16 +162,34 @@ class LocalMap:
             self._nx = -xc[None, :]                           # left per metre of depth
             self._hr = np.hypot(self._b, self._nx)            # horizontal range per metre of depth
             self._ray_key = key
+        x, y, th = (float(v) for v in pose)
+        c, sn = math.cos(th), math.sin(th)
+        scale = (1 << _SHIFT) / self.cell
         if _kernels.ENABLED:
             ncol = -(-W // s)
-            k_obs, ro = np.empty(ncol, np.int64), np.empty(ncol)
-            k_flo, rf = np.empty(ncol, np.int64), np.empty(ncol)
-            _kernels.column_ranges(depth, s, self._a.ravel(), self._hr, float(cam.height_m),
-                                   float(sp.min_height_m), float(sp.height_noise_per_m2), float(sp.max_height_m),
-                                   k_obs, ro, k_flo, rf)
-        else:
-            k_obs, ro, k_flo, rf = self._column_ranges(depth, s)
-        cols = np.arange(k_obs.size)
+            pts = np.empty((ncol + 1, 1, 2), np.int32)
+            k_obs, ro, k_flo, rf = np.empty(ncol, np.int64), np.empty(ncol), np.empty(ncol, np.int64), np.empty(ncol)
+            ok = _kernels.free_polygon(depth, s, self._a.ravel(), self._hr, float(cam.height_m),
+                                       float(sp.min_height_m), float(sp.height_noise_per_m2), float(sp.max_height_m),
+                                       self._b.ravel(), self._nx.ravel(), 0.5 * self.cell, float(self.nav.free_range_m),
+                                       float(cam.forward_m), (x, y, th, c, sn), float(self.x0), float(self.y0), scale,
+                                       k_obs, ro, k_flo, rf, pts)
+            return pts if ok else None
+        d = depth[::s, ::s].astype(np.float64)
+        with np.errstate(invalid="ignore"):
+            valid = d > 0                                      # NaN compares false
+            height = cam.height_m - d * self._a
+            bar = sp.min_height_m + sp.height_noise_per_m2 * d * d
+            obst = valid & (height >= bar) & (height <= sp.max_height_m)
+            floor = valid & (height < bar)
+            r = d * self._hr
+        r_obs = np.where(obst, r, np.inf)
+        k_obs = np.argmin(r_obs, axis=0)
+        r_flo = np.where(floor, r, -1.0)
+        k_flo = np.argmax(r_flo, axis=0)
+        cols = np.arange(d.shape[1])
+        ro = r_obs[k_obs, cols]
+        rf = r_flo[k_flo, cols]
         has_o = np.isfinite(ro)
         k = np.where(has_o, k_obs, k_flo)
         rng = np.where(has_o, ro - 0.5 * self.cell, np.maximum(rf, 0.0))
@@ -183,11 +202,8 @@ class LocalMap:
         ux, uy = b / hn, nx / hn                               # unit direction in the robot frame
         fx = cam.forward_m + rng * ux
         fy = rng * uy
-        x, y, th = pose
-        c, sn = math.cos(th), math.sin(th)
         px = np.concatenate([[x + c * cam.forward_m], x + c * fx - sn * fy])
         py = np.concatenate([[y + sn * cam.forward_m], y + sn * fx + c * fy])
-        scale = (1 << _SHIFT) / self.cell
         pts = np.column_stack([(px - self.x0) * scale, (py - self.y0) * scale])
         return np.rint(pts).astype(np.int32).reshape(-1, 1, 2)
 

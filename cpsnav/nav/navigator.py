@@ -40,7 +40,7 @@ import numpy as np
 
 from cpsnav.config import CameraParams, NavParams, SafetyParams
 from cpsnav.nav.grid import LocalMap
-from cpsnav.nav.planner import cost_to_go
+from cpsnav.nav.planner import block_reduce, cost_to_go
 
 __all__ = ["Navigator", "NavCommand", "NAV_STATES"]
 
@@ -167,10 +167,10 @@ class Navigator:
         lo_x, hi_x, lo_y, hi_y = rx - r, rx + r, ry - r, ry + r
         if self.goal is not None:
             gx, gy = m.cell_of(*self.goal)
-            gx, gy = int(np.clip(gx, 0, n - 1)), int(np.clip(gy, 0, n - 1))
+            gx, gy = min(max(int(gx), 0), n - 1), min(max(int(gy), 0), n - 1)
             g = int(1.0 / cell)
             lo_x, hi_x, lo_y, hi_y = min(lo_x, gx - g), max(hi_x, gx + g), min(lo_y, gy - g), max(hi_y, gy + g)
-        known = (m.free > 0) | m.occ
+        known = m.seen()
         cols = np.flatnonzero(known.any(axis=0))
         rows = np.flatnonzero(known.any(axis=1))
         if cols.size:
@@ -185,9 +185,7 @@ class Navigator:
         m.set_obstacles(self.guard.points)
         clear = m.clearance_m()
         self._known = m.known_free()
-        seen = ((m.free > 0) | m.occ).astype(np.uint8)
-        self._unk = cv2.distanceTransform(seen, cv2.DIST_L2, cv2.DIST_MASK_PRECISE).astype(np.float64) * m.cell \
-            - 0.5 * m.cell
+        self._unk = m.unknown_m()
         win = self._window(pose)
         sy, sx = win
         lethal = clear[win] < self._r_lethal
@@ -213,7 +211,7 @@ class Navigator:
             def pool(a, fill, fn):
                 b = np.full((H, W), fill, dtype=a.dtype)
                 b[:h, :w] = a
-                return fn(fn(b.reshape(H // k, k, W // k, k), axis=3), axis=1)
+                return block_reduce(b, k, np.minimum if fn is np.min else np.logical_or)
             cost_f = np.where(lethal, np.inf, cost)
             cost_c = pool(cost_f, np.inf, np.min)
             lethal_c = ~np.isfinite(cost_c)

@@ -29,7 +29,7 @@ from numpy.lib.stride_tricks import as_strided
 
 from cpsnav.nav import _kernels
 
-__all__ = ["cost_to_go"]
+__all__ = ["cost_to_go", "block_reduce"]
 
 _BIG = 1.0e7          # entry cost of a lethal cell: far above any path cost (cells)
 _LIM = 0.5 * _BIG     # a swept value at or above this crossed a lethal cell: unreachable
@@ -122,3 +122,16 @@ def _sweeps_numpy(d: np.ndarray, c: np.ndarray, max_rounds: int) -> int:
         if not bool((d < before - _TOL).any()):
             break
     return rounds
+
+
+def block_reduce(a: np.ndarray, k: int, op=np.minimum) -> np.ndarray:
+    """``a`` (n·k × m·k) reduced over its k×k blocks by the elementwise ``op`` (``np.minimum``,
+    ``np.logical_or``, ...): the same values as ``fn(fn(a.reshape(n, k, m, k), axis=3), axis=1)``
+    for the matching reduction (min and or do not depend on the order), without the slow
+    reductions over short axes."""
+    out = a[0::k, 0::k].copy()
+    for dy in range(k):
+        for dx in range(k):
+            if dy or dx:
+                op(out, a[dy::k, dx::k], out=out)
+    return out

@@ -77,3 +77,4 @@ def test_numba_switch_off_uses_numpy():
                          env=env, capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "False"
+
