@@ -1,32 +1,37 @@
 """Foxglove live view and MCAP export of a run (``--live [HOST:PORT]``, ``--mcap PATH``).
 
-:class:`FoxgloveSink` is a runner sink (docs/loop.md, "Plugging in: sinks"). Its ``on_tick``
-only takes a few references out of the :class:`cpsnav.runtime.TickRecord` and puts them on a
-bounded queue; a worker thread builds and serialises the messages (depth image, obstacle mask,
-annotations, transforms, scene, plot channels) and hands them to the official Foxglove SDK
-(``foxglove-sdk``: its WebSocket server and its MCAP writer, in one SDK context). When the
-queue is full the tick's snapshot is dropped and counted (``dropped``); the SDK server keeps a
-bounded backlog per client and drops the oldest messages of a client that does not read, so a
-stalled or vanished viewer never reaches the tick. ``lossless=True`` (lockstep and replay with
-``--mcap``: simulated time, no command deadline) makes the tick wait for room instead, so the
-MCAP file holds every tick.
+:class:`FoxgloveSink` is a runner sink (docs/loop.md, "Plugging in: sinks"). The official
+Foxglove SDK (``foxglove-sdk``: its WebSocket server and its MCAP writer, in one SDK context)
+runs in a **process of its own**, which builds and serialises every message (depth image,
+obstacle mask, annotations, transforms, scene, plot channels). On the tick the sink only copies
+a few numbers out of the :class:`cpsnav.runtime.TickRecord` (and, when an image is due, a
+reference to the frame's depth array) and puts them on a bounded inter-process queue without
+waiting: when the queue is full the tick is dropped and counted (``dropped``). The loop's
+interpreter therefore never runs the serialisation, and no serialising thread competes with it
+for the interpreter lock. The SDK server keeps a bounded backlog per client and drops the
+oldest messages of a client that does not read, so a stalled or vanished viewer never reaches
+the process's queue, let alone the tick. ``lossless=True`` (lockstep and replay with
+``--mcap``: simulated time, no command deadline) makes the tick wait for room instead (while
+the process lives), so the MCAP file holds every tick.
 
 Every message is stamped with the run's clock (``TickRecord.t``, in ns). Channels (one schema
 each, the same live and in the MCAP file): see :data:`TOPICS`.
 
 The world geometry comes in as plain data (:class:`WorldScene`), built by the command line from
 ``hil`` worlds: this module does not import ``hil``. The SDK is an optional extra
-(``pip install 'cpsnav[live]'``), imported only when a sink is made.
+(``pip install 'cpsnav[live]'``), imported only in the serialising process.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
+import multiprocessing
 import queue
-import threading
+import signal
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
@@ -65,6 +70,16 @@ PATH_PERIOD_S = 0.2
 LIVE_IMAGE_HZ = 10.0
 PATH_STEP_M = 0.02
 SCENE_PERIOD_S = 2.0
+#: the serialising process: how long the sink waits for it to start (a fresh interpreter imports
+#: the SDK and binds the port) and to finish on close (write what is queued), how often an idle
+#: process checks that its parent lives, how often a waiting put re-checks that the process lives [s]
+START_TIMEOUT_S = 60.0
+CLOSE_TIMEOUT_S = 20.0
+PARENT_POLL_S = 0.5
+PUT_RETRY_S = 0.2
+#: after the process said it is done (the MCAP file complete), it may take this long to stop the
+#: server before it is ended [s]
+SERVER_STOP_GRACE_S = 2.0
 
 
 class LiveError(CpsnavError):
@@ -128,24 +143,76 @@ class Pacer:
 
 
 # ------------------------------------------------------------------------------- snapshots
+#: the decision diagnostics the channels show (flat recorded keys, docs/loop.md)
+_DIAG_KEYS = ("v_d", "omega_d", "v_c", "omega_c", "s1", "s2", "xe", "ye", "theta_e", "stop", "command_lost",
+              "frame_lost", "regime", "xc_n", "passage_width_m", "g_stopped", "obstacle_fraction", "center_depth_m",
+              "min_obstacle_depth_m", "g_v_d", "g_omega_d")
+
+
+@dataclass(frozen=True)
+class _Image:
+    """A frame to image: the depth array (not modified after the tick), its seq, and the loop's
+    guidance output for it (passage width, centroid in pixels; None if unknown)."""
+
+    depth_m: Any
+    seq: int | None
+    gout: Any
+
+
 @dataclass(frozen=True)
 class _Snap:
-    """What the worker needs of one tick (references only; everything here is immutable or
-    not modified after the tick)."""
+    """What the serialising process needs of one tick: plain numbers, the image if one is due."""
 
     t: float
-    t_rel: float
     k: int
-    frame: Any
-    odometry: Any
-    diagnostics: Any
     reason: str | None
     command: tuple | None
-    truth: Any
+    odometry: tuple | None          # (x, y, θ, v, ω)
+    truth: tuple | None             # (x, y, θ, v, ω), simulation
+    diag: dict
     frames_lost: int
     commands_lost: int
-    gout: Any
-    clearance_m: float | None = None
+    clearance_m: float | None
+    dropped: int
+    image: _Image | None
+
+
+@dataclass(frozen=True)
+class _Start:
+    t: float
+    text: str
+    goal: tuple | None              # (x, y, radius), odometry frame
+    scene: WorldScene | None
+    world_frame: bool
+    guidance_params: Any
+    ground: Any
+
+
+@dataclass(frozen=True)
+class _End:
+    t: float
+    text: str
+
+
+def _flat(diag: Any) -> dict:
+    """The diagnostics the channels show, by recorded key, from a dict or a typed record
+    (``to_dict``)."""
+    if diag is None:
+        return {}
+    m = diag if isinstance(diag, dict) else diag.to_dict()
+    return {k: m[k] for k in _DIAG_KEYS if k in m}
+
+
+def _default_goal_radius() -> float:
+    from cpsnav.runtime import GOAL_RADIUS_M
+
+    return GOAL_RADIUS_M
+
+
+def _pose5(p: Any) -> tuple | None:
+    if p is None:
+        return None
+    return (float(p.x_m), float(p.y_m), float(p.theta_rad), float(p.v_mps), float(p.omega_radps))
 
 
 def _dg(diag: Any, key: str, default: Any = None) -> Any:
@@ -199,32 +266,38 @@ _REGIMES = {"open": 0, "facing": 1, "narrow": 2, "invalid": 3}
 # ------------------------------------------------------------------------------- the sink
 class FoxgloveSink:
     """Streams a run to a Foxglove WebSocket server (``live=(host, port)``) and/or writes it to
-    one MCAP file (``mcap=PATH``) through the Foxglove SDK, off the tick (module docstring).
+    one MCAP file (``mcap=PATH``) through the Foxglove SDK, in a serialising process of its own
+    (module docstring).
 
-    ``scene``: the world's geometry (:class:`WorldScene`) or None; ``guidance_params``: the
-    config's ``GuidanceParams`` (ROI and segmentation for the mask); ``guidance_output()``: the
-    loop's newest ``GuidanceOutput`` (passage width, centroid in pixels), read on the tick;
+    ``scene``: the world's geometry (:class:`WorldScene`) or None; ``scene_for(info)``: or the
+    scene made from the :class:`cpsnav.runtime.RunInfo` at the start (replay: the recorded
+    world), None if unknown; ``guidance_params``: the config's ``GuidanceParams`` (ROI and
+    segmentation for the mask); ``guidance_output()``: the loop's newest ``GuidanceOutput``
+    (passage width, centroid in pixels), read on the tick when a frame is imaged;
     ``world_frame``: odometry shares the world frame (simulation: its origin is the start pose
-    in world coordinates), published as an identity world→odom transform.
+    in world coordinates), published as an identity world→odom transform (with ``scene_for``:
+    whenever it gives a scene).
 
-    The server starts in the constructor (an address in use raises :class:`LiveError` before
-    the run starts). ``port``: the bound port. ``dropped``: ticks not streamed (queue full);
-    ``published``: ticks streamed. ``image_hz``: the image channels (depth, mask, annotations,
-    guidance) at most this often (frames in between are skipped and counted in
-    ``images_skipped``; not with ``lossless``)."""
+    The process starts in the constructor and binds the server before it returns (an address in
+    use raises :class:`LiveError` before the run starts). ``port``: the bound port.
+    ``dropped``: ticks not streamed (queue full, or the process gone); ``published``: ticks the
+    process streamed (known after :meth:`close`). ``image_hz``: the image channels (depth, mask,
+    annotations, guidance) at most this often (frames in between are not sent and are counted in
+    ``images_skipped``; not with ``lossless``). ``error``: what went wrong in the process (a
+    line), else None."""
 
     def __init__(self, *, live: tuple[str, int] | None = None, mcap: str | Path | None = None,
-                 scene: WorldScene | None = None, guidance_params: Any = None, ground: Any = None,
-                 guidance_output: Callable[[], Any] | None = None, world_frame: bool = False,
-                 queue_size: int = 8, lossless: bool = False, allow_overwrite: bool = False,
-                 image_hz: float | None = None):
+                 scene: WorldScene | None = None, scene_for: Callable[[Any], WorldScene | None] | None = None,
+                 guidance_params: Any = None, ground: Any = None, guidance_output: Callable[[], Any] | None = None,
+                 world_frame: bool = False, queue_size: int = 8, lossless: bool = False,
+                 allow_overwrite: bool = False, image_hz: float | None = None,
+                 start_timeout_s: float = START_TIMEOUT_S):
         if live is None and mcap is None:
             raise ValueError("FoxgloveSink: nothing to do (neither live nor mcap)")
-        try:
-            import foxglove
-        except ImportError:
-            raise LiveError("--live/--mcap need the Foxglove SDK: pip install 'cpsnav[live]'") from None
+        if importlib.util.find_spec("foxglove") is None:
+            raise LiveError("--live/--mcap need the Foxglove SDK: pip install 'cpsnav[live]'")
         self.scene = scene
+        self.scene_for = scene_for
         self.guidance_params = guidance_params
         self.ground = ground
         self.guidance_output = guidance_output
@@ -236,43 +309,311 @@ class FoxgloveSink:
         self._last_img_t: float | None = None
         self.dropped = 0
         self.published = 0
-        self.error: BaseException | None = None
-        self._q: queue.Queue = queue.Queue(maxsize=max(1, int(queue_size)))
+        self.error: str | None = None
+        self.port: int | None = None
+        self.mcap_path = None if mcap is None else Path(mcap)
+        self._closed = False
+        self._ready = False
+        self._proc = None
+        if self.mcap_path is not None:
+            p = self.mcap_path
+            if p.exists() and not allow_overwrite:
+                raise LiveError(f"--mcap {p}: file exists (not overwritten)")
+            if not p.parent.is_dir():
+                raise LiveError(f"--mcap {p}: no such directory {p.parent}")
+        ctx = multiprocessing.get_context("spawn")   # a fresh interpreter: no threads or locks inherited
+        self._q = ctx.Queue(maxsize=max(1, int(queue_size)))
+        self._q.cancel_join_thread()   # never wait at exit for a process that is gone
+        self._back, back_w = ctx.Pipe(duplex=False)   # the process's few messages, written synchronously
+        opts = (None if live is None else (str(live[0]), int(live[1])),
+                None if mcap is None else str(mcap), bool(allow_overwrite))
+        self._proc = ctx.Process(target=_serve, args=(self._q, back_w, opts), name="cpsnav-live", daemon=True)
+        self._proc.start()
+        back_w.close()
+        msg = self._await(start_timeout_s)
+        if msg is None or msg[0] != "ready":
+            if msg is None:
+                self._proc.join(PUT_RETRY_S)   # silent: gone (its pipe closed) or still starting
+            why = msg[1] if msg is not None else (f"the live process did not start within {start_timeout_s:g} s"
+                                                  if self._proc.is_alive() else
+                                                  f"the live process ended (exit code {self._proc.exitcode}; a "
+                                                  f"script that makes the sink needs the `if __name__ == "
+                                                  f"'__main__':` guard)")
+            self.close()
+            raise LiveError(why)
+        self.port = msg[1]
+        self._ready = True
+
+    @property
+    def pid(self) -> int | None:
+        """The serialising process's id."""
+        return None if self._proc is None else self._proc.pid
+
+    def _await(self, timeout_s: float):
+        """The process's next message, or None if it is gone or silent for ``timeout_s``."""
+        try:
+            if self._back.poll(timeout_s):
+                return self._back.recv()
+        except (EOFError, OSError):   # the process is gone
+            pass
+        return None
+
+    # ------------------------------------------------------------------ sink interface
+    def bind_stack(self, stack: Any) -> None:
+        """Called by :class:`cpsnav.runtime.Runner`: the loop whose newest guidance output
+        (passage width, centroid in pixels) the annotations show."""
+        if self.guidance_output is None:
+            self.guidance_output = lambda: getattr(stack, "_gout", None)
+
+    def on_start(self, info: Any) -> None:
+        self._put(("start", self.start_record(info)), force=True)
+
+    def start_record(self, info: Any) -> _Start:
+        """What the process gets at the start: the scene, frames, goal, segmentation inputs."""
+        ground = self.ground if self.ground is not None else getattr(info, "ground", None)
+        gp = self.guidance_params
+        if gp is None:
+            gp = getattr(getattr(info, "config", None), "guidance", None)
+        scene, world_frame = self.scene, self.world_frame
+        if scene is None and self.scene_for is not None:
+            try:
+                scene = self.scene_for(info)
+            except Exception:  # noqa: BLE001 - no scene is not a reason to stop a run
+                scene = None
+            world_frame = world_frame or scene is not None
+        goal = None
+        if getattr(info, "goal", None) is not None:
+            goal = (float(info.goal[0]), float(info.goal[1]), float(info.goal_radius_m or _default_goal_radius()))
+        cfg = getattr(info, "config", None)
+        text = (f"run started: world {getattr(info, 'world', None) or '-'}, seed {getattr(info, 'seed', '-')}, "
+                f"guidance {getattr(getattr(cfg, 'guidance', None), 'mode', '-')}, "
+                f"law {getattr(getattr(cfg, 'control', None), 'law', '-')}")
+        return _Start(float(info.t), text, goal, scene, world_frame, gp, ground)
+
+    def on_tick(self, rec: Any) -> None:
+        if self._closed:
+            self.dropped += 1
+            return
+        self._put(("tick", self.snapshot(rec)))
+
+    def snapshot(self, rec: Any) -> _Snap:
+        """What the process gets of one tick (plain numbers; the frame's depth array when an
+        image is due, see ``image_hz``)."""
+        d = rec.decision
+        image = None
+        fr = rec.frame
+        if fr is not None:
+            if self.image_hz is None or self._last_img_t is None or rec.t - self._last_img_t >= 1.0 / self.image_hz - 1e-6:
+                self._last_img_t = rec.t
+                gout = None
+                if self.guidance_output is not None:
+                    try:
+                        gout = self.guidance_output()
+                    except Exception:  # noqa: BLE001 - a viewer never breaks the loop
+                        gout = None
+                image = _Image(fr.depth_m, getattr(fr, "seq", None), gout)
+            else:
+                self.images_skipped += 1
+        return _Snap(float(rec.t), int(rec.k), None if d is None else d.reason, rec.command, _pose5(rec.odometry),
+                     _pose5(rec.truth), _flat(None if d is None else d.diagnostics), int(rec.frames_lost),
+                     int(rec.commands_lost), rec.clearance_m, self.dropped, image)
+
+    def on_end(self, outcome: Any) -> None:
+        t = outcome.t_last if outcome.t_last is not None else 0.0
+        self._put(("end", _End(float(t), f"run ended: {outcome.end_reason}, {outcome.ticks} ticks, robot stopped: "
+                                         f"{outcome.robot_stopped}, viewer dropped {self.dropped} ticks")), force=True)
+        self.close()
+
+    def _put(self, item: tuple, force: bool = False) -> None:
+        """A tick never waits for the process unless the sink is lossless (then only while the
+        process lives); a full queue drops the tick and counts it."""
+        if self._closed:
+            if item[0] == "tick":
+                self.dropped += 1
+            return
+        if self.lossless or force:
+            if not self._put_wait(item, None if self.lossless else CLOSE_TIMEOUT_S) and item[0] == "tick":
+                self.dropped += 1
+            return
+        try:
+            self._q.put_nowait(item)
+        except queue.Full:
+            self.dropped += 1
+
+    def _put_wait(self, item: tuple, timeout_s: float | None) -> bool:
+        """Put, waiting for room while the process lives (at most ``timeout_s``)."""
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        while True:
+            try:
+                self._q.put(item, timeout=PUT_RETRY_S)
+                return True
+            except queue.Full:
+                if not self._proc.is_alive() or (deadline is not None and time.monotonic() >= deadline):
+                    return False
+
+    def close(self, timeout_s: float = CLOSE_TIMEOUT_S) -> None:
+        """Let the process write what is queued, close the MCAP file and stop the server; wait
+        for it (at most ``timeout_s`` for each step, then it is killed). Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        p = self._proc
+        if p is None:
+            return
+        done = None
+        if p.is_alive() and self._put_wait(("stop", None), timeout_s):
+            while True:
+                msg = self._await(timeout_s)
+                if msg is None or msg[0] == "done":
+                    done = msg
+                    break
+        # after "done" the MCAP file is complete; the process then stops the server, which
+        # waits for every client (a stalled one: for ever), so it gets a grace period, then ends
+        p.join(SERVER_STOP_GRACE_S if done is not None else timeout_s)
+        if p.is_alive():
+            p.kill()
+            p.join(timeout_s)
+        if done is not None:
+            self.published = int(done[1]["published"])
+            if done[1]["error"] and self.error is None:
+                self.error = done[1]["error"]
+        elif self.error is None and self._ready:
+            self.error = f"the live process ended early (exit code {p.exitcode})"
+        self._q.close()
+        self._back.close()
+
+
+# ------------------------------------------------------------------------------- the process
+def _serve(q: Any, back: Any, opts: tuple) -> None:
+    """The serialising process: start the SDK's server and MCAP writer, say ``ready`` (or
+    ``error``) on the pipe ``back``, publish what arrives until ``stop`` (or until the parent is
+    gone), close the MCAP file, say ``done`` with the count of published ticks and the first
+    error, then stop the server."""
+    for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT):
+        signal.signal(s, signal.SIG_IGN)   # a Ctrl-C reaches the whole group: the parent ends this process
+    try:
+        pub = _Publisher(*opts)
+    except LiveError as exc:
+        back.send(("error", str(exc)))
+        return
+    except Exception as exc:  # noqa: BLE001 - reported to the parent as one line
+        back.send(("error", f"the live view could not start: {type(exc).__name__}: {exc}"))
+        return
+    back.send(("ready", pub.port))
+    parent = multiprocessing.parent_process()
+    try:
+        while True:
+            try:
+                kind, item = q.get(timeout=PARENT_POLL_S)
+            except queue.Empty:
+                if parent is not None and not parent.is_alive():
+                    break
+                continue
+            if kind == "stop":
+                break
+            pub.handle(kind, item)
+    finally:
+        pub.close_writer()
+        try:
+            back.send(("done", {"published": pub.published, "error": pub.error}))
+        except OSError:   # the parent is gone
+            pass
+        pub.close()
+
+
+class _Listener:
+    """The SDK server's callbacks (on its own thread): a viewer that subscribes to the scene gets
+    it with the next tick instead of at the next period (it changes rarely)."""
+
+    def __init__(self, pub: "_Publisher"):
+        self.pub = pub
+
+    def on_subscribe(self, client: Any, channel: Any) -> None:
+        if getattr(channel, "topic", None) == "/cpsnav/scene":
+            self.pub.scene_wanted = True
+
+    def __getattr__(self, name: str):   # the SDK calls every other callback too: nothing to do
+        if name.startswith("on_"):
+            return lambda *args, **kwargs: None
+        raise AttributeError(name)
+
+
+class _Publisher:
+    """The SDK side (in the serialising process): one context, its server and MCAP writer, the
+    channels, and what the channels need across ticks (paths, last scene and image times)."""
+
+    def __init__(self, live: tuple[str, int] | None, mcap: str | None, allow_overwrite: bool):
+        import foxglove
+
         self._ctx = foxglove.Context()
         self.server = None
         self.writer = None
         self.port: int | None = None
+        self.published = 0
+        self.error: str | None = None
         if live is not None:
             host, port = live
             try:
-                self.server = foxglove.start_server(name="cpsnav", host=host, port=int(port), context=self._ctx)
+                self.server = foxglove.start_server(name="cpsnav", host=host, port=int(port), context=self._ctx,
+                                                    server_listener=_Listener(self))
             except Exception as exc:  # noqa: BLE001 - the SDK raises RuntimeError(FoxgloveError: ...)
                 msg = str(exc).split(": ", 1)[-1] if "FoxgloveError" in str(exc) else str(exc)
                 raise LiveError(f"--live {host}:{port}: cannot listen ({msg})") from None
             self.port = int(self.server.port)
         if mcap is not None:
-            p = Path(mcap)
-            if p.exists() and not allow_overwrite:
-                self.close()
-                raise LiveError(f"--mcap {p}: file exists (not overwritten)")
-            if not p.parent.is_dir():
-                self.close()
-                raise LiveError(f"--mcap {p}: no such directory {p.parent}")
             try:
                 from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
-                self.writer = foxglove.open_mcap(str(p), allow_overwrite=allow_overwrite, context=self._ctx,
+                self.writer = foxglove.open_mcap(mcap, allow_overwrite=allow_overwrite, context=self._ctx,
                                                  writer_options=MCAPWriteOptions(compression=MCAPCompression.Lz4))
             except Exception as exc:  # noqa: BLE001
                 self.close()
-                raise LiveError(f"--mcap {p}: cannot write ({exc})") from None
-        self.mcap_path = None if mcap is None else Path(mcap)
+                raise LiveError(f"--mcap {mcap}: cannot write ({exc})") from None
         self._make_channels()
-        self._thread: threading.Thread | None = None
-        self._info: Any = None
-        self._closed = False
+        self.start = _Start(0.0, "", None, None, False, None, None)
+        self._path: list = []
+        self._path_true: list = []
+        self._last_path_t: float | None = None
+        self._last_scene_t: float | None = None
+        self.scene_wanted = False   # a viewer subscribed to the scene: send it with the next tick
+        self._lost = (0, 0)
 
-    # ------------------------------------------------------------------ channels
+    def handle(self, kind: str, item: Any) -> None:
+        try:
+            if kind == "tick":
+                self._publish_tick(item)
+                self.published += 1
+            elif kind == "start":
+                self.start = item
+                self._log("Info", item.text, item.t)
+                self._publish_scene(item.t)
+            elif kind == "end":
+                self._log("Info", item.text, item.t)
+        except Exception as exc:  # noqa: BLE001 - reported at the end, never raised into the loop
+            if self.error is None:
+                self.error = f"{type(exc).__name__}: {exc}"
+
+    def close_writer(self) -> None:
+        """Finish the MCAP file (its summary and index)."""
+        if self.writer is not None:
+            try:
+                self.writer.close()
+            except Exception as exc:  # noqa: BLE001 - reported to the parent
+                if self.error is None:
+                    self.error = f"--mcap: closing the file failed: {exc}"
+            finally:
+                self.writer = None
+
+    def close(self) -> None:
+        """Close the MCAP file, then stop the server (the SDK waits for every client to go: a
+        client that stopped reading holds it, until the parent ends this process)."""
+        self.close_writer()
+        if self.server is not None:
+            try:
+                self.server.stop()
+            finally:
+                self.server = None
+
     def _make_channels(self) -> None:
         import foxglove
         from foxglove import channels as fc
@@ -293,136 +634,23 @@ class FoxgloveSink:
         self.ch_path_true = None   # advertised with the first true pose (simulation)
         self.ch_scene = fc.SceneUpdateChannel("/cpsnav/scene", context=c)
 
-    # ------------------------------------------------------------------ sink interface
-    def bind_stack(self, stack: Any) -> None:
-        """Called by :class:`cpsnav.runtime.Runner`: the loop whose newest guidance output
-        (passage width, centroid in pixels) the annotations show."""
-        if self.guidance_output is None:
-            self.guidance_output = lambda: getattr(stack, "_gout", None)
-
-    def on_start(self, info: Any) -> None:
-        self._info = info
-        if self.ground is None:
-            self.ground = getattr(info, "ground", None)
-        if self.guidance_params is None:
-            self.guidance_params = getattr(getattr(info, "config", None), "guidance", None)
-        self._path: list = []
-        self._path_true: list = []
-        self._last_path_t: float | None = None
-        self._last_scene_t: float | None = None
-        self._lost = (0, 0)
-        self._thread = threading.Thread(target=self._work, name="cpsnav-live", daemon=True)
-        self._thread.start()
-        self._put(("start", info))
-
-    def on_tick(self, rec: Any) -> None:
-        d = rec.decision
-        gout = None
-        if rec.frame is not None and self.guidance_output is not None:
-            try:
-                gout = self.guidance_output()
-            except Exception:  # noqa: BLE001 - a viewer never breaks the loop
-                gout = None
-        snap = _Snap(rec.t, rec.t_rel, rec.k, rec.frame, rec.odometry,
-                     None if d is None else d.diagnostics, None if d is None else d.reason, rec.command,
-                     rec.truth, rec.frames_lost, rec.commands_lost, gout, rec.clearance_m)
-        self._put(("tick", snap))
-
-    def on_end(self, outcome: Any) -> None:
-        self._put(("end", outcome), force=True)
-        self.close()
-
-    def _put(self, item: tuple, force: bool = False) -> None:
-        if self._thread is None or not self._thread.is_alive():
-            if item[0] == "tick":
-                self.dropped += 1
-            return
-        if self.lossless or force:
-            while self._thread.is_alive():
-                try:
-                    self._q.put(item, timeout=0.2)
-                    return
-                except queue.Full:
-                    continue
-            return
-        try:
-            self._q.put_nowait(item)
-        except queue.Full:
-            self.dropped += 1
-
-    def close(self, timeout_s: float = 10.0) -> None:
-        """Stop the worker (after it has written what is queued), close the MCAP file, stop the
-        server. Idempotent."""
-        if getattr(self, "_closed", False):
-            return
-        self._closed = True
-        th = getattr(self, "_thread", None)
-        if th is not None and th.is_alive():
-            try:
-                self._q.put(("stop", None), timeout=timeout_s)
-            except queue.Full:
-                pass
-            th.join(timeout_s)
-        if self.writer is not None:
-            try:
-                self.writer.close()
-            finally:
-                self.writer = None
-        if self.server is not None:
-            try:
-                self.server.stop()
-            finally:
-                self.server = None
-
-    # ------------------------------------------------------------------ worker
-    def _work(self) -> None:
-        while True:
-            kind, item = self._q.get()
-            if kind == "stop":
-                return
-            try:
-                if kind == "tick":
-                    self._publish_tick(item)
-                    self.published += 1
-                elif kind == "start":
-                    self._publish_start(item)
-                elif kind == "end":
-                    self._publish_end(item)
-            except Exception as exc:  # noqa: BLE001 - reported at the end, never raised into the loop
-                if self.error is None:
-                    self.error = exc
-
     def _log(self, level: str, text: str, t: float) -> None:
         from foxglove.messages import Log, LogLevel
 
         self.ch_log.log(Log(timestamp=_ts(t), level=getattr(LogLevel, level), message=text, name="cpsnav"),
                         log_time=_ns(t))
 
-    def _publish_start(self, info: Any) -> None:
-        t = float(info.t)
-        self._log("Info", f"run started: world {info.world or '-'}, seed {info.seed}, "
-                  f"guidance {info.config.guidance.mode}, law {info.config.control.law}", t)
-        self._publish_scene(t)
-
-    def _publish_end(self, out: Any) -> None:
-        t = out.t_last if out.t_last is not None else (self._info.t if self._info is not None else 0.0)
-        self._log("Info", f"run ended: {out.end_reason}, {out.ticks} ticks, robot stopped: {out.robot_stopped}, "
-                  f"viewer dropped {self.dropped} ticks", float(t))
-
     def _publish_scene(self, t: float) -> None:
-        from foxglove.messages import (Color, CubePrimitive, CylinderPrimitive, LinePrimitive, Point3, Pose,
-                                       SceneEntity, SceneUpdate, Vector3)
+        from foxglove.messages import (Color, CubePrimitive, CylinderPrimitive, LinePrimitive,
+                                       LinePrimitiveLineType, Point3, SceneEntity, SceneUpdate, Vector3)
 
         self._last_scene_t = t
-        sc = self.scene
-        goal = None
-        frame = "world" if self.world_frame else "odom"
+        st = self.start
+        sc = st.scene
         if sc is not None:
-            frame = sc.frame
-            goal = sc.goal
-        elif self._info is not None and self._info.goal is not None:
-            goal = (self._info.goal[0], self._info.goal[1], self._info.goal_radius_m or 0.4)
-            frame = "odom"
+            frame, goal = sc.frame, sc.goal
+        else:   # no world: the run's goal (odometry frame), if any
+            frame, goal = "odom", st.goal
         ents = []
         ts = _ts(t)
         if sc is not None and (sc.boxes or sc.cylinders):
@@ -435,8 +663,6 @@ class FoxgloveSink:
         if sc is not None and sc.bounds is not None:
             x0, x1, y0, y1 = sc.bounds
             pts = [Point3(x=x0, y=y0), Point3(x=x1, y=y0), Point3(x=x1, y=y1), Point3(x=x0, y=y1)]
-            from foxglove.messages import LinePrimitiveLineType
-
             ents.append(SceneEntity(timestamp=ts, frame_id=frame, id="bounds", lines=[LinePrimitive(
                 type=LinePrimitiveLineType.LineLoop, pose=_pose(0, 0, 0, 0), thickness=0.03, points=pts,
                 color=Color(r=0.9, g=0.9, b=0.2, a=1.0))]))
@@ -450,30 +676,25 @@ class FoxgloveSink:
     def _publish_tick(self, s: _Snap) -> None:
         from foxglove.messages import FrameTransform, PosesInFrame, Quaternion, Vector3
 
-        t, ns, dg = s.t, _ns(s.t), s.diagnostics
+        t, ns, dg = s.t, _ns(s.t), s.diag
         ts = _ts(t)
-        if s.frame is not None:
-            if self.image_hz is None or self._last_img_t is None or t - self._last_img_t >= 1.0 / self.image_hz - 1e-6:
-                self._last_img_t = t
-                self._publish_frame(s, ts, ns)
-            else:
-                self.images_skipped += 1
+        if s.image is not None:
+            self._publish_frame(s, ts, ns)
         # transforms
-        if self.world_frame:
+        if self.start.world_frame:
             self.ch_tf.log(FrameTransform(timestamp=ts, parent_frame_id="world", child_frame_id="odom",
                                           translation=Vector3(), rotation=Quaternion(w=1.0)), log_time=ns)
         od = s.odometry
         if od is not None:
-            x, y, th = float(od.x_m), float(od.y_m), float(od.theta_rad)
+            x, y, th = od[0], od[1], od[2]
             self.ch_tf.log(FrameTransform(timestamp=ts, parent_frame_id="odom", child_frame_id="base_link",
                                           translation=Vector3(x=x, y=y), rotation=_quat(th)), log_time=ns)
             _append(self._path, x, y, th)
         tr = s.truth
         if tr is not None:
             self.ch_tf.log(FrameTransform(timestamp=ts, parent_frame_id="world", child_frame_id="base_link_true",
-                                          translation=Vector3(x=tr.x_m, y=tr.y_m), rotation=_quat(tr.theta_rad)),
-                           log_time=ns)
-            _append(self._path_true, tr.x_m, tr.y_m, tr.theta_rad)
+                                          translation=Vector3(x=tr[0], y=tr[1]), rotation=_quat(tr[2])), log_time=ns)
+            _append(self._path_true, tr[0], tr[1], tr[2])
         if self._last_path_t is None or t - self._last_path_t >= PATH_PERIOD_S:
             self._last_path_t = t
             if self._path:
@@ -487,26 +708,27 @@ class FoxgloveSink:
                 self.ch_path_true.log(PosesInFrame(timestamp=ts, frame_id="world",
                                                    poses=[_pose(x, y, 0.0, th) for x, y, th in self._path_true]),
                                       log_time=ns)
-        if self._last_scene_t is None or t - self._last_scene_t >= SCENE_PERIOD_S:
+        if self.scene_wanted or self._last_scene_t is None or t - self._last_scene_t >= SCENE_PERIOD_S:
+            self.scene_wanted = False
             self._publish_scene(t)
         # plottable numbers
         v, w = (s.command if s.command is not None else (None, None))
         self.ch_ctl.log({
             "t": t, "k": s.k, "reason": s.reason,
-            "v_d": _num(_dg(dg, "v_d")), "omega_d": _num(_dg(dg, "omega_d")),
-            "v_c": _num(_dg(dg, "v_c")), "omega_c": _num(_dg(dg, "omega_c")),
+            "v_d": _num(dg.get("v_d")), "omega_d": _num(dg.get("omega_d")),
+            "v_c": _num(dg.get("v_c")), "omega_c": _num(dg.get("omega_c")),
             "v": _num(v), "omega": _num(w),
-            "v_meas": None if od is None else _num(od.v_mps), "omega_meas": None if od is None else _num(od.omega_radps),
-            "v_true": None if tr is None else _num(tr.v_mps), "omega_true": None if tr is None else _num(tr.omega_radps),
-            "s1": _num(_dg(dg, "s1")), "s2": _num(_dg(dg, "s2")),
-            "xe": _num(_dg(dg, "xe")), "ye": _num(_dg(dg, "ye")), "theta_e": _num(_dg(dg, "theta_e")),
-            "stop": bool(_dg(dg, "stop", False)), "command_lost": bool(_dg(dg, "command_lost", False)),
+            "v_meas": None if od is None else _num(od[3]), "omega_meas": None if od is None else _num(od[4]),
+            "v_true": None if tr is None else _num(tr[3]), "omega_true": None if tr is None else _num(tr[4]),
+            "s1": _num(dg.get("s1")), "s2": _num(dg.get("s2")),
+            "xe": _num(dg.get("xe")), "ye": _num(dg.get("ye")), "theta_e": _num(dg.get("theta_e")),
+            "stop": bool(dg.get("stop", False)), "command_lost": bool(dg.get("command_lost", False)),
             "clearance_m": _num(s.clearance_m),
         }, log_time=ns)
-        frame_lost = bool(_dg(dg, "frame_lost", False))
-        cmd_lost = bool(_dg(dg, "command_lost", False))
+        frame_lost = bool(dg.get("frame_lost", False))
+        cmd_lost = bool(dg.get("command_lost", False))
         self.ch_links.log({"t": t, "frames_lost": s.frames_lost, "commands_lost": s.commands_lost,
-                           "frame_lost": frame_lost, "command_lost": cmd_lost, "viewer_dropped": self.dropped},
+                           "frame_lost": frame_lost, "command_lost": cmd_lost, "viewer_dropped": s.dropped},
                           log_time=ns)
         lf, lc = self._lost
         if s.frames_lost > lf:
@@ -520,20 +742,21 @@ class FoxgloveSink:
         from foxglove.messages import (CircleAnnotation, Color, ImageAnnotations, Point2, PointsAnnotation,
                                        PointsAnnotationType, RawImage, TextAnnotation)
 
-        fr = s.frame
-        d = np.asarray(fr.depth_m, dtype=np.float32)
+        im = s.image
+        d = np.asarray(im.depth_m, dtype=np.float32)
         h, w = d.shape
         with np.errstate(invalid="ignore"):
             mm = np.where(np.isfinite(d) & (d > 0), np.clip(d * 1000.0, 0, 65535), 0).astype(np.uint16)
         fid = "camera"
         self.ch_depth.log(RawImage(timestamp=ts, frame_id=fid, width=w, height=h, encoding="16UC1", step=2 * w,
                                    data=mm.tobytes()), log_time=ns)
-        gp = self.guidance_params
+        gp = self.start.guidance_params
+        ground = self.start.ground
         roi = None
         if gp is not None:
             from cpsnav.guidance import roi_bounds, segment
 
-            mask = segment(d, self.ground if _shape_ok(self.ground, d.shape) else None, gp)
+            mask = segment(d, ground if _shape_ok(ground, d.shape) else None, gp)
             r0, r1, c0, c1 = roi = roi_bounds(h, w, gp)
             # the overlay: grey depth (near = bright) with the obstacle pixels in red, at half
             # resolution from 320 px wide on (a quarter of the bytes to serialise and send)
@@ -548,12 +771,12 @@ class FoxgloveSink:
             rgb[sm & inroi] = (255, 0, 0)
             self.ch_mask.log(RawImage(timestamp=ts, frame_id=fid, width=ww, height=hh, encoding="rgb8", step=3 * ww,
                                       data=rgb.tobytes()), log_time=ns)
-        g, dg = s.gout, s.diagnostics
-        regime = getattr(g, "regime", None) or _dg(dg, "regime")
-        xc_n = _num(getattr(g, "xc_n", None) if g is not None else _dg(dg, "xc_n"))
+        g, dg = im.gout, s.diag
+        regime = getattr(g, "regime", None) or dg.get("regime")
+        xc_n = _num(getattr(g, "xc_n", None) if g is not None else dg.get("xc_n"))
         xc_px = _num(getattr(g, "xc_px", None)) if g is not None else None
-        pw = _num(getattr(g, "passage_width_m", None)) if g is not None else _num(_dg(dg, "passage_width_m"))
-        stopped = getattr(g, "stopped", None) if g is not None else _dg(dg, "g_stopped")
+        pw = _num(getattr(g, "passage_width_m", None)) if g is not None else _num(dg.get("passage_width_m"))
+        stopped = getattr(g, "stopped", None) if g is not None else dg.get("g_stopped")
         green, cyan, white = (Color(r=0.1, g=0.9, b=0.1, a=1.0), Color(r=0.1, g=0.9, b=0.9, a=1.0),
                               Color(r=1.0, g=1.0, b=1.0, a=1.0))
         points, circles, texts = [], [], []
@@ -575,20 +798,21 @@ class FoxgloveSink:
                                     text=f"{regime or '-'}  xc_n {xc_n if xc_n is not None else float('nan'):+.3f}  "
                                          f"passage {pw_s}  {'STOP' if stopped else ''}".rstrip()))
         self.ch_ann.log(ImageAnnotations(timestamp=ts, circles=circles, points=points, texts=texts), log_time=ns)
-        gd = {"t": s.t, "seq": getattr(fr, "seq", None), "regime": regime,
+
+        def gd_(attr: str, key: str | None = None):
+            return _num(getattr(g, attr, None)) if g is not None else (_num(dg.get(key)) if key else None)
+
+        gd = {"t": s.t, "seq": im.seq, "regime": regime,
               "regime_code": _REGIMES.get(regime) if regime is not None else None,
               "xc_n": xc_n, "xc_px": xc_px, "passage_width_m": pw,
               "stopped": None if stopped is None else bool(stopped),
               "stop_code": None if stopped is None else int(bool(stopped)),
               "facing": None if g is None else bool(getattr(g, "facing", False)),
-              "obstacle_fraction": _num(getattr(g, "obstacle_fraction", None) if g is not None
-                                        else _dg(dg, "obstacle_fraction")),
-              "valid_fraction": _num(getattr(g, "valid_fraction", None)) if g is not None else None,
-              "center_depth_m": _num(getattr(g, "center_depth_m", None) if g is not None else _dg(dg, "center_depth_m")),
-              "min_obstacle_depth_m": _num(getattr(g, "min_obstacle_depth_m", None) if g is not None
-                                           else _dg(dg, "min_obstacle_depth_m")),
-              "v_d": _num(getattr(g, "v_d_mps", None) if g is not None else _dg(dg, "g_v_d")),
-              "omega_d": _num(getattr(g, "omega_d_radps", None) if g is not None else _dg(dg, "g_omega_d")),
+              "obstacle_fraction": gd_("obstacle_fraction", "obstacle_fraction"),
+              "valid_fraction": gd_("valid_fraction"),
+              "center_depth_m": gd_("center_depth_m", "center_depth_m"),
+              "min_obstacle_depth_m": gd_("min_obstacle_depth_m", "min_obstacle_depth_m"),
+              "v_d": gd_("v_d_mps", "g_v_d"), "omega_d": gd_("omega_d_radps", "g_omega_d"),
               "latch": None if g is None else int(getattr(g, "latch", 0))}
         self.ch_guid.log(gd, log_time=ns)
 

@@ -773,7 +773,9 @@ class RealtimeLoop:
     callable taking a status line (or None at the end); its ``interval_s`` attribute (default
     0.25 s) sets how often it is called. ``recorder``: a :class:`cpsnav.record.Recorder`
     (recorded through :class:`RecordingSink`; ``info`` is the :class:`RunInfo` it gets).
-    ``sinks``: more tick observers. :meth:`run` stops the robot on every exit path."""
+    ``sinks``: more tick observers. ``truth()``: the true pose (simulation), in every tick record
+    (the live view shows it; the goal is then judged on it). :meth:`run` stops the robot on every
+    exit path."""
 
     config: Any
     robot: Any
@@ -787,6 +789,7 @@ class RealtimeLoop:
     goal_radius_m: float = GOAL_RADIUS_M
     sinks: list = field(default_factory=list)
     info: RunInfo | None = None
+    truth: Callable[[], TruePose | None] | None = None
     stop_requested: threading.Event = field(default_factory=threading.Event, init=False)
     ticks: int = field(default=0, init=False)
     last_decision: Any = field(default=None, init=False)
@@ -819,7 +822,8 @@ class RealtimeLoop:
         if self.goal is not None:
             referee = Referee(goal=self.goal, goal_radius_m=self.goal_radius_m, goal_reason="goal reached")
         runner = Runner(self.loop, RobotDriver(self.robot, self.config.loop.lease_s), reader, (),
-                        referee=referee, judge_odometry=True, sinks=sinks, stop=self.stop_requested)
+                        referee=referee, judge_odometry=True, sinks=sinks, stop=self.stop_requested,
+                        truth=self.truth)
         try:
             t_start = self.clock()
             info = self.info or RunInfo(t_start, self.config, self.config.sim.seed, None, (0.0, 0.0, 0.0))

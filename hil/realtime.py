@@ -46,7 +46,7 @@ from cpsnav.config import CpsnavConfig
 from cpsnav.depth import DepthFrame
 from cpsnav.errors import ConfigError
 from cpsnav import signals
-from cpsnav.runtime import RealtimeLoop, Referee, RunInfo, build_stack, stop_on_signals
+from cpsnav.runtime import RealtimeLoop, Referee, RunInfo, TruePose, build_stack, stop_on_signals
 from hil.lockstep import SimFault, SimSummary, make_camera, make_ground, resolve_world
 
 __all__ = ["run_realtime", "EmulatorProcess", "TruthTail", "TruthCameraSource", "TruthMonitor",
@@ -443,9 +443,16 @@ def run_realtime(config: CpsnavConfig | None = None, world: Any = None, *, secon
             if w.goal is not None:  # odometry starts at the world start pose: the goal bias
                 loop.set_goal((w.goal.x_m, w.goal.y_m))
             info = RunInfo(0.0, cfg, seed, w.name, start_pose, extra={"realtime": True})
+
+            def truth(tail=tail):   # the newest truth line, extrapolated to now (the live view's true pose)
+                p = tail.pose_at(time.monotonic())
+                d = tail.latest   # the line p came from, or a newer one
+                return None if p is None else TruePose(*p, float(d.get("v_mps") or 0.0),
+                                                       float(d.get("omega_radps") or 0.0))
+
             omegas = _OmegaSink()   # commanded ω for the reversal metric (the truth tail has the path)
             rt = RealtimeLoop(cfg, robot, source, loop, rec, None, info=info,  # the monitor ends the run
-                              sinks=(omegas, *sinks))
+                              sinks=(omegas, *sinks), truth=truth)
             monitor.on_end = lambda reason: rt.stop_requested.set()
 
             def first_signal():

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-__all__ = ["add_live_args", "make_live_sinks", "world_scene", "report"]
+__all__ = ["add_live_args", "make_live_sinks", "world_scene", "recorded_world_scene", "report"]
 
 
 def add_live_args(p, *, lockstep: bool = False) -> None:
@@ -49,10 +49,25 @@ def world_scene(world: Any):
                       None if b is None else (b.x_min_m, b.x_max_m, b.y_min_m, b.y_max_m))
 
 
-def make_live_sinks(args, *, scene: Any = None, world_frame: bool = False, lossless: bool = False,
-                    pace: bool = False, prog: str = "cpsnav") -> list:
+def recorded_world_scene(info: Any):
+    """Replay: the scene of the recorded world (``RunInfo.world``, a shipped world's name or a
+    world file), None if it is not known here."""
+    if not info.world:
+        return None
+    from cpsnav.errors import CpsnavError
+    from hil.lockstep import resolve_world
+
+    try:
+        return world_scene(resolve_world(info.world, info.config))
+    except (CpsnavError, OSError, ValueError):
+        return None
+
+
+def make_live_sinks(args, *, scene: Any = None, scene_for: Any = None, world_frame: bool = False,
+                    lossless: bool = False, pace: bool = False, prog: str = "cpsnav") -> list:
     """The sinks for ``--live`` / ``--mcap`` (empty if neither): a :class:`cpsnav.live.FoxgloveSink`
-    and, in lockstep with ``--live``, a :class:`cpsnav.live.Pacer`. Prints where to connect."""
+    and, in lockstep with ``--live``, a :class:`cpsnav.live.Pacer`. Prints where to connect.
+    ``scene`` / ``scene_for(info)``: the world's geometry, or how to find it at the start."""
     from cpsnav.cli import CliError
 
     live = getattr(args, "live", None)
@@ -76,8 +91,8 @@ def make_live_sinks(args, *, scene: Any = None, world_frame: bool = False, lossl
 
         check_output_file(mcap, "--mcap", (".mcap",))
     rate = _rate(getattr(args, "live_rate", None)) if pace and live is not None else None
-    sink = lv.FoxgloveSink(live=addr, mcap=mcap, scene=scene, world_frame=world_frame, lossless=lossless,
-                           allow_overwrite=True, image_hz=lv.LIVE_IMAGE_HZ)
+    sink = lv.FoxgloveSink(live=addr, mcap=mcap, scene=scene, scene_for=scene_for, world_frame=world_frame,
+                           lossless=lossless, allow_overwrite=True, image_hz=lv.LIVE_IMAGE_HZ)
     if sink.port is not None:
         print(f"{prog}: Foxglove live view on ws://{addr[0]}:{sink.port} (open connection -> Foxglove WebSocket; "
               f"layout: docs/foxglove-layout.json)", file=sys.stderr, flush=True)

@@ -62,10 +62,12 @@ def run(args) -> int:
         from cpsnav.config import load_config
 
         config = load_config(args.config)
-    from cpsnav.cli._live import make_live_sinks, report
+    from cpsnav.cli._live import make_live_sinks, recorded_world_scene, report
 
-    # a lockstep sim recording: odometry in world coordinates (its origin is the world start pose)
-    live = make_live_sinks(args, lossless=args.mcap is not None, pace=True, prog="cpsnav replay")
+    # a sim recording: odometry in world coordinates (its origin is the world start pose), so the
+    # recorded world's obstacles and goal are drawn in the world frame
+    live = make_live_sinks(args, scene_for=recorded_world_scene, lossless=args.mcap is not None, pace=True,
+                           prog="cpsnav replay")
     try:
         result, rows = replay(args.path, config, sinks=live)
     finally:

@@ -10,11 +10,11 @@ import asyncio
 import base64
 import json
 import os
+import signal
 import socket
 import struct
 import subprocess
 import sys
-import threading
 import time
 
 import pytest
@@ -22,6 +22,7 @@ import pytest
 pytest.importorskip("foxglove", reason="needs the live extra: pip install 'cpsnav[live]'")
 websockets = pytest.importorskip("websockets")
 
+import hil  # noqa: E402,F401 - emu://
 from cpsnav.cli import main  # noqa: E402
 from cpsnav.config import CpsnavConfig, load_config  # noqa: E402
 from cpsnav.live import FoxgloveSink, Pacer, parse_live_address  # noqa: E402
@@ -87,28 +88,44 @@ def test_pacer_waits_for_the_wall_clock():
         Pacer(0.0)
 
 
+def _ticks(n, t0=0.0):
+    from cpsnav.runtime import TickRecord
+
+    return [TickRecord(t0 + k * 0.1, k * 0.1, k, None, None, None, (0.0, 0.0)) for k in range(1, n + 1)]
+
+
 def test_full_queue_drops_and_counts_and_never_blocks_the_tick(tmp_path):
-    """The worker is held; ticks beyond the queue's size are dropped (counted), on_tick returns."""
-    from cpsnav.runtime import RunInfo, TickRecord
+    """The serialising process is stopped (SIGSTOP): ticks beyond the queue's size are dropped
+    and counted, every on_tick returns at once; resumed, it publishes the rest."""
+    from cpsnav.runtime import RunInfo
 
     sink = FoxgloveSink(mcap=tmp_path / "d.mcap", queue_size=2)
-    gate = threading.Event()
-    timed_out = []
-    orig = sink._publish_tick
-
-    def held(s):
-        if not gate.wait(30.0):   # released only after all 20 ticks returned, unless a put blocked
-            timed_out.append(s.k)
-        orig(s)
-
-    sink._publish_tick = held
     sink.on_start(RunInfo(0.0, CpsnavConfig(), 0, None, (0.0, 0.0, 0.0)))
-    for k in range(1, 21):
-        sink.on_tick(TickRecord(k * 0.1, k * 0.1, k, None, None, None, (0.0, 0.0)))
-    gate.set()
+    os.kill(sink.pid, signal.SIGSTOP)
+    try:
+        t0 = time.thread_time()
+        for rec in _ticks(20):
+            sink.on_tick(rec)
+        cpu = time.thread_time() - t0
+    finally:
+        os.kill(sink.pid, signal.SIGCONT)
     sink.close()
-    assert not timed_out  # no on_tick waited for the held worker
     assert sink.dropped >= 17 and sink.published + sink.dropped == 20 and sink.error is None
+    assert cpu < 1.0  # 20 puts that never waited (CPU time of this thread: a blocked put would spin or wait)
+
+
+def test_a_killed_process_drops_ticks_and_is_reported(tmp_path):
+    """The serialising process dies mid-run: the ticks go on (dropped, counted), close reports it."""
+    from cpsnav.runtime import RunInfo
+
+    sink = FoxgloveSink(mcap=tmp_path / "d.mcap", queue_size=2)
+    sink.on_start(RunInfo(0.0, CpsnavConfig(), 0, None, (0.0, 0.0, 0.0)))
+    os.kill(sink.pid, signal.SIGKILL)
+    for rec in _ticks(10):
+        sink.on_tick(rec)
+    sink.close()
+    assert sink.dropped >= 8
+    assert sink.error is not None and "ended early" in sink.error
 
 
 # ------------------------------------------------------------------------------- MCAP
@@ -156,12 +173,29 @@ def test_mcap_has_every_channel_schema_and_count(tmp_path, capsys, cfg):
     assert {e["id"] for e in scene["entities"]} >= {"obstacles", "goal", "bounds"}
 
 
-def test_port_in_use_is_one_line_exit_1(capsys, cfg):
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    """A short lockstep recording (two_boxes, 160x120) for the replay tests."""
+    d = tmp_path_factory.mktemp("rec")
+    c = d / "c.yaml"
+    c.write_text(SMALL)
+    bag = d / "run.bag"
+    assert main(["sim", "--config", str(c), "--seconds", "2.5", "--record", str(bag)]) == 0
+    return bag
+
+
+@pytest.mark.parametrize("command", ["sim", "run", "replay"])
+def test_port_in_use_is_one_line_exit_1(capsys, cfg, command, request):
+    argv = {"sim": ["sim", "--config", str(cfg), "--seconds", "1"],
+            "run": ["run", "--config", str(cfg), "--port", "emu://", "--depth", "sim:builtin:empty", "--seconds", "1",
+                    "--quiet"],
+            "replay": ["replay", str(request.getfixturevalue("recording") if command == "replay" else "")]}[command]
+    capsys.readouterr()
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         s.listen(1)
         port = s.getsockname()[1]
-        rc = main(["sim", "--config", str(cfg), "--seconds", "1", "--live", f"127.0.0.1:{port}"])
+        rc = main([*argv, "--live", f"127.0.0.1:{port}"])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 1
     assert len(err) == 1 and "in use" in err[0] and f"127.0.0.1:{port}" in err[0], err
@@ -179,12 +213,13 @@ async def _clients(port: int, deadline: float, stall: bool):
     """A reading client (subscribes to every channel, keeps the first messages of each) and,
     with ``stall``, a second one that subscribes to everything and then never reads."""
     url = f"ws://127.0.0.1:{port}"
-    # the protocol of the issue, foxglove.websocket.v1, is served by foxglove-sdk >= 0.x under its
-    # new name foxglove.sdk.v1 (the same messages); a client offers both, the server picks one
+    # the client offers the issue's foxglove.websocket.v1 and its new name foxglove.sdk.v1, as the
+    # Foxglove app does; the SDK 0.30 server picks foxglove.sdk.v1 (the only one it speaks:
+    # test_the_sdk_refuses_a_client_offering_only_foxglove_websocket_v1, docs/live.md)
     sub = ["foxglove.websocket.v1", "foxglove.sdk.v1"]
     stalled = None
-    async with websockets.connect(url, subprotocols=sub, max_size=None, open_timeout=10) as ws:
-        assert ws.subprotocol in sub
+    async with websockets.connect(url, subprotocols=sub, max_size=None, open_timeout=20) as ws:
+        assert ws.subprotocol == "foxglove.sdk.v1"
         if stall:
             stalled = await websockets.connect(url, subprotocols=sub, max_size=None, max_queue=1)
         channels: dict[int, dict] = {}
@@ -234,6 +269,34 @@ def _decode_all(channels, got):
     return out
 
 
+def _live_cli(argv: list, *, stall: bool = False, timeout_s: float = 60.0):
+    """``python -m cpsnav ARGV --live 127.0.0.1:0`` with the clients of :func:`_clients`
+    connected as soon as it prints its address; returns (proc, stdout, stderr, channels, got,
+    last_k)."""
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen([sys.executable, "-m", "cpsnav", *map(str, argv), "--live", "127.0.0.1:0"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        port = None
+        head = []
+        t_end = time.monotonic() + timeout_s
+        while port is None and time.monotonic() < t_end:
+            line = proc.stderr.readline()
+            if not line:
+                break
+            head.append(line)
+            if "live view on ws://" in line:
+                port = int(line.split("ws://", 1)[1].split()[0].rsplit(":", 1)[1])
+        assert port is not None, f"no live address printed: {head}"
+        channels, got, last_k = asyncio.run(_clients(port, time.monotonic() + timeout_s, stall=stall))
+        out, err = proc.communicate(timeout=timeout_s)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    return proc, out, "".join(head) + err, channels, got, last_k
+
+
 def test_live_client_sees_every_channel_and_the_sims_poses_while_another_stalls(tmp_path, cfg):
     """``cpsnav sim --live`` (paced to real time) with two clients: one reads and decodes every
     advertised channel, the other subscribes to everything and never reads. The reading client
@@ -242,26 +305,8 @@ def test_live_client_sees_every_channel_and_the_sims_poses_while_another_stalls(
     from hil.lockstep import simulate
 
     seconds = 3.0
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen([sys.executable, "-m", "cpsnav", "sim", "--config", str(cfg), "--seconds", str(seconds),
-                             "--json", "--live", "127.0.0.1:0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env=env)
-    try:
-        port = None
-        t_end = time.monotonic() + 30
-        while port is None and time.monotonic() < t_end:
-            line = proc.stderr.readline()
-            if not line:
-                break
-            if "live view on ws://" in line:
-                port = int(line.split("ws://", 1)[1].split()[0].rsplit(":", 1)[1])
-        assert port is not None, "no live address printed"
-        channels, got, last_k = asyncio.run(_clients(port, time.monotonic() + 40, stall=True))
-        out, err = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+    proc, out, err, channels, got, last_k = _live_cli(["sim", "--config", cfg, "--seconds", seconds, "--json"],
+                                                      stall=True)
     assert proc.returncode == 0, err
     live = json.loads(out)
     topics = {c["topic"] for c in channels.values()}
@@ -317,3 +362,93 @@ def test_layout_panels_use_the_sinks_topics_and_fields():
         if "topicToRender" in cfg:
             used.add(cfg["topicToRender"])
     assert used <= set(live.TOPICS) and used >= set(EVERY) - {"/tf"}
+
+
+def _one_of_each(channels, got, err, want):
+    """Every advertised channel is one of ``want``, and a message of each was decoded."""
+    topics = {c["topic"] for c in channels.values()}
+    assert topics == set(want), (topics ^ set(want), err)
+    msgs = _decode_all(channels, got)
+    assert set(msgs) == set(want), (set(want) - set(msgs), err)
+    return msgs
+
+
+def test_run_live_against_the_emulator(cfg):
+    """``cpsnav run --live`` (emu:// robot, sim: depth, a goal): a client decodes a message of
+    every advertised channel; the scene holds the goal in the odometry frame; the poses are
+    odometry (no true pose on a robot)."""
+    proc, out, err, channels, got, _ = _live_cli(
+        ["run", "--config", cfg, "--port", "emu://", "--depth", "sim:builtin:two_boxes?realtime=1",
+         "--goal", "3,0", "--seconds", "2", "--quiet"])
+    assert proc.returncode == 0, err
+    msgs = _one_of_each(channels, got, err, set(EVERY) - {"/cpsnav/path_true"})
+    assert {m["child_frame_id"] for _, m in msgs["/tf"]} == {"base_link"}
+    scene = msgs["/cpsnav/scene"][-1][1]
+    goal = [e for e in scene["entities"] if e["id"] == "goal"]
+    assert goal and goal[0]["frame_id"] == "odom" and goal[0]["cylinders"][0]["pose"]["position"]["x"] == 3.0
+    img = msgs["/depth"][0][1]
+    assert len(base64.b64decode(img["data"])) == img["width"] * img["height"] * 2 > 0
+    assert "foxglove (live" in err and "ticks published" in err
+
+
+def test_replay_live_shows_the_recorded_world(recording):
+    """``cpsnav replay --live`` of a sim recording: every advertised channel decodes; the scene
+    holds the recorded world's obstacles and goal, in the world frame (world → odom identity)."""
+    proc, out, err, channels, got, _ = _live_cli(["replay", recording, "--json"])
+    assert proc.returncode == 0, err
+    assert json.loads(out)["identical"] is True
+    msgs = _one_of_each(channels, got, err, set(EVERY) - {"/cpsnav/path_true"})
+    scene = msgs["/cpsnav/scene"][-1][1]
+    ids = {e["id"]: e for e in scene["entities"]}
+    assert {"obstacles", "goal", "bounds"} <= set(ids) and ids["obstacles"]["frame_id"] == "world"
+    assert len(ids["obstacles"]["cubes"]) >= 2   # two_boxes
+    assert ("world", "odom") in {(m["parent_frame_id"], m["child_frame_id"]) for _, m in msgs["/tf"]}
+
+
+def test_realtime_sim_streams_the_true_pose(tmp_path, cfg):
+    """``cpsnav sim --realtime --mcap``: the true pose (world → base_link_true), its path and the
+    true v, ω are there, as in lockstep; the true pose is near the odometry (which starts at the
+    world start pose)."""
+    from mcap.reader import make_reader
+
+    path = tmp_path / "rt.mcap"
+    assert main(["sim", "--realtime", "--config", str(cfg), "--seconds", "1.5", "--json", "--mcap", str(path)]) == 0
+    with open(path, "rb") as f:
+        rd = make_reader(f)
+        tf, dec, ctl = [], {}, []
+        for schema, channel, msg in rd.iter_messages(topics=["/tf", "/cpsnav/control", "/cpsnav/path_true"]):
+            d = dec.setdefault(channel.topic, _decoder(schema.name, schema.encoding, schema.data))(msg.data)
+            if channel.topic == "/tf":
+                tf.append(d)
+            elif channel.topic == "/cpsnav/control":
+                ctl.append(d)
+            else:
+                dec["path_true_n"] = dec.get("path_true_n", 0) + 1
+    true = [m for m in tf if m["child_frame_id"] == "base_link_true"]
+    odo = [m for m in tf if m["child_frame_id"] == "base_link"]
+    assert len(true) >= 0.8 * len(ctl) and odo and dec.get("path_true_n", 0) >= 1
+    xt, xo = true[-1]["translation"].get("x", 0.0), odo[-1]["translation"].get("x", 0.0)
+    assert xt > 0.05 and abs(xt - xo) < 0.1   # it drove ahead; odometry and truth agree roughly
+    assert sum(c["v_true"] is not None for c in ctl) >= 0.8 * len(ctl)
+
+
+def test_the_sdk_refuses_a_client_offering_only_foxglove_websocket_v1():
+    """What foxglove-sdk 0.30 really does (docs/live.md): its server speaks only
+    ``foxglove.sdk.v1``; a client offering only the issue's ``foxglove.websocket.v1`` gets HTTP
+    400; one offering both gets ``foxglove.sdk.v1``. If an SDK version accepts the old name,
+    this test fails and the docs and the clients above can say so."""
+    sink = FoxgloveSink(live=("127.0.0.1", 0))
+    url = f"ws://127.0.0.1:{sink.port}"
+
+    async def offer(sub):
+        try:
+            async with websockets.connect(url, subprotocols=sub, open_timeout=20) as ws:
+                return ws.subprotocol
+        except websockets.InvalidStatus as exc:
+            return exc.response.status_code
+
+    try:
+        assert asyncio.run(offer(["foxglove.websocket.v1"])) == 400
+        assert asyncio.run(offer(["foxglove.websocket.v1", "foxglove.sdk.v1"])) == "foxglove.sdk.v1"
+    finally:
+        sink.close()
