@@ -1,5 +1,5 @@
-"""Fused per-tick kernels of the cpsnav core (the guard's obstacle memory, :mod:`cpsnav.safety`),
-compiled by numba.
+"""Fused per-tick kernels of the cpsnav core (the guidance's ROI segmentation,
+:mod:`cpsnav.guidance`; the guard's obstacle memory, :mod:`cpsnav.safety`), compiled by numba.
 
 Each kernel does in one pass what the numpy code in its module does with many whole-array
 passes and temporaries, with the same floating-point operations in the same order and the same
@@ -21,10 +21,10 @@ import os
 
 import numpy as np
 
-__all__ = ["ENABLED", "guard_points", "guard_cells", "guard_merge", "guard_keep"]
+__all__ = ["ENABLED", "segment_roi", "guard_points", "guard_cells", "guard_merge", "guard_keep"]
 
 ENABLED = False
-guard_points = guard_cells = guard_merge = guard_keep = None
+segment_roi = guard_points = guard_cells = guard_merge = guard_keep = None
 
 if os.environ.get("CPSNAV_NUMBA", "1").strip() not in ("0", "false", "no", "off"):
     try:
@@ -34,6 +34,47 @@ if os.environ.get("CPSNAV_NUMBA", "1").strip() not in ("0", "false", "no", "off"
     if numba is not None:
         ENABLED = True
         _jit = numba.njit(cache=True, error_model="numpy", nogil=True, fastmath=False)
+
+        @_jit
+        def segment_roi(depth, bits, r0, r1, c0, c1, lim, kind, rmax, rb1, counts, counts_near, weights):  # noqa: F811
+            """``Guidance._segment`` plus the strategy's column weights and the near-obstacle
+            column counts of ``_regime`` in one pass over the ROI rows r0:r1, columns c0:c1 of
+            the depth image ``depth`` (float32) and its bit patterns ``bits`` (its uint32 view): valid pixel <=> bits - 1 <
+            bits(inf) - 1; obstacle <=> bits - 1 < lim[r, c] (lim = bits(limit) - 1). Per ROI
+            column: obstacle pixels (``counts``), those with bits - 1 <= rb1 (``counts_near``),
+            and the float32 sum in row order of the weight of each obstacle pixel: its depth
+            (kind 0), 1/depth (1) or rmax - depth (2). Returns (valid, obstacles, smallest
+            obstacle depth's bits or 0). Adding +0.0 for a pixel that is no obstacle
+            leaves a column sum (>= +0) unchanged, as the zeros in numpy's masked sum do."""
+            nc = c1 - c0
+            for j in range(nc):
+                counts[j] = 0
+                counts_near[j] = 0
+                weights[j] = np.float32(0.0)
+            n_valid = 0
+            top = np.uint32(0x7F7FFFFF)
+            one = np.uint32(1)
+            big = np.uint32(0xFFFFFFFF)
+            zero = np.float32(0.0)
+            minb = big
+            for r in range(r0, r1):   # a branch-free inner loop (kind is loop-invariant), so that it vectorises
+                brow = bits[r, c0:c1]
+                lrow = lim[r - r0]
+                drow = depth[r, c0:c1]
+                for j in range(nc):
+                    b1 = brow[j] - one
+                    m = b1 < lrow[j]
+                    n_valid += b1 < top
+                    counts[j] += m
+                    counts_near[j] += m & (b1 <= rb1)
+                    minb = min(minb, b1 if m else big)
+                    d = drow[j]
+                    w = d if kind == 0 else ((np.float32(1.0) / d) if kind == 1 else rmax - d)
+                    weights[j] += w if m else zero
+            n_obst = 0
+            for j in range(nc):
+                n_obst += counts[j]
+            return n_valid, n_obst, (np.int64(minb) + 1) if n_obst else np.int64(0)
 
         @_jit
         def guard_points(d, stride, arow, brow, ncol, hc, minh, noise, maxh, fwd_m, x, y, c, s, r2lo, r2hi,

@@ -24,6 +24,10 @@ keeps turning, at least at κ1/2, in the direction chosen when the stop began) w
 in the ROI is nearer than ``stop_depth_m``; only obstacles within :attr:`Guidance.react_range_m`
 make it "facing" or a passage "narrow").
 
+Speed: with numba (a dependency) steps 1-4's per-pixel work (segmentation, per-column counts and
+weights) is one fused pass (:func:`cpsnav._kernels.segment_roi`); the numpy code here is its
+documented fallback (no numba, or ``CPSNAV_NUMBA=0``) with bit-identical outputs.
+
 Guarantees: ``Guidance.step`` never returns NaN or inf; a frame with too few valid ROI pixels
 (``min_valid_frac``) yields the safe output v_d = ω_d = 0 with ``regime == "invalid"``.
 """
@@ -37,6 +41,7 @@ from typing import Iterable
 
 import numpy as np
 
+from cpsnav import _kernels
 from cpsnav.depth import DepthFrame, Intrinsics
 from cpsnav.errors import ConfigError, FrameError
 from cpsnav.fuzzy import fuzzy_speed
@@ -229,6 +234,8 @@ class _Segmentation:
     valid_frac: float
     n_obst: int
     min_bits: int          # bits of the smallest obstacle depth (0 if none)
+    weights: np.ndarray | None = None      # the strategy's column weights (kernel path)
+    counts_near: np.ndarray | None = None  # obstacle pixels within the reaction range per column (kernel path)
 
 
 @dataclass
@@ -248,6 +255,11 @@ class PaperStrategy:
     name = "paper"
     sign = 1.0             # law (2)/(3) turn towards the centroid
     limits_patch = False   # the centre patch is not limited to a reaction range
+
+    def weight_kind(self, g: "Guidance") -> int | None:
+        """The column weight as :func:`cpsnav._kernels.segment_roi` computes it (0 depth, 1
+        inverse depth, 2 R_max − depth), or None: only :meth:`column_weights` knows it."""
+        return 0 if type(self).column_weights is PaperStrategy.column_weights else None
 
     def column_weights(self, g: "Guidance", seg: _Segmentation) -> np.ndarray:
         return seg.wi.view(np.float32).sum(axis=0)
@@ -272,6 +284,11 @@ class RobustStrategy(PaperStrategy):
     name = "robust"
     sign = -1.0
     limits_patch = True
+
+    def weight_kind(self, g: "Guidance") -> int | None:
+        if type(self).column_weights is not RobustStrategy.column_weights:
+            return None
+        return 1 if g.params.robust_weight == "inverse" else 2
 
     def column_weights(self, g: "Guidance", seg: _Segmentation) -> np.ndarray:
         p = g.params
@@ -385,6 +402,8 @@ class Guidance:
         self._limit_m1 = (np.maximum(bits, np.uint32(1)) - np.uint32(1)).astype(np.uint32)
         if self._limit_m1.ndim == 0:
             self._limit_m1 = self._limit_m1[()]
+        self._limit2d = np.ascontiguousarray(np.broadcast_to(self._limit_m1, (r1 - r0, n)), dtype=np.uint32)
+        self._kbufs = (np.empty(n, np.uint16), np.empty(n, np.uint16), np.empty(n, np.float32))
         if p.center_region == "roi":
             cr = (r0 + r1) // 2
         else:
@@ -419,7 +438,7 @@ class Guidance:
         if seg is None:
             return self._safe(frame, self._last_valid_frac)
         st = self.strategy
-        xc_px = centroid_px(st.column_weights(self, seg), self._x)
+        xc_px = centroid_px(seg.weights if seg.weights is not None else st.column_weights(self, seg), self._x)
         r0, r1, c0, c1 = self._roi
         half = (c1 - c0) / 2.0
         xc_n = max(-1.0, min(1.0, xc_px / half))
@@ -444,6 +463,9 @@ class Guidance:
         """Threshold segmentation of the ROI (Sec. III-B); None if too few pixels are valid."""
         p = self.params
         r0, r1, c0, c1 = self._roi
+        kind = self.strategy.weight_kind(self) if _kernels.ENABLED else None
+        if kind is not None:
+            return self._segment_kernel(depth, kind)
         # Work on a contiguous copy and on the float32 bit patterns as int32: for IEEE floats,
         # 0 < D < L (L > 0) is exactly 0 < bits(D) < bits(L), and NaN/-x/+inf fall outside without
         # any NaN handling, which keeps every pass a plain SIMD integer loop.
@@ -466,6 +488,46 @@ class Guidance:
         min_bits = int((wi.view(np.uint32) - np.uint32(1)).min()) + 1 if n_obst else 0
         return _Segmentation(D, b1, mask, wi, counts, n_pix, valid_frac, n_obst, min_bits)
 
+    def _segment_kernel(self, depth: np.ndarray, kind: int) -> "_Segmentation | None":
+        """:meth:`_segment`, the column weights and the near counts of :meth:`_regime` in one
+        pass (:func:`cpsnav._kernels.segment_roi`), bit-identical to the numpy code; the ROI
+        arrays are not built (``D``, ``b1``, ``mask``, ``wi`` are None)."""
+        p = self.params
+        r0, r1, c0, c1 = self._roi
+        if not depth.flags.c_contiguous:
+            depth = np.ascontiguousarray(depth)
+        counts, near, wgt = self._kbufs       # reused: a segmentation lives for one step
+        n_valid, n_obst, min_bits = _kernels.segment_roi(
+            depth, depth.view(np.uint32), r0, r1, c0, c1, self._limit2d, kind, np.float32(p.max_range_m),
+            self._react_b1(), counts, near, wgt)
+        n_pix = (r1 - r0) * (c1 - c0)
+        valid_frac = n_valid / n_pix
+        self._last_valid_frac = valid_frac
+        if n_valid == 0 or valid_frac < p.min_valid_frac:
+            return None
+        return _Segmentation(None, None, None, None, counts, n_pix, valid_frac, n_obst, int(min_bits), wgt, near)
+
+    def _react_b1(self) -> np.uint32:
+        """bits(reaction range as float32) − 1: an obstacle pixel is within it iff bits − 1 <= this."""
+        react = self.strategy.reaction_range(self)
+        return np.uint32(int(np.array(react, dtype=np.float32).view(np.uint32)) - 1)
+
+    def _column_depths(self, seg: "_Segmentation", depth: np.ndarray, j: int, near: bool) -> np.ndarray:
+        """The obstacle depths of ROI column j in row order (within the reaction range if
+        ``near``), from the ROI arrays or, on the kernel path, from the frame."""
+        if seg.D is not None:
+            m = seg.mask[:, j]
+            if near:
+                m = m & (seg.b1[:, j] <= self._react_b1())
+            return seg.D[:, j][m]
+        r0, r1, c0, _ = self._roi
+        col = depth[r0:r1, c0 + j]
+        b1 = col.view(np.uint32) - np.uint32(1)
+        m = b1 < self._limit2d[:, j]
+        if near:
+            m &= b1 <= self._react_b1()
+        return col[m]
+
     # ---------------------------------------------------------------- 2. regime
     def _regime(self, seg: "_Segmentation", depth: np.ndarray, frame: DepthFrame) -> "_Regime":
         """Centre test (facing), passage width (narrow/open) and the fuzzy input: only obstacles
@@ -473,15 +535,17 @@ class Guidance:
         p = self.params
         pd, pm = self._patch_mask(depth)
         react = self.strategy.reaction_range(self)
-        counts, mask_pw = seg.counts, seg.mask
+        counts, near = seg.counts, False
         if react < p.max_range_m or self.strategy.limits_patch:
             with np.errstate(invalid="ignore"):
                 pm = pm & (pd <= react)
             if react < p.max_range_m:
-                rb1 = np.uint32(int(np.array(react, dtype=np.float32).view(np.uint32)) - 1)
-                near = seg.mask & (seg.b1 <= rb1)
-                counts = np.add.reduce(near.view(np.uint8), axis=0, dtype=np.uint16)
-                mask_pw = near
+                near = True
+                if seg.counts_near is not None:
+                    counts = seg.counts_near
+                else:
+                    nm = seg.mask & (seg.b1 <= self._react_b1())
+                    counts = np.add.reduce(nm.view(np.uint8), axis=0, dtype=np.uint16)
         facing = bool(pm.size and np.count_nonzero(pm) * 2 >= pm.size)
         if facing:
             center = _median(pd[pm])
@@ -495,7 +559,7 @@ class Guidance:
         if facing:
             regime = "facing"
         else:
-            width = self._passage_width(seg.D, mask_pw, counts, frame)
+            width = self._passage_width(lambda j: _median(self._column_depths(seg, depth, j, near)), counts, frame)
             wide = width is None or width >= p.robot_width_m + p.passage_margin_m
             regime = "open" if wide else "narrow"
         return _Regime(regime, facing, center, width)
@@ -538,7 +602,7 @@ class Guidance:
             seq=int(frame.seq), stamp_s=_finite(frame.stamp_s),
         )
 
-    def _passage_width(self, D: np.ndarray, mask: np.ndarray, counts: np.ndarray, frame: DepthFrame) -> float | None:
+    def _passage_width(self, zcol, counts: np.ndarray, frame: DepthFrame) -> float | None:
         """Lateral gap [m] between the obstacles bounding the run of free ROI columns through the
         centre: x = (u − cx)·Z/fx at each bounding obstacle's inner edge, Z its median depth. A side
         without an obstacle uses the ROI edge at the other side's depth (a lower bound); None if
@@ -556,12 +620,7 @@ class Guidance:
         intr = self.intrinsics or frame.intrinsics
         fx, cx = float(intr.fx), float(intr.cx)
         c0 = self._roi[2]
-        n = D.shape[1]
-
-        def zcol(j: int) -> float:
-            col = D[:, j][mask[:, j]]
-            return _median(col)
-
+        n = counts.shape[0]
         zl = zcol(left) if left is not None else None
         zr = zcol(right) if right is not None else None
         if zl is None:

@@ -109,3 +109,57 @@ def test_numpy_fallback_switch(monkeypatch):
         monkeypatch.delenv("CPSNAV_NUMBA")
         importlib.reload(_kernels)
     assert _kernels.ENABLED
+
+
+# ------------------------------------------------------------------ guidance
+def _guidance_pair(params, ground):
+    from cpsnav.guidance import Guidance
+
+    return Guidance(params, ground=ground), Guidance(params, ground=ground)
+
+
+@pytest.mark.parametrize("mode,weight,use_ground,react", [
+    ("paper", "inverse", False, 0.0), ("paper", "inverse", True, 0.0), ("robust", "inverse", True, 0.0),
+    ("robust", "linear", True, 0.0), ("robust", "inverse", False, 1.2), ("robust", "linear", False, 0.0)])
+def test_guidance_segmentation_kernel_matches_numpy(monkeypatch, mode, weight, use_ground, react):
+    """Guidance outputs frame by frame, kernel vs numpy, on floor-with-boxes frames (stop,
+    facing, narrow, open, and invalid frames), with and without a ground model."""
+    from cpsnav.guidance import GroundModel, GuidanceParams
+
+    cam = CameraParams(width=160, height=120, noise=False)
+    K = cam.intrinsics()
+    rng = np.random.default_rng(7)
+    ground = None
+    if use_ground:
+        g = _frame(np.random.default_rng(99), K).depth_m.copy()
+        g[g < 1.0] = np.nan
+        ground = GroundModel(g)
+    p = GuidanceParams(mode=mode, robust_weight=weight, react_range_m=react, latch=False)
+    gk, gn = _guidance_pair(p, ground)
+    used = []
+    real = type(gk)._segment_kernel
+
+    def spy(self, *a):
+        used.append(1)
+        return real(self, *a)
+
+    monkeypatch.setattr(type(gk), "_segment_kernel", spy)
+    regimes = set()
+    for k in range(30):
+        f = _frame(rng, K)
+        if react:         # an obstacle exactly at the reaction range (it counts as near)
+            f.depth_m[K.height // 2:, K.width // 4 + 2:K.width // 4 + 6] = np.float32(react)
+        if k % 10 == 9:   # too few valid pixels: the safe output
+            f = DepthFrame(0.0, np.full((K.height, K.width), np.nan, np.float32), K, k)
+        if k % 7 == 3:    # a non-contiguous frame
+            big = np.zeros((K.height, 2 * K.width), np.float32)
+            big[:, ::2] = f.depth_m
+            f = DepthFrame(0.0, big[:, ::2], K, k)
+        a = gk.step(f)
+        monkeypatch.setattr(_kernels, "ENABLED", False)
+        b = gn.step(f)
+        monkeypatch.setattr(_kernels, "ENABLED", True)
+        assert a == b
+        regimes.add(a.regime)
+    assert len(used) == 30 and {"invalid", "facing"} <= regimes
+    assert "narrow" in regimes or not (use_ground or react)   # the passage width was measured
