@@ -38,8 +38,11 @@
     <param name="world" value="$(arg world)"/>
     <param name="config" value="$(arg config)"/>
     <param name="seed" value="$(arg seed)"/>
-    <param if="$(arg emulator)" name="truth" value="$(arg truth)"/>
-    <param unless="$(arg emulator)" name="depth" value="$(arg depth)"/>
+    <!-- both, always: a master keeps the parameters of an earlier launch -->
+    <param name="truth" value="$(arg truth)" if="$(arg emulator)"/>
+    <param name="truth" value="" unless="$(arg emulator)"/>
+    <param name="depth" value="$(arg depth)" unless="$(arg emulator)"/>
+    <param name="depth" value="" if="$(arg emulator)"/>
   </node>
 
   <node name="cpsnav_controller" pkg="cpsnav_ros" type="cpsnav_node" args="ros --role controller" output="screen">

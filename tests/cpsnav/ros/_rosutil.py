@@ -125,3 +125,45 @@ def start_node(env, *ros_args: str, role: str = "robot") -> subprocess.Popen:
 
 def ros_cli(env, *argv: str, timeout: float = 30) -> subprocess.CompletedProcess:
     return subprocess.run(list(argv), env=env, capture_output=True, text=True, timeout=timeout)
+
+
+def call_empty(name: str, timeout_s: float = 30.0) -> None:
+    """Call a std_srvs/Empty service from the test's own rospy node (as ``rosservice call``
+    does, without starting a process for it)."""
+    import rospy
+    from std_srvs.srv import Empty
+
+    rospy.wait_for_service(name, timeout=timeout_s)
+    rospy.ServiceProxy(name, Empty)()
+
+
+def node_api(node: str):
+    """The XML-RPC API of a running node (``rosnode``'s view), or None if it is not registered."""
+    import xmlrpc.client
+
+    import rosgraph
+
+    try:
+        return xmlrpc.client.ServerProxy(rosgraph.Master("/cpsnav_test").lookupNode(node))
+    except Exception:   # not (yet, or any more) registered
+        return None
+
+
+def kill_node(node: str, timeout_s: float = 10.0) -> None:
+    """What ``rosnode kill`` does: ask the node to shut down through its own API; returns once
+    its API no longer answers. (rospy may close its server before the reply is out: xmlrpc's
+    retry then meets a refused connection, which is the node being gone.)"""
+    api = node_api(node)
+    assert api is not None, f"{node} is not running"
+    try:
+        api.shutdown("/cpsnav_test", "killed by the test")
+    except OSError:
+        pass
+
+    def gone():
+        try:
+            node_api(node).getPid("/cpsnav_test")
+        except Exception:   # refused, reset, or unregistered
+            return True
+        return False
+    poll(gone, timeout_s, f"{node} to shut down")

@@ -28,3 +28,19 @@ def ros_node(roscore):
 
     rospy.init_node("cpsnav_test_probe", anonymous=True, disable_signals=True)
     return rospy
+
+
+@pytest.fixture(scope="session")
+def camera_kernels():
+    """Compile (or load) the synthetic camera's numba kernels once, here, before any process of
+    a timed comparison starts. numba caches them on disk (``hil/__pycache__``), so the sensor
+    node and ``sim --realtime`` then load them. On a cold cache (a fresh clone) the first render
+    compiles for ~5 s of CPU (18 s wall at load 19), and ``sim --realtime`` starts its run clock
+    before its first frame: its goal time came out late by the compile, past the split test's
+    tolerance (the split's controller waits for the sensor's first frame, so it was not hit)."""
+    from cpsnav.config import CpsnavConfig
+    from hil.lockstep import make_camera, resolve_world
+
+    cfg = CpsnavConfig()
+    w = resolve_world("two_boxes", cfg)
+    make_camera(cfg, w, 0).render((w.robot.x_m, w.robot.y_m, w.robot.theta_rad))

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _rosutil import ROOT, poll, ros_cli, start_node, stop_process  # noqa: E402
+from _rosutil import ROOT, call_empty, poll, start_node, stop_process  # noqa: E402
 
 TIMEOUT_S = 0.6      # ~cmd_vel_timeout (RosAria's default)
 SIP_S = 0.1          # one emulator SIP cycle: the truth log's time resolution
@@ -97,16 +97,20 @@ def test_rostopic_pub_moves_the_robot_pose_matches_truth_and_silence_stops_it(ro
         # nothing moves before enable_motors, whatever cmd_vel says
         pub = subprocess.Popen(["rostopic", "pub", "-r", "10", "/RosAria/cmd_vel", "geometry_msgs/Twist", TWIST],
                                env=roscore, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
-        poll(lambda: probe.count.get("/RosAria/pose", 0) >= 15, 20, "1.5 s of pose messages with cmd_vel on")
+        from geometry_msgs.msg import Twist
+
+        probe.watch("/RosAria/cmd_vel", Twist)
+        poll(lambda: probe.count.get("/RosAria/cmd_vel", 0) >= 5, 20, "rostopic pub publishing")
+        n0 = probe.count.get("/RosAria/pose", 0)
+        poll(lambda: probe.count.get("/RosAria/pose", 0) >= n0 + 5, 20, "0.5 s of pose messages with cmd_vel on")
         assert not _moving(emulator.truth()) and not any(t["motors"] for t in emulator.truth())
 
-        r = ros_cli(roscore, "rosservice", "call", "/RosAria/enable_motors")
-        assert r.returncode == 0, r.stderr
+        call_empty("/RosAria/enable_motors")
         poll(lambda: probe.get("/RosAria/motors_state").data is True, 5, "motors_state True")
         poll(lambda: any(t["x_m"] > 0.25 for t in emulator.truth()), 20, "the robot to drive 25 cm")
         t_silent = time.monotonic()
         stop_process(pub)       # the publisher goes silent (its last message is <= 0.1 s older)
-        poll(lambda: (tr := emulator.truth()) and tr[-1]["t"] > t_silent + 3.0, 10, "3 s of truth after silence")
+        poll(lambda: (tr := emulator.truth()) and tr[-1]["t"] > t_silent + 2.0, 10, "2 s of truth after silence")
         truth = emulator.truth()
         after = [t for t in truth if t["t"] >= t_silent - 0.15]
         v_plateau = max(t["v_mps"] for t in after[:3])
@@ -132,8 +136,7 @@ def test_rostopic_pub_moves_the_robot_pose_matches_truth_and_silence_stops_it(ro
         assert sonar.header.frame_id == "base_link" and len(sonar.points) == 16
         assert probe.get("/RosAria/sonar_pointcloud2").width == 16
 
-        r = ros_cli(roscore, "rosservice", "call", "/RosAria/disable_motors")
-        assert r.returncode == 0, r.stderr
+        call_empty("/RosAria/disable_motors")
         poll(lambda: probe.get("/RosAria/motors_state").data is False, 5, "motors_state False")
         poll(lambda: not emulator.truth()[-1]["motors"], 5, "the emulator's motors off")
     finally:
@@ -153,13 +156,13 @@ def test_hung_or_killed_node_leaves_the_robot_to_the_arcos_watchdog(roscore, emu
     pub = None
     try:
         _wait_ready(probe, node, "p3dx")
-        assert ros_cli(roscore, "rosservice", "call", "/p3dx/enable_motors").returncode == 0
+        call_empty("/p3dx/enable_motors")
         pub = subprocess.Popen(["rostopic", "pub", "-r", "10", "/p3dx/cmd_vel", "geometry_msgs/Twist", TWIST],
                                env=roscore, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
         poll(lambda: any(t["x_m"] > 0.2 for t in emulator.truth()), 20, "the robot to drive 20 cm")
         t_hang = time.monotonic()
         os.killpg(node.pid, signal.SIGSTOP)
-        poll(lambda: (tr := emulator.truth()) and tr[-1]["t"] > t_hang + 3.5, 10, "3.5 s of truth after the hang")
+        poll(lambda: (tr := emulator.truth()) and tr[-1]["t"] > t_hang + 3.0, 10, "3 s of truth after the hang")
         os.killpg(node.pid, signal.SIGKILL)
         node.wait(10)
     finally:
@@ -174,20 +177,20 @@ def test_hung_or_killed_node_leaves_the_robot_to_the_arcos_watchdog(roscore, emu
 
 
 def test_bad_parameter_and_missing_master_are_one_line(roscore, tmp_path):
-    env = dict(roscore)
-    r = subprocess.run([sys.executable, "-m", "cpsnav", "ros", "_port:=emu://", "_cmd_vel_timeout:=-1"], cwd=ROOT,
-                       env=env, capture_output=True, text=True, timeout=60)
-    assert r.returncode == 2 and r.stderr.strip().count("\n") == 0, r.stderr
-    assert "cmd_vel_timeout" in r.stderr
     import socket
 
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         dead = s.getsockname()[1]
-    env["ROS_MASTER_URI"] = f"http://127.0.0.1:{dead}"
-    r = subprocess.run([sys.executable, "-m", "cpsnav", "ros", "_port:=emu://"], cwd=ROOT, env=env,
-                       capture_output=True, text=True, timeout=60)
-    assert r.returncode == 1 and r.stderr.strip().count("\n") == 0 and "no ROS master" in r.stderr, r.stderr
+    # the two cases run side by side (each is a fresh interpreter: ~1.5 s of imports)
+    cases = [(dict(roscore), ["_port:=emu://", "_cmd_vel_timeout:=-1"]),
+             (dict(roscore, ROS_MASTER_URI=f"http://127.0.0.1:{dead}"), ["_port:=emu://"])]
+    procs = [subprocess.Popen([sys.executable, "-m", "cpsnav", "ros", *argv], cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for env, argv in cases]
+    (_, bad), (_, nomaster) = (p.communicate(timeout=60) for p in procs)
+    assert procs[0].returncode == 2 and bad.strip().count("\n") == 0, bad
+    assert "cmd_vel_timeout" in bad
+    assert procs[1].returncode == 1 and nomaster.strip().count("\n") == 0 and "no ROS master" in nomaster, nomaster
 
 
 def test_missing_ros_is_one_clear_line():

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import signal
 import statistics
 import subprocess
@@ -23,7 +24,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _rosutil import ROOT, _free_port, poll, ros_cli, stop_process  # noqa: E402
+from _rosutil import ROOT, _free_port, call_empty, kill_node, node_api, poll, stop_process  # noqa: E402
 
 WORLD = "two_boxes"     # the default world (issue 12)
 #: a 320x240 camera (the default config otherwise) for the test: a quarter of the rendering and
@@ -54,20 +55,24 @@ def _judge(truth: list[dict], world, cfg):
 def _outbound(node: str, topic: str, peer: str) -> bool:
     """Is ``node`` connected to ``peer`` on ``topic`` (its own bus info: a real TCPROS link, not
     just the master's registration)?"""
-    import xmlrpc.client
-
-    import rosgraph
-
+    api = node_api(node)
     try:
-        uri = rosgraph.Master("/cpsnav_test").lookupNode(node)
-        _, _, info = xmlrpc.client.ServerProxy(uri).getBusInfo("/cpsnav_test")
+        _, _, info = api.getBusInfo("/cpsnav_test")
     except Exception:   # not up yet
         return False
     return any(c[4] == topic and c[2] == "o" and str(c[1]).startswith(peer) for c in info)
 
 
+def _group_gone(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return True
+    return False
+
+
 @pytest.fixture(scope="module")
-def split_run(roscore, tmp_path_factory, ros_node):
+def split_run(roscore, tmp_path_factory, ros_node, camera_kernels):
     from geometry_msgs.msg import TwistStamped
 
     from cpsnav.ros.split import CONFIG_TOPIC, DEPTH_TOPIC, DIAG_TOPIC, GROUND_TOPIC, INFO_TOPIC, REPLAY_TOPICS, RUN_TOPIC
@@ -120,8 +125,7 @@ def split_run(roscore, tmp_path_factory, ros_node):
         ref = subprocess.Popen([sys.executable, "-m", "cpsnav", "sim", "--realtime", "--json", WORLD,
                                 "--config", str(config), "--seconds", str(SECONDS)],
                                cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
-        poll(lambda: alive() and ros_cli(env, "rosservice", "call", "/RosAria/enable_motors").returncode == 0, 60,
-             "enable_motors")
+        call_empty("/RosAria/enable_motors", 60)
         poll(lambda: any(line.startswith(END) for line in out) or launch.poll() is not None,
              SECONDS + 60, "the controller to finish (goal or time limit)")
         ref_out, ref_err = ref.communicate(timeout=SECONDS + 60)
@@ -129,12 +133,16 @@ def split_run(roscore, tmp_path_factory, ros_node):
         for sub in subs:
             sub.unregister()
         rc_launch = stop_process(launch, signal.SIGINT, 20)
-        rc_bag = stop_process(rec, signal.SIGINT, 20)   # rosbag finishes the bag (index) on SIGINT
+        # rosbag's C++ recorder finishes the bag (index, .active -> .bag) on SIGINT. Its Python
+        # wrapper (`rosbag record`) may exit non-zero on it: Debian's 1.15 chains to the previous
+        # handler, which is not callable when SIGINT was ignored at its start (a background job)
+        stop_process(rec, signal.SIGINT, 20)
+        poll(lambda: _group_gone(rec.pid), 20, "rosbag's recorder to finish the bag")
         if "ref" in locals():
             stop_process(ref)
     with lock:
         yield {"out": out, "truth": truth, "bag": bag, "traces": list(traces), "wires": list(wires),
-               "rc_launch": rc_launch, "rc_bag": rc_bag, "bag_stderr": rec.stderr.read(),
+               "rc_launch": rc_launch, "bag_stderr": rec.stderr.read(),
                "ref": (ref.returncode, ref_out, ref_err), "config": config}
 
 
@@ -185,7 +193,7 @@ def test_rosbag_record_of_the_split_replays(split_run, tmp_path):
     from cpsnav.runtime import read_ticks
 
     bag = split_run["bag"]
-    assert split_run["rc_bag"] == 0 and bag.exists(), split_run["bag_stderr"][-1000:]
+    assert bag.exists() and not bag.with_name(bag.name + ".active").exists(), split_run["bag_stderr"][-1000:]
     r = subprocess.run([sys.executable, "-m", "cpsnav", "replay", str(bag), "--json"], cwd=ROOT,
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr[-1000:]
@@ -217,7 +225,8 @@ def test_rosbag_record_of_the_split_replays(split_run, tmp_path):
 LOSS_CMD, LOSS_SENSOR = "30%/5", "10%/3"
 
 
-def test_loss_at_the_node_boundary_is_the_seeded_gilbert_elliott_and_the_robot_stops(roscore, tmp_path, ros_node):
+def test_loss_at_the_node_boundary_is_the_seeded_gilbert_elliott_and_the_robot_stops(roscore, tmp_path, ros_node,
+                                                                                    camera_kernels):
     """The launch file's ``loss_cmd`` / ``loss_sensor`` (the controller's Gilbert-Elliott links):
     every tick's loss is the seeded channel's decision for that packet, a lost command is no
     ``cmd_vel`` on the wire, and when the sensor node dies (total loss) the robot is stopped.
@@ -285,12 +294,25 @@ def test_loss_at_the_node_boundary_is_the_seeded_gilbert_elliott_and_the_robot_s
     try:
         poll(lambda: alive() and _outbound("/cpsnav_controller", DIAG_TOPIC, me)
              and _outbound("/cpsnav_controller", "/RosAria/cmd_vel", me), 120, "the probe connected to the controller")
-        poll(lambda: alive() and ros_cli(env, "rosservice", "call", "/RosAria/enable_motors").returncode == 0, 60,
-             "enable_motors")
-        poll(lambda: alive() and len(ticks) >= 45 and abs(pose[0].twist.twist.linear.x) > 0.05, 30,
-             "1.5 s of lossy driving")
+        call_empty("/RosAria/enable_motors", 60)
+        def driving():
+            with lock:
+                n, od = len(ticks), pose[0]
+            return alive() and n >= 45 and od is not None and abs(od.twist.twist.linear.x) > 0.05
+
+        try:
+            poll(driving, 30, "1.5 s of lossy driving")
+        except AssertionError as exc:
+            with lock:
+                why = {r: sum(t["reason"] == r for t in ticks) for r in {t["reason"] for t in ticks}}
+                v = [round(t["v"], 3) for t in ticks[-10:]]
+            raise AssertionError(f"{exc}: {len(ticks)} ticks {why}, last commands v {v}, "
+                                 f"pose {pose[0] and pose[0].twist.twist}; {''.join(out)[-1500:]}") from None
         t_kill = time.monotonic()
-        assert ros_cli(env, "rosnode", "kill", "/cpsnav_sensor").returncode == 0
+        try:
+            kill_node("/cpsnav_sensor")
+        except Exception as exc:
+            raise AssertionError(f"rosnode kill /cpsnav_sensor: {exc!r}; {''.join(out)[-3000:]}") from None
         # total loss of the sensor link: the controller ramps to zero, then stops (depth_gap_s)
         p = CpsnavConfig().loop
         poll(lambda: abs(pose[0].twist.twist.linear.x) < 1e-3 and abs(pose[0].twist.twist.angular.z) < 1e-3,
