@@ -178,6 +178,9 @@ def _controller(rospy) -> int:
     rospy.loginfo("controller: waiting for the sensor's first frame")
     while source.pairs == 0 and not rospy.is_shutdown():
         source.wait_pair(0.1)
+    first = source.peek()
+    if first is not None:
+        _warm_up(build_loop(cfg, seed=seed, guidance=RemoteGuidance(local)), first)
     _await_motors(rospy, rospy.get_param("~motors_topic", "/RosAria/motors_state"),
                   rospy.get_param("~enable_service", "/RosAria/enable_motors") if rospy.get_param("~enable", False) else None)
     if rospy.is_shutdown():
@@ -194,6 +197,23 @@ def _controller(rospy) -> int:
                   f"{st.commands_lost}, frames lost {st.frames_lost}")
     print(f"controller: end: {why}", flush=True)
     return 0
+
+
+def _warm_up(loop, frame) -> None:
+    """One tick of a throwaway loop on the sensor's first frame, before the motors and the run:
+    the guard's and navigator's numba kernels load from their disk cache (or, on a cold cache,
+    compile: seconds of CPU holding the GIL) here, not inside the run's first control tick."""
+    import math
+    import time
+    from types import SimpleNamespace
+
+    import rospy
+
+    t0 = time.process_time()
+    od = SimpleNamespace(stamp_s=frame.stamp_s, x_m=0.0, y_m=0.0, theta_rad=0.0, v_mps=0.0, omega_radps=0.0,
+                         battery_v=math.nan)
+    loop.tick(frame.stamp_s, frame, od)
+    rospy.loginfo(f"controller: loop warmed up ({time.process_time() - t0:.2f} s CPU)")
 
 
 def _await_motors(rospy, topic: str, service: str | None) -> None:

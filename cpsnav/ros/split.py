@@ -262,6 +262,11 @@ class GuidedFrameSource:
         with self._cond:
             return self._cond.wait_for(lambda: self.pairs > 0 or self._closed, timeout_s)
 
+    def peek(self) -> GuidedFrame | None:
+        """The newest complete pair, without taking it (None if there is none now)."""
+        with self._cond:
+            return self._ready
+
     def read(self) -> GuidedFrame | None:
         with self._cond:
             while self._ready is None and not self._closed and not self.rospy.is_shutdown():

@@ -32,15 +32,16 @@ def ros_node(roscore):
 
 @pytest.fixture(scope="session")
 def camera_kernels():
-    """Compile (or load) the synthetic camera's numba kernels once, here, before any process of
-    a timed comparison starts. numba caches them on disk (``hil/__pycache__``), so the sensor
-    node and ``sim --realtime`` then load them. On a cold cache (a fresh clone) the first render
-    compiles for ~5 s of CPU (18 s wall at load 19), and ``sim --realtime`` starts its run clock
-    before its first frame: its goal time came out late by the compile, past the split test's
-    tolerance (the split's controller waits for the sensor's first frame, so it was not hit)."""
-    from cpsnav.config import CpsnavConfig
-    from hil.lockstep import make_camera, resolve_world
+    """Compile (or load) the numba kernels of the loop and the synthetic camera once, before any
+    process of a timed comparison starts: one short lockstep ``cpsnav sim`` renders frames and
+    runs the guard and the navigator. numba caches the kernels on disk (``__pycache__``), so the
+    nodes and ``sim --realtime`` started later load them. On a cold cache (a fresh clone) the
+    camera's first render alone compiles for ~5 s of CPU (18 s wall at load 19), and
+    ``sim --realtime`` starts its run clock before its first frame: its goal time came out late
+    by the compile, past the split test's tolerance (the split's controller waits for the
+    sensor's first frame, so the sensor's compile does not count there)."""
+    import subprocess
 
-    cfg = CpsnavConfig()
-    w = resolve_world("two_boxes", cfg)
-    make_camera(cfg, w, 0).render((w.robot.x_m, w.robot.y_m, w.robot.theta_rad))
+    r = subprocess.run([sys.executable, "-m", "cpsnav", "sim", "two_boxes", "--seconds", "1", "--json"],
+                       cwd=_rosutil.ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-1000:]
