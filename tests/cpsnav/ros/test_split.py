@@ -114,6 +114,7 @@ def split_run(roscore, tmp_path_factory, ros_node, camera_kernels):
             raise AssertionError("".join(out)[-2000:])
         return True
 
+    t0 = time.monotonic()
     try:
         # the run starts only with the motors on: first the bag must hear every replay topic
         links = [("/cpsnav_sensor", t) for t in (DEPTH_TOPIC, INFO_TOPIC)] + \
@@ -126,9 +127,13 @@ def split_run(roscore, tmp_path_factory, ros_node, camera_kernels):
                                 "--config", str(config), "--seconds", str(SECONDS)],
                                cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
         call_empty("/RosAria/enable_motors", 60)
+        t_on = time.monotonic()
         poll(lambda: any(line.startswith(END) for line in out) or launch.poll() is not None,
              SECONDS + 60, "the controller to finish (goal or time limit)")
+        t_end = time.monotonic()
         ref_out, ref_err = ref.communicate(timeout=SECONDS + 60)
+        print(f"\nsplit fixture: nodes up and recorded {t_on - t0:.1f} s, run {t_end - t_on:.1f} s, "
+              f"reference done {time.monotonic() - t_end:.1f} s later")
     finally:
         for sub in subs:
             sub.unregister()
