@@ -5,7 +5,8 @@ sink's ``on_tick`` on the loop thread; the load average. Needs ``cpsnav[live]`` 
 ``websockets``.
 
 The machine this runs on is shared, so the conditions are measured in the same run, in
-alternating blocks of ticks (A P T A P T ...): a change of load hits all alike. A: no viewer
+alternating blocks of ticks (A P T A P T ...), each after a few unmeasured ticks that let the
+previous block's backlog drain: a change of load hits all alike. A: no viewer
 (the sinks are not called; their serialisers and clients are idle). P: every tick goes through
 the sink (``cpsnav.live.FoxgloveSink``: serialisation and the SDK server in a process of their
 own). T: for comparison, the previous design: the same publisher and SDK server on a thread of
@@ -25,8 +26,13 @@ import time
 from cpsnav.config import load_config
 
 BLOCKS = 12           # A/P/T block triples per client kind
-BLOCK_TICKS = 30      # ticks per block (1 s at 30 Hz)
+BLOCK_TICKS = 30      # measured ticks per block (1 s at 30 Hz)
+SETTLE_TICKS = 8      # unmeasured ticks before each block: the previous block's serialiser backlog
+                      # (up to 8 queued ticks) is worked off before the next condition is measured
 WARMUP_TIMEOUT_S = 60.0
+#: the clients run nicer than the loop, as the serialising process does (a viewer usually runs on
+#: another computer; here it shares the two cores)
+CLIENT_NICE = 10
 
 _CLIENT = r"""
 import json, sys
@@ -64,7 +70,8 @@ def _client(port: int, mode: str):
     channel; ``read`` reads everything, ``stall`` stops reading after the first message.
     Prints ``first`` at its first message, and the message and byte counts at the end."""
     return subprocess.Popen([sys.executable, "-c", _CLIENT, f"ws://127.0.0.1:{port}", mode],
-                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: os.nice(CLIENT_NICE))
 
 
 def _pct(a: list, q: float) -> float:
@@ -169,19 +176,21 @@ def latencies(mode: str, blocks: int = BLOCKS, block_ticks: int = BLOCK_TICKS) -
         for _ in range(blocks):
             for phase in ("A", "P", "T"):
                 s = sinks.get(phase)
-                for _ in range(block_ticks):
+                for i in range(SETTLE_TICKS + block_ticks):
                     k += 1
                     t += period
                     f = frames[k % len(frames)]
                     c0 = time.thread_time()
                     d, ms = timed_tick(ls, t, f)
-                    if s is not None:
+                    if s is not None:   # the settle ticks bring this condition to its steady state
                         rec = TickRecord(t, t - ls._t0, k, f, ls.conn.odometry, d, (d.v_mps, d.omega_radps))
                         t2 = time.thread_time()
                         s.on_tick(rec)
-                        out["on_tick_" + phase].append((time.thread_time() - t2) * 1e3)
-                    out["cpu_" + phase].append((time.thread_time() - c0) * 1e3)
-                    out[phase].append(ms)
+                        if i >= SETTLE_TICKS:
+                            out["on_tick_" + phase].append((time.thread_time() - t2) * 1e3)
+                    if i >= SETTLE_TICKS:
+                        out["cpu_" + phase].append((time.thread_time() - c0) * 1e3)
+                        out[phase].append(ms)
                     next_wall += period
                     rest = next_wall - time.perf_counter()
                     if rest > 0:
@@ -203,7 +212,7 @@ def latencies(mode: str, blocks: int = BLOCKS, block_ticks: int = BLOCK_TICKS) -
 def main() -> None:
     load0 = os.getloadavg()
     print(f"viewer_load_average_start: {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f} (1/5/15 min, "
-          f"{os.cpu_count()} CPUs)")
+          f"{os.cpu_count()} CPUs; loop at nice {os.nice(0)})")
     for mode in ("read", "stall"):
         r = latencies(mode)
         a = r["A"]

@@ -28,6 +28,7 @@ import importlib.util
 import json
 import math
 import multiprocessing
+import os
 import queue
 import signal
 import time
@@ -60,7 +61,8 @@ TOPICS = {
             "world→odom (simulation)", "each tick"),
     "/cpsnav/path": ("foxglove.PosesInFrame", "odometry path so far (odom frame)", "5 Hz"),
     "/cpsnav/path_true": ("foxglove.PosesInFrame", "true path so far (world frame; simulation)", "5 Hz"),
-    "/cpsnav/scene": ("foxglove.SceneUpdate", "world obstacles and goal", "at start, then every 2 s"),
+    "/cpsnav/scene": ("foxglove.SceneUpdate", "world obstacles and goal", "at start, every 2 s, and when a viewer "
+                      "subscribes"),
 }
 
 #: path channels are re-sent at most this often [s of run time]; a point is kept every PATH_STEP_M
@@ -77,6 +79,9 @@ START_TIMEOUT_S = 60.0
 CLOSE_TIMEOUT_S = 20.0
 PARENT_POLL_S = 0.5
 PUT_RETRY_S = 0.2
+#: the serialising process runs this much nicer than the loop's process (on a busy computer the
+#: control loop gets the CPU first; the viewer takes what is left)
+PROCESS_NICE = 10
 #: after the process said it is done (the MCAP file complete), it may take this long to stop the
 #: server before it is ended [s]
 SERVER_STOP_GRACE_S = 2.0
@@ -491,6 +496,10 @@ def _serve(q: Any, back: Any, opts: tuple) -> None:
     error, then stop the server."""
     for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT):
         signal.signal(s, signal.SIG_IGN)   # a Ctrl-C reaches the whole group: the parent ends this process
+    try:
+        os.nice(PROCESS_NICE)
+    except OSError:   # not allowed here: same priority as the loop
+        pass
     try:
         pub = _Publisher(*opts)
     except LiveError as exc:
