@@ -387,14 +387,15 @@ def run_realtime(config: CpsnavConfig | None = None, world: Any = None, *, secon
                  seed: int | None = None, record: Any = None, loss_labels: tuple = (None, None),
                  startup_timeout_s: float = STARTUP_TIMEOUT_S, handle_sigint: bool = True,
                  truth_out: str | Path | None = None, on_started: Callable[[EmulatorProcess], None] | None = None,
-                 sinks: tuple = ()) -> SimSummary:
+                 sinks: tuple = (), lost_link_s: float | None = None) -> SimSummary:
     """One real-time run against a ``cpsnav emulate --pty`` child (see the module docstring).
 
     ``record``: a path (a new :class:`cpsnav.record.Recorder`) or a recorder. ``handle_sigint``
     (main thread only): the first Ctrl-C ends the run cleanly (``end_reason`` ``interrupted``),
     a second raises KeyboardInterrupt (the robot is still stopped, the child still ended).
     ``truth_out``: keep a copy of the emulator's truth file there. ``on_started(emulator)`` is
-    called once the child is listening (tests). ``sinks``: more tick observers (the live view)."""
+    called once the child is listening (tests). ``sinks``: more tick observers (the live view).
+    ``lost_link_s``: the driver's lost-link limit (None: its default)."""
     import p2os
 
     wall0 = time.perf_counter()
@@ -428,7 +429,8 @@ def run_realtime(config: CpsnavConfig | None = None, world: Any = None, *, secon
         # without --world the emulator starts at its own origin: map its frame onto the world
         tail = TruthTail(emu.truth_path, origin=(0.0, 0.0, 0.0) if wfile else start_pose)
         monitor = TruthMonitor(w, cfg)
-        robot = p2os.connect(pty_path, lease_s=cfg.loop.lease_s)
+        robot = p2os.connect(pty_path, lease_s=cfg.loop.lease_s,
+                             **({} if lost_link_s is None else {"lost_link_s": lost_link_s}))
         with robot:
             robot.reset_odometry(*start_pose)
             if record is not None:

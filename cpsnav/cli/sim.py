@@ -62,6 +62,9 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--realtime", action="store_true",
                    help="run in real time over a pty to a `cpsnav emulate` process")
+    p.add_argument("--lost-link-timeout", type=seconds, default=None, metavar="S",
+                   help="with --realtime: no SIP for this long = link lost (default: the driver's 0.5 s; "
+                        "more on an overloaded host, as `cpsnav ros _lost_link_timeout:=`)")
     p.add_argument("--suite", type=Path, default=None, metavar="DIR",
                    help="run every world in DIR x guidance modes x loss settings")
     p.add_argument("--quick", action="store_true", help="with --suite: fewer loss settings, shorter runs")
@@ -118,6 +121,10 @@ def run(args) -> int:
 
         check_output_file(args.plot, "--plot", PLOT_SUFFIXES)
     cfg, cmd, sen = _config(args)
+    if args.lost_link_timeout is not None and not args.realtime:
+        from cpsnav.cli import CliError
+
+        raise CliError("--lost-link-timeout is for --realtime (lockstep has no real link)")
     if args.suite is not None:
         from cpsnav.cli import CliError
         from hil.suite import run_suite_cli
@@ -135,6 +142,8 @@ def run(args) -> int:
             raise CliError("--plot is not available with --realtime (no per-tick trace); use lockstep")
         if args.live_rate is not None:
             raise CliError("--live-rate is for lockstep; --realtime runs in real time")
+        if args.lost_link_timeout is not None and not 0.2 <= args.lost_link_timeout <= 10.0:
+            raise CliError(f"--lost-link-timeout must be 0.2..10 s, got {args.lost_link_timeout:g}")
         from cpsnav.cli._live import make_live_sinks, report, world_scene
         from hil.lockstep import resolve_world
 
@@ -142,7 +151,7 @@ def run(args) -> int:
                                prog="cpsnav sim")
         try:
             summary = run_realtime(cfg, args.world, seconds=args.seconds, seed=args.seed, record=args.record,
-                                   loss_labels=labels, sinks=tuple(live))
+                                   loss_labels=labels, sinks=tuple(live), lost_link_s=args.lost_link_timeout)
         finally:
             report(live, "cpsnav sim")
         if args.json:

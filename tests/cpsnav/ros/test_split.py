@@ -34,6 +34,9 @@ CONFIG = "camera:\n  width: 320\n  height: 240\n"
 SECONDS = 40.0          # sim --realtime reaches this goal at ~20 s
 TIME_SLACK_S = 6.0
 END = "controller: end: "    # the controller's last stdout line
+#: the robot driver's lost-link limit on both sides (default 0.5 s: a shared, loaded host went
+#: longer than that without processing a SIP, in sim --realtime as in the split's robot node)
+LOST_LINK_S = 2.0
 BAG_NODE = "cpsnav_bag"
 
 
@@ -101,7 +104,7 @@ def split_run(roscore, tmp_path_factory, ros_node, camera_kernels):
                             "/RosAria/pose", "/RosAria/cmd_vel"], env=env, cwd=tmp,
                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
     launch = subprocess.Popen(["roslaunch", "--wait", "cpsnav_ros", "split.launch", f"seconds:={SECONDS}",
-                               f"world:={WORLD}", f"config:={config}", "lost_link_timeout:=2.0",   # CI hosts are shared
+                               f"world:={WORLD}", f"config:={config}", f"lost_link_timeout:={LOST_LINK_S}",
                                f"world_file:={ROOT / 'hil' / 'worlds' / (WORLD + '.yaml')}",
                                f"emulator_port:={_free_port()}", f"truth:={truth}"], env=env, cwd=tmp,
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
@@ -124,7 +127,8 @@ def split_run(roscore, tmp_path_factory, ros_node, camera_kernels):
         # the reference, cpsnav sim --realtime with the same world and config, runs alongside
         # (the same load for both, and half the test's time)
         ref = subprocess.Popen([sys.executable, "-m", "cpsnav", "sim", "--realtime", "--json", WORLD,
-                                "--config", str(config), "--seconds", str(SECONDS)],
+                                "--config", str(config), "--seconds", str(SECONDS),
+                                "--lost-link-timeout", str(LOST_LINK_S)],
                                cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
         call_empty("/RosAria/enable_motors", 60)
         t_on = time.monotonic()
@@ -285,7 +289,7 @@ def test_loss_at_the_node_boundary_is_the_seeded_gilbert_elliott_and_the_robot_s
     launch = subprocess.Popen(["roslaunch", "--wait", "cpsnav_ros", "split.launch", "emulator:=false", "port:=emu://",
                                "depth:=sim:builtin:two_boxes?realtime=1&fps=10", f"world:={WORLD}", f"config:={config}",
                                f"loss_cmd:={LOSS_CMD}", f"loss_sensor:={LOSS_SENSOR}", "seconds:=8",
-                               "lost_link_timeout:=2.0"], env=env, cwd=tmp_path,
+                               f"lost_link_timeout:={LOST_LINK_S}"], env=env, cwd=tmp_path,
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
     out: list[str] = []
     threading.Thread(target=lambda: out.extend(launch.stdout), daemon=True).start()
