@@ -79,9 +79,10 @@ START_TIMEOUT_S = 60.0
 CLOSE_TIMEOUT_S = 20.0
 PARENT_POLL_S = 0.5
 PUT_RETRY_S = 0.2
-#: the serialising process runs this much nicer than the loop's process (on a busy computer the
-#: control loop gets the CPU first; the viewer takes what is left)
-PROCESS_NICE = 10
+#: the serialising process runs this much nicer than the loop's process. 0: at +10 on a machine
+#: shared with other nice-0 work (load 14 on 2 cores) it got so little CPU that it published 8
+#: of 90 ticks (the rest dropped); the loop does not need it (the process cannot block the tick)
+PROCESS_NICE = 0
 #: after the process said it is done (the MCAP file complete), it may take this long to stop the
 #: server before it is ended [s]
 SERVER_STOP_GRACE_S = 2.0
@@ -496,11 +497,18 @@ def _serve(q: Any, back: Any, opts: tuple) -> None:
     error, then stop the server."""
     for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT):
         signal.signal(s, signal.SIG_IGN)   # a Ctrl-C reaches the whole group: the parent ends this process
+    if PROCESS_NICE:
+        try:
+            os.nice(PROCESS_NICE)
+        except OSError:   # not allowed here: same priority as the loop
+            pass
     try:
-        os.nice(PROCESS_NICE)
-    except OSError:   # not allowed here: same priority as the loop
-        pass
-    try:
+        # everything the first frame needs, before "ready": importing cpsnav.guidance loads numba
+        # (about 1 s of CPU), which at the first image would fill the queue and drop ticks
+        import cpsnav.guidance  # noqa: F401
+        import foxglove.messages  # noqa: F401
+        import numpy  # noqa: F401
+
         pub = _Publisher(*opts)
     except LiveError as exc:
         back.send(("error", str(exc)))
