@@ -17,14 +17,57 @@ disk (numba's ``cache=True``).
 
 from __future__ import annotations
 
+import math
 import os
 
 import numpy as np
 
-__all__ = ["ENABLED", "segment_roi", "guard_points", "guard_cells", "guard_merge", "guard_keep"]
+__all__ = ["ENABLED", "path_steps", "segment_roi", "guard_points", "guard_cells", "guard_merge", "guard_keep",
+           "guard_local", "guard_nearest", "guard_path", "guard_admissible"]
+
+
+
+def path_steps(v, w, v0, decel, t_hold, xs, ys):
+    """The guard's predicted path (``Guard._path``) into xs, ys (n + 1 points, robot frame):
+    speed from v0 towards v at ``decel`` while the command holds (``t_hold``), then braking to
+    rest with the turn fading out. Plain Python, so that it is both the numpy path's code and,
+    compiled, the kernels' (:func:`guard_path`); min/max are written out as Python's builtins
+    pick (the first of equal values)."""
+    n = xs.shape[0] - 1
+    t_stop = t_hold + (v0 if v0 > v else v) / decel + 0.05
+    dt = t_stop / n
+    adt = decel * dt
+    v_fade = 1e-3 if 1e-3 > v else v
+    cos, sin = math.cos, math.sin
+    px = py = th = 0.0
+    sp = v0
+    xs[0] = 0.0
+    ys[0] = 0.0
+    for i in range(1, n + 1):
+        t = i * dt
+        if t <= t_hold:
+            target = v
+            wi = w
+        else:
+            target = 0.0
+            f = 1.0 - (t - t_hold) * decel / v_fade
+            wi = w * (f if f > 0.0 else 0.0)          # max(0.0, f)
+        if sp < target:
+            q = sp + adt
+            sp = target if target < q else q          # min(sp + adt, target)
+        else:
+            q = sp - adt
+            sp = target if target > q else q          # max(sp - adt, target)
+        th_mid = th + 0.5 * wi * dt
+        px += sp * dt * cos(th_mid)
+        py += sp * dt * sin(th_mid)
+        th += wi * dt
+        xs[i] = px
+        ys[i] = py
+
 
 ENABLED = False
-segment_roi = guard_points = guard_cells = guard_merge = guard_keep = None
+segment_roi = guard_points = guard_cells = guard_merge = guard_keep = guard_local = guard_nearest = guard_path = guard_admissible = None
 
 if os.environ.get("CPSNAV_NUMBA", "1").strip() not in ("0", "false", "no", "off"):
     try:
@@ -221,3 +264,63 @@ if os.environ.get("CPSNAV_NUMBA", "1").strip() not in ("0", "false", "no", "off"
                             kp = False
                 keep[k] = kp
             return amb
+
+        guard_path = _jit(path_steps)  # noqa: F811
+
+        @_jit
+        def guard_admissible(v, w, v0, local, decel, t_hold, radius, margin, xs, ys):  # noqa: F811
+            """``Guard.admissible``: the path of :func:`guard_path` (into xs, ys) and, per path
+            point, the nearest of the ``local`` points (min of squared distances, then sqrt)."""
+            guard_path(v, w, v0, decel, t_hold, xs, ys)
+            m = local.shape[0]
+            c0 = 0.0
+            for i in range(xs.shape[0]):
+                best = np.inf
+                for k in range(m):
+                    dx = xs[i] - local[k, 0]
+                    dy = ys[i] - local[k, 1]
+                    dd = dx * dx + dy * dy
+                    best = dd if dd < best else best
+                d = np.sqrt(best) - radius
+                if i == 0:
+                    c0 = d
+                elif d < margin and d < c0 - 1e-3:
+                    return False
+            return True
+
+        @_jit
+        def guard_local(pts, x, y, c, s, r2lo, r2hi, out):  # noqa: F811
+            """``Guard._local``: the remembered points within the reach (squared bounds r2lo/r2hi
+            of its hypot band) in the robot frame, in memory order, into ``out``. Returns (n,
+            ambiguous): ``ambiguous`` > 0 if a point lies in the band (the caller uses numpy)."""
+            n = 0
+            amb = 0
+            for k in range(pts.shape[0]):
+                dx = pts[k, 0] - x
+                dy = pts[k, 1] - y
+                q = dx * dx + dy * dy
+                if q <= r2lo:
+                    out[n, 0] = c * dx + s * dy
+                    out[n, 1] = -s * dx + c * dy
+                    n += 1
+                elif not q >= r2hi:
+                    amb += 1
+            return n, amb
+
+        @_jit
+        def guard_nearest(local, band):  # noqa: F811
+            """For ``safety._hypot_min``: the smallest x² + y² of the points, how many points lie
+            within its relative ``band`` (the candidates for the smallest hypot) and the first."""
+            qmin = np.inf
+            for k in range(local.shape[0]):
+                q = local[k, 0] * local[k, 0] + local[k, 1] * local[k, 1]
+                qmin = q if q < qmin else qmin
+            lim = qmin * (1.0 + band)
+            ncand = 0
+            first = -1
+            for k in range(local.shape[0]):
+                q = local[k, 0] * local[k, 0] + local[k, 1] * local[k, 1]
+                if q <= lim:
+                    ncand += 1
+                    first = k if first < 0 else first
+            return qmin, ncand, first

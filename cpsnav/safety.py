@@ -56,6 +56,7 @@ from cpsnav.config import CameraParams, SafetyParams
 __all__ = ["Guard", "GuardDecision", "obstacle_points"]
 
 _FRACTIONS = (1.0, 0.75, 0.55, 0.4, 0.28, 0.18, 0.1, 0.0)
+_PATH_STEPS = 24   # steps of the predicted path (Guard._path)
 
 
 @dataclass(frozen=True)
@@ -147,6 +148,17 @@ def _hypot_le(dx: np.ndarray, dy: np.ndarray, r: float) -> np.ndarray:
     return out
 
 
+def _nearest(local: np.ndarray) -> float:
+    """``np.hypot`` of the nearest of the (n, 2) ``local`` points, bit for bit: one kernel pass
+    finds the candidates (:func:`cpsnav._kernels.guard_nearest`); one candidate is the common
+    case, else :func:`_hypot_min`."""
+    if _kernels.ENABLED:
+        qmin, ncand, i = _kernels.guard_nearest(local, _HYPOT_BAND)
+        if ncand == 1 and math.isfinite(qmin):
+            return float(np.hypot(local[i, 0], local[i, 1]))
+    return _hypot_min(local[:, 0], local[:, 1])
+
+
 def _hypot_min(x: np.ndarray, y: np.ndarray) -> float:
     """``np.hypot(x, y).min()`` bit for bit (hypot only on the candidates for the minimum)."""
     q = x * x + y * y
@@ -205,6 +217,7 @@ class Guard:
         self._esc = 0                     # latched escape direction (+1 left, -1 right, 0 none)
         self._bufs: tuple | None = None   # per-frame point buffers of the kernel path
         self._grid = np.empty(0, np.intp)  # its dense cell grid
+        self._path_bufs = (np.empty(_PATH_STEPS + 1), np.empty(_PATH_STEPS + 1))  # the kernel's path
 
     @property
     def points(self) -> np.ndarray:
@@ -362,6 +375,14 @@ class Guard:
         if not self._pts.shape[0]:
             return np.empty((0, 2))
         x, y, th = pose
+        if _kernels.ENABLED:
+            r2 = float(reach) * float(reach)
+            out = np.empty((self._pts.shape[0], 2))
+            c, s = math.cos(th), math.sin(th)
+            n, amb = _kernels.guard_local(self._pts, float(x), float(y), c, s, r2 * (1.0 - _HYPOT_BAND),
+                                          r2 * (1.0 + _HYPOT_BAND), out)
+            if not amb:
+                return out[:n]
         dx, dy = self._pts[:, 0] - x, self._pts[:, 1] - y
         sel = _hypot_le(dx, dy, reach)
         c, s = math.cos(th), math.sin(th)
@@ -369,41 +390,20 @@ class Guard:
 
     def _path(self, v: float, w: float, v0: float) -> tuple[np.ndarray, np.ndarray]:
         """Robot-frame positions (xs, ys) along the predicted path for command (v, w) from speed
-        v0 (plain-float loop: 25 small steps are cheaper in Python than in numpy)."""
+        v0 (:func:`cpsnav._kernels.path_steps`, in plain Python here)."""
         p = self.params
-        a = p.decel_mps2
-        t_hold = self.lease_s + p.hold_s
-        t_stop = t_hold + max(v, v0) / a + 0.05
-        n = 24
-        dt = t_stop / n
-        adt = a * dt
-        v_fade = max(v, 1e-3)
-        cos, sin = math.cos, math.sin
-        xs = [0.0] * (n + 1)
-        ys = [0.0] * (n + 1)
-        px = py = th = 0.0
-        sp = v0
-        for i in range(1, n + 1):
-            t = i * dt
-            if t <= t_hold:
-                target = v
-                wi = w
-            else:
-                target = 0.0
-                wi = w * max(0.0, 1.0 - (t - t_hold) * a / v_fade)
-            sp = min(sp + adt, target) if sp < target else max(sp - adt, target)
-            th_mid = th + 0.5 * wi * dt
-            px += sp * dt * cos(th_mid)
-            py += sp * dt * sin(th_mid)
-            th += wi * dt
-            xs[i] = px
-            ys[i] = py
-        return np.array(xs), np.array(ys)
+        xs, ys = np.empty(_PATH_STEPS + 1), np.empty(_PATH_STEPS + 1)
+        _kernels.path_steps(v, w, v0, p.decel_mps2, self.lease_s + p.hold_s, xs, ys)
+        return xs, ys
 
     def admissible(self, v: float, w: float, v0: float, local: np.ndarray) -> bool:
         if local.shape[0] == 0:
             return True
         p = self.params
+        if _kernels.ENABLED:
+            return _kernels.guard_admissible(float(v), float(w), float(v0), local, float(p.decel_mps2),
+                                             self.lease_s + p.hold_s, float(p.radius_m), float(p.margin_m),
+                                             *self._path_bufs)
         xs, ys = self._path(v, w, v0)
         # min over points of the squared distance, then sqrt (monotonic, correctly rounded: the
         # same numbers as sqrt then min, without a sqrt per point pair)
@@ -453,7 +453,7 @@ class Guard:
         local = self._local(pose, reach)
         nearest = None
         if local.shape[0]:
-            nearest = _hypot_min(local[:, 0], local[:, 1]) - p.radius_m
+            nearest = _nearest(local) - p.radius_m
         if v <= 0.0:
             return GuardDecision(v, w, False, False, int(self._pts.shape[0]), nearest)
         out = 0.0

@@ -163,3 +163,53 @@ def test_guidance_segmentation_kernel_matches_numpy(monkeypatch, mode, weight, u
         regimes.add(a.regime)
     assert len(used) == 30 and {"invalid", "facing"} <= regimes
     assert "narrow" in regimes or not (use_ground or react)   # the passage width was measured
+
+
+# ------------------------------------------------------------------ governor
+def test_guard_path_and_admissible_kernels_match_numpy(monkeypatch):
+    """The predicted path bit for bit, and the admissibility verdict, over random commands,
+    speeds and obstacle sets (including ones the disc touches or is inside)."""
+    cam = CameraParams(width=160, height=120, noise=False)
+    g = safety.Guard(P, cam, lease_s=0.5)
+    rng = np.random.default_rng(11)
+    xs, ys = np.empty(safety._PATH_STEPS + 1), np.empty(safety._PATH_STEPS + 1)
+    verdicts = []
+    for k in range(400):
+        v = float(rng.choice([0.0, 1e-4, rng.uniform(0, 0.6)]))
+        w = float(rng.uniform(-1.5, 1.5)) if k % 5 else 0.0
+        v0 = float(rng.choice([0.0, v, rng.uniform(0, 0.6)]))
+        _kernels.guard_path(v, w, v0, P.decel_mps2, g.lease_s + P.hold_s, xs, ys)
+        ex, ey = g._path(v, w, v0)
+        assert np.array_equal(xs, ex) and np.array_equal(ys, ey)
+        local = rng.uniform(-1.5, 1.5, (int(rng.integers(1, 40)), 2))
+        a = g.admissible(v, w, v0, local)
+        monkeypatch.setattr(_kernels, "ENABLED", False)
+        b = g.admissible(v, w, v0, local)
+        monkeypatch.setattr(_kernels, "ENABLED", True)
+        assert a == b
+        verdicts.append(a)
+    assert 0.1 < np.mean(verdicts) < 0.9
+
+
+def test_guard_local_and_nearest_kernels_match_numpy(monkeypatch):
+    """Robot-frame local points and the nearest clearance, kernel vs numpy, over random memories
+    and reaches, with ties for the nearest point and a point exactly at the reach."""
+    cam = CameraParams(width=160, height=120, noise=False)
+    g = safety.Guard(P, cam, lease_s=0.5)
+    rng = np.random.default_rng(12)
+    for k in range(200):
+        pts = rng.uniform(-3, 3, (int(rng.integers(1, 300)), 3))
+        if k % 4 == 0:   # two points at the same distance: two candidates for the nearest
+            pts[1, :2] = -pts[0, :2]
+        pose = (float(rng.uniform(-0.5, 0.5)), float(rng.uniform(-0.5, 0.5)), float(rng.uniform(-3, 3)))
+        reach = float(rng.uniform(0.2, 3.0))
+        if k % 5 == 0:   # a point exactly at the reach: the kernel defers to numpy
+            pts[2, :2] = (pose[0] + reach, pose[1])
+        g._pts = pts
+        a = g._local(pose, reach)
+        d_a = safety._nearest(a) if a.shape[0] else None
+        monkeypatch.setattr(_kernels, "ENABLED", False)
+        b = g._local(pose, reach)
+        d_b = safety._hypot_min(b[:, 0], b[:, 1]) if b.shape[0] else None
+        monkeypatch.setattr(_kernels, "ENABLED", True)
+        assert a.shape == b.shape and np.array_equal(a, b) and d_a == d_b
