@@ -4,17 +4,39 @@ single core, noise on, default world) and the per-stage cost of one tick as a fr
 
 The machine may be shared: every figure is given both as wall-clock and as this process's CPU
 time (``time.process_time``; the CPU time is what one free core would take), with the load
-average, and the numba kernels are compared with the numpy fallback in the same run.
+average, and the numba kernels (the camera's ``hil._kernels``, the guidance's and guard's
+``cpsnav._kernels``, the navigator's ``cpsnav.nav._kernels``) are compared with their numpy
+fallback in the same run.
+
+The per-stage table comes from a real lockstep run of the default world: each stage's method on
+that run's own objects is wrapped with a thread-CPU timer (``time.thread_time``), so the stages
+add up to the measured tick (``rest``: the runner, the truth/tick records and the sinks).
 """
 
 from __future__ import annotations
 
-import math
+import contextlib
 import os
 import time
 
 TICK_MS = 1000.0 / 30.0
 TARGETS = {(640, 480): 30.0, (320, 240): 60.0, (160, 120): None}
+WORLD = "two_boxes"
+
+#: (stage, object attribute path on the Lockstep, method); nested stages are listed after their
+#: parent and reported inside it (the table's indentation)
+STAGES = (
+    ("render (camera)", "camera", "render"),
+    ("loop tick", "loop", "tick"),
+    ("  guidance", "loop.guidance", "step"),
+    ("  guard observe", "loop.guard", "observe"),
+    ("  guard govern (x2)", "loop.guard", "govern"),
+    ("  nav observe", "loop.nav", "observe"),
+    ("  nav command", "loop.nav", "command"),
+    ("  controller", "loop.controller", "step"),
+    ("driver: pump (emulator + driver core)", "driver", "advance"),
+    ("driver: command -> bytes", "driver", "apply"),
+)
 
 
 def _cfg(width: int, height: int):
@@ -27,36 +49,89 @@ def _cfg(width: int, height: int):
 
 
 def lockstep_speed(width: int, height: int, seconds: float = 10.0) -> tuple[float, float, int]:
-    """(x real time by wall clock, x real time by CPU time, ticks) of two_boxes for ``seconds``."""
+    """(x real time by wall clock, x real time by CPU time, ticks) of the default world for
+    ``seconds``."""
     from hil.lockstep import Lockstep
 
-    ls = Lockstep(_cfg(width, height), "two_boxes", seconds=seconds, keep_trace=False)
+    ls = Lockstep(_cfg(width, height), WORLD, seconds=seconds, keep_trace=False)
     w0, c0 = time.perf_counter(), time.process_time()
     r = ls.run()
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0
     return r.summary.sim_time_s / wall, r.summary.sim_time_s / cpu, r.summary.ticks
 
 
-def stage_costs_ms(width: int, height: int, n: int = 90) -> dict[str, float]:
-    """Median CPU time [ms] per tick of each stage on a drive through two_boxes (thread CPU
-    time, so other processes on the machine do not count)."""
-    from benchmarks.bench_loop import tick_components_ms
+def _resolve(obj, path: str):
+    for name in path.split("."):
+        obj = getattr(obj, name, None)
+        if obj is None:
+            return None
+    return obj
 
-    return tick_components_ms(n, width, height, clock=time.thread_time, split_render=True)
+
+def stage_costs_ms(width: int, height: int, seconds: float = 10.0) -> tuple[dict[str, float], float, int]:
+    """CPU time [ms] per tick of every stage of one lockstep run of the default world (thread
+    CPU time of the wrapped methods; ``rest`` is the tick minus the top-level stages), the whole
+    tick [ms CPU] and the number of ticks."""
+    from hil.lockstep import Lockstep
+
+    ls = Lockstep(_cfg(width, height), WORLD, seconds=seconds, keep_trace=False)
+    acc: dict[str, float] = {}
+    clk = time.thread_time
+    for label, path, meth in STAGES:
+        obj = _resolve(ls, path)
+        if obj is None:      # e.g. no guard or navigator in this mode
+            continue
+        fn = getattr(obj, meth)
+
+        def timed(*a, _fn=fn, _label=label, **k):
+            t0 = clk()
+            try:
+                return _fn(*a, **k)
+            finally:
+                acc[_label] = acc.get(_label, 0.0) + clk() - t0
+
+        setattr(obj, meth, timed)     # an instance attribute: this run's objects only
+    c0 = clk()
+    r = ls.run()
+    cpu = clk() - c0
+    n = max(1, r.summary.ticks)
+    out = {label: 1e3 * acc[label] / n for label, _, _ in STAGES if label in acc}
+    top = sum(v for k, v in out.items() if not k.startswith(" "))
+    tick = 1e3 * cpu / n
+    out["rest (runner, records, referee, sinks)"] = tick - top
+    return out, tick, r.summary.ticks
 
 
-def _numpy_path():
-    from hil import _kernels
+@contextlib.contextmanager
+def numpy_path():
+    """Every numba kernel switched off (the CPSNAV_NUMBA=0 fallback) inside the block."""
+    import cpsnav._kernels as ck
+    import cpsnav.nav._kernels as nk
+    import hil._kernels as hk
 
-    class _Off:
-        def __enter__(self):
-            self.was = _kernels.ENABLED
-            _kernels.ENABLED = False
+    mods = (hk, ck, nk)
+    was = [m.ENABLED for m in mods]
+    try:
+        for m in mods:
+            m.ENABLED = False
+        yield
+    finally:
+        for m, w in zip(mods, was):
+            m.ENABLED = w
 
-        def __exit__(self, *exc):
-            _kernels.ENABLED = self.was
 
-    return _Off()
+def _print_table(w: int, h: int, stages: dict[str, float], tick: float, ref: dict[str, float] | None) -> None:
+    print(f"-- per-stage CPU cost of one {w}x{h} tick ({WORLD}, noise on, one lockstep run), as a fraction "
+          f"of the {TICK_MS:.1f} ms tick budget" + ("; numpy: the same with every kernel off" if ref else ""))
+    print(f"   {'stage':<40} {'ms':>7} {'of tick':>8} {'of budget':>9}" + (f" {'numpy ms':>9}" if ref else ""))
+    for k, v in stages.items():
+        extra = f" {ref.get(k, float('nan')):9.3f}" if ref else ""
+        print(f"   {k:<40} {v:7.3f} {v / tick:8.1%} {v / TICK_MS:9.3f}{extra}")
+    extra = f" {sum(x for k, x in ref.items() if not k.startswith(' ')):9.3f}" if ref else ""
+    print(f"   {'whole tick':<40} {tick:7.3f} {1:8.1%} {tick / TICK_MS:9.3f}{extra}")
+    for k, v in stages.items():
+        key = k.strip().split(" (")[0].replace(" ", "_").replace(":", "").replace("->", "to")
+        print(f"tick_{key}_{w}x{h}: {v:.3f} ms CPU (ratio {v / TICK_MS:.3f} of reference {TICK_MS:.1f} ms tick budget)")
 
 
 def main() -> None:
@@ -69,33 +144,18 @@ def main() -> None:
     for (w, h), target in TARGETS.items():
         xw, xc, ticks = lockstep_speed(w, h)
         tgt = f"; ratio {xc / target:.2f}x vs reference {target:.0f}x target (CPU time)" if target else ""
-        print(f"lockstep_two_boxes_{w}x{h}: {xc:.1f} x real time by CPU time, {xw:.1f} x by wall clock "
+        print(f"lockstep_{WORLD}_{w}x{h}: {xc:.1f} x real time by CPU time, {xw:.1f} x by wall clock "
               f"({ticks} ticks, {TICK_MS * 1 / xc:.2f} ms CPU per tick){tgt}")
-    with _numpy_path():
+    with numpy_path():
         xw_np, xc_np, _ = lockstep_speed(640, 480, seconds=5.0)
     xw_nb, xc_nb, _ = lockstep_speed(640, 480, seconds=5.0)
-    print(f"lockstep_two_boxes_640x480_kernels_vs_numpy: {xc_nb:.1f} x real time (ratio {xc_nb / xc_np:.2f}x vs "
+    print(f"lockstep_{WORLD}_640x480_kernels_vs_numpy: {xc_nb:.1f} x real time (ratio {xc_nb / xc_np:.2f}x vs "
           f"reference numpy fallback {xc_np:.1f} x, CPU time, same run)")
     for w, h in ((640, 480), (320, 240)):
-        nb = stage_costs_ms(w, h)
-        with _numpy_path():
-            npc = stage_costs_ms(w, h, n=30)
-        xw, xc, ticks = lockstep_speed(w, h, seconds=5.0)
-        tick = TICK_MS / xc
-        print(f"-- per-stage CPU cost of one {w}x{h} tick (two_boxes, noise on), as a fraction of the "
-              f"{TICK_MS:.1f} ms tick budget")
-        print(f"   {'stage':<18} {'ms':>7} {'of tick':>8} {'numpy ms':>9} {'speed-up':>8}")
-        for k, v in nb.items():
-            sp = f"{npc[k] / v:7.1f}x" if k.startswith("render") and v > 0 else "       -"
-            print(f"   {k:<18} {v:7.3f} {v / TICK_MS:8.3f} {npc.get(k, math.nan):9.3f} {sp}")
-        rest = tick - sum(nb.values())
-        print(f"   {'rest (driver, emulator, loop, referee)':<18} {rest:7.3f} {rest / TICK_MS:8.3f}")
-        print(f"   {'whole tick':<18} {tick:7.3f} {tick / TICK_MS:8.3f}")
-        for k, v in nb.items():
-            print(f"tick_{k}_{w}x{h}: {v:.3f} ms CPU (ratio {TICK_MS / v:.1f}x vs reference {TICK_MS:.1f} ms tick budget)")
-        r = nb["render_geometry"] + nb["render_noise"]
-        print(f"tick_render_{w}x{h}: {r:.3f} ms CPU (ratio {TICK_MS / r:.1f}x vs reference {TICK_MS:.1f} ms tick "
-              f"budget; {(npc['render_geometry'] + npc['render_noise']) / r:.1f}x faster than the numpy fallback)")
+        with numpy_path():
+            ref, _, _ = stage_costs_ms(w, h, seconds=5.0)
+        stages, tick, _ = stage_costs_ms(w, h)
+        _print_table(w, h, stages, tick, ref)
     print(f"machine: load average {os.getloadavg()[0]:.1f} at the end")
 
 
