@@ -7,22 +7,22 @@ fused multiply-add, numpy's error model), so both paths give bit-identical resul
 ``tests/cpsnav/nav/test_planner.py`` checks that on random grids and on recorded maps.
 
 The numpy path is the fallback: it is used when numba cannot be imported, or when the
-environment variable ``CPSNAV_NUMBA=0`` is set (read when this module is first imported; the
-same switch as the synthetic camera's kernels in ``hil``, which cpsnav may not import).
+environment variable ``CPSNAV_NUMBA=0`` is set (the switch of :mod:`cpsnav._kernels`, read when
+that module is first imported; the same as the synthetic camera's kernels in ``hil``).
 Compiled code is cached on disk (numba's ``cache=True``), so only the first run on a machine
 pays the compile (~1 s).
 """
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 
-__all__ = ["ENABLED", "sweep_rounds", "column_ranges", "free_polygon", "warm"]
+from cpsnav import _kernels as _core
+
+__all__ = ["ENABLED", "sweep_rounds", "column_ranges", "free_polygon", "sq_dist", "rays", "rasterise", "warm"]
 
 ENABLED = False
-sweep_rounds = column_ranges = free_polygon = None
+sweep_rounds = column_ranges = free_polygon = sq_dist = rays = rasterise = None
 _warm = False
 
 
@@ -43,170 +43,292 @@ def warm() -> None:
         column_ranges(depth, 1, one, np.ones((1, 1)), 0.0, 0.0, 0.0, 0.0, k, r, k, r)
         free_polygon(depth, 1, one, np.ones((1, 1)), 0.0, 0.0, 0.0, 0.0, one, one, 0.0, 0.0, 0.0,
                      (0.0, 0.0, 0.0, 1.0, 0.0), 0.0, 0.0, 1.0, k, r, k, r, pts)
+    sq_dist(np.ones((2, 2), np.bool_), np.zeros((2, 2), np.float32))
+    g = np.zeros((2, 2))
+    rays(0.0, 0.0, one, one, np.ones(2), g, g, g, np.zeros((2, 2), np.bool_), True, True,
+         (0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0), one, one, one)
+    rasterise(np.zeros((1, 3)), 0.0, 0.0, 1.0, np.zeros((2, 2), np.bool_), np.zeros((2, 2), np.bool_))
 
-if os.environ.get("CPSNAV_NUMBA", "1").strip() not in ("0", "false", "no", "off"):
-    try:
-        import numba
-    except ImportError:  # the documented fallback: the numpy paths
-        numba = None
-    if numba is not None:
-        ENABLED = True
-        _jit = numba.njit(cache=True, error_model="numpy", nogil=True, fastmath=False)
 
-        @_jit
-        def _step(d, i, j, cij, off, run, k, lim):
-            """One cell of a min-plus scan (``planner._Sweep.run``): the line's running offset
-            ``off[k]`` gains the cell's entry cost, its running minimum ``run[k]`` of value − offset
-            takes the cell's value from before the scan (numpy computes ``v = a − C`` first), and
-            the cell keeps the smaller of its value and running minimum + offset (inf at or above
-            ``lim``: the path crossed a lethal cell)."""
-            o = off[k] + cij
-            off[k] = o
-            a = d[i, j]
-            r = min(run[k], a - o)
-            run[k] = r
-            w = r + o
-            w = np.inf if w >= lim else w
-            d[i, j] = min(a, w)
+if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
+    import numba
 
-        @_jit
-        def _rows(d, c, lim, off, run):
-            """Every row forwards, then backwards (each row is one line)."""
-            n, m = d.shape
-            for i in range(n):
-                off[0], run[0] = 0.0, np.inf
+    ENABLED = True
+    _jit = numba.njit(cache=True, error_model="numpy", nogil=True, fastmath=False)
+
+    @_jit
+    def _step(d, i, j, cij, off, run, k, lim):
+        """One cell of a min-plus scan (``planner._Sweep.run``): the line's running offset
+        ``off[k]`` gains the cell's entry cost, its running minimum ``run[k]`` of value − offset
+        takes the cell's value from before the scan (numpy computes ``v = a − C`` first), and
+        the cell keeps the smaller of its value and running minimum + offset (inf at or above
+        ``lim``: the path crossed a lethal cell)."""
+        o = off[k] + cij
+        off[k] = o
+        a = d[i, j]
+        r = min(run[k], a - o)
+        run[k] = r
+        w = r + o
+        w = np.inf if w >= lim else w
+        d[i, j] = min(a, w)
+
+    @_jit
+    def _rows(d, c, lim, off, run):
+        """Every row forwards, then backwards (each row is one line)."""
+        n, m = d.shape
+        for i in range(n):
+            off[0], run[0] = 0.0, np.inf
+            for j in range(m):
+                _step(d, i, j, c[i, j], off, run, 0, lim)
+            off[0], run[0] = 0.0, np.inf
+            for j in range(m - 1, -1, -1):
+                _step(d, i, j, c[i, j], off, run, 0, lim)
+
+    @_jit
+    def _cols(d, c, lim, off, run):
+        """Every column forwards, then backwards, all columns at once row by row."""
+        n, m = d.shape
+        for rev in (False, True):
+            off[:m] = 0.0
+            run[:m] = np.inf
+            for ii in range(n):
+                i = n - 1 - ii if rev else ii
                 for j in range(m):
-                    _step(d, i, j, c[i, j], off, run, 0, lim)
-                off[0], run[0] = 0.0, np.inf
-                for j in range(m - 1, -1, -1):
-                    _step(d, i, j, c[i, j], off, run, 0, lim)
+                    _step(d, i, j, c[i, j], off, run, j, lim)
 
-        @_jit
-        def _cols(d, c, lim, off, run):
-            """Every column forwards, then backwards, all columns at once row by row."""
-            n, m = d.shape
-            for rev in (False, True):
-                off[:m] = 0.0
-                run[:m] = np.inf
-                for ii in range(n):
-                    i = n - 1 - ii if rev else ii
-                    for j in range(m):
-                        _step(d, i, j, c[i, j], off, run, j, lim)
-
-        @_jit
-        def _diags(d, c, sign, lim, scale, padsum, off, run):
-            """The diagonal sweeps of one skew (``planner._skewed``), all lines at once row by
-            row. Line k (a column of the skewed buffer, n rows) holds the cells (i, k − i) for
-            sign +1 (anti-diagonals) or (i, k − n + 1 + i) for sign −1; its rows outside the
-            grid are padding cells of entry cost BIG·√2 that come before (forwards) or after
-            its cells and only add to its offset: ``padsum[p]`` is p of them summed in order,
-            as the cumulative sum over the buffer does."""
-            n, m = d.shape
-            for rev in (False, True):
-                for k in range(n + m):
-                    if sign > 0:
-                        lo, hi = max(0, k - m + 1), min(n - 1, k)
-                    else:
-                        lo, hi = max(0, n - 1 - k), min(n - 1, m + n - 2 - k)
-                    off[k] = padsum[n - 1 - hi] if rev else padsum[lo]
-                    run[k] = np.inf
-                for ii in range(n):
-                    i = n - 1 - ii if rev else ii
-                    for j in range(m):
-                        k = i + j if sign > 0 else j - i + n - 1
-                        _step(d, i, j, c[i, j] * scale, off, run, k, lim)
-
-        @_jit
-        def sweep_rounds(d, c, max_rounds, pad, scale, lim, tol):  # noqa: F811
-            """The rounds of ``planner.cost_to_go`` in place on ``d`` (values) with entry costs
-            ``c`` (lethal = BIG already; ``pad`` = BIG·√2, ``scale`` = √2): rows, columns,
-            anti-diagonals, diagonals, until no cell improves by more than ``tol`` or
-            ``max_rounds``; returns the rounds run."""
-            n, m = d.shape
-            before = np.empty_like(d)
-            off = np.empty(n + m)
-            run = np.empty(n + m)
-            padsum = np.empty(n + 1)
-            padsum[0] = 0.0
-            for p in range(1, n + 1):
-                padsum[p] = padsum[p - 1] + pad
-            rounds = 0
-            for r in range(1, max_rounds + 1):
-                rounds = r
-                before[:, :] = d
-                _rows(d, c, lim, off, run)
-                _cols(d, c, lim, off, run)
-                _diags(d, c, 1, lim, scale, padsum, off, run)
-                _diags(d, c, -1, lim, scale, padsum, off, run)
-                better = False
-                for i in range(n):
-                    for j in range(m):
-                        if d[i, j] < before[i, j] - tol:
-                            better = True
-                    if better:
-                        break
-                if not better:
-                    break
-            return rounds
-
-        @_jit
-        def column_ranges(depth, s, a, hr, cam_h, min_h, noise, max_h, k_obs, r_obs, k_flo, r_flo):  # noqa: F811
-            """Per subsampled column j (pixels ``depth[i·s, j·s]``): the nearest obstacle pixel
-            (row k_obs[j], horizontal range r_obs[j], inf if none) and the farthest floor pixel
-            (k_flo[j], r_flo[j], −1 if none), as ``LocalMap._free_polygon``'s numpy path
-            classifies them: valid d > 0, height = cam_h − d·a[i] against the bar
-            min_h + noise·d·d (floor below it, obstacle from it up to max_h), range d·hr[i, j].
-            Ties keep the first row (``np.argmin``/``np.argmax``)."""
-            for j in range(k_obs.shape[0]):
-                ko, ro, kf, rf = 0, np.inf, 0, -1.0
-                for i in range(a.shape[0]):
-                    d = np.float64(depth[i * s, j * s])
-                    if d > 0.0:
-                        height = cam_h - d * a[i]
-                        bar = min_h + noise * d * d
-                        r = d * hr[i, j]
-                        if height >= bar:
-                            if height <= max_h and r < ro:
-                                ko, ro = i, r
-                        elif r > rf:
-                            kf, rf = i, r
-                k_obs[j], r_obs[j], k_flo[j], r_flo[j] = ko, ro, kf, rf
-
-        @_jit
-        def free_polygon(depth, s, a, hr, cam_h, min_h, noise, max_h, b, nx, half_cell, free_range,  # noqa: F811
-                         forward, pose_cs, x0, y0, scale, k_obs, r_obs, k_flo, r_flo, pts):
-            """``LocalMap._free_polygon`` after its ray tables, operation for operation: the
-            column ranges (:func:`column_ranges`), each column's free range (to half a cell
-            before the nearest obstacle, else to the farthest floor pixel, at most
-            ``free_range``) along its floor direction (b[k], nx[j]) from the camera, in the
-            odometry frame (``pose_cs`` = x, y, θ, cos θ, sin θ), in fixed-point cells from
-            (x0, y0) (``scale``), camera point first, into ``pts`` ((ncol+1, 1, 2) int32).
-            Returns False when no column is free beyond 0.3 m (no polygon)."""
-            column_ranges(depth, s, a, hr, cam_h, min_h, noise, max_h, k_obs, r_obs, k_flo, r_flo)
-            x, y, th, c, sn = pose_cs
-            ncol = k_obs.shape[0]
-            anyfree = False
-            pts[0, 0, 0] = np.int32(np.rint(((x + c * forward) - x0) * scale))
-            pts[0, 0, 1] = np.int32(np.rint(((y + sn * forward) - y0) * scale))
-            for j in range(ncol):
-                ro = r_obs[j]
-                if np.isfinite(ro):
-                    k = k_obs[j]
-                    rng = ro - half_cell
+    @_jit
+    def _diags(d, c, sign, lim, scale, padsum, off, run):
+        """The diagonal sweeps of one skew (``planner._skewed``), all lines at once row by
+        row. Line k (a column of the skewed buffer, n rows) holds the cells (i, k − i) for
+        sign +1 (anti-diagonals) or (i, k − n + 1 + i) for sign −1; its rows outside the
+        grid are padding cells of entry cost BIG·√2 that come before (forwards) or after
+        its cells and only add to its offset: ``padsum[p]`` is p of them summed in order,
+        as the cumulative sum over the buffer does."""
+        n, m = d.shape
+        for rev in (False, True):
+            for k in range(n + m):
+                if sign > 0:
+                    lo, hi = max(0, k - m + 1), min(n - 1, k)
                 else:
-                    k = k_flo[j]
-                    rng = max(r_flo[j], 0.0)
-                rng = min(rng, free_range)
-                if rng > 0.3:
-                    anyfree = True
-                bk = b[k]
-                hn = np.hypot(bk, nx[j])
-                ux = bk / hn
-                uy = nx[j] / hn
-                fx = forward + rng * ux
-                fy = rng * uy
-                px = x + c * fx - sn * fy
-                py = y + sn * fx + c * fy
-                pts[j + 1, 0, 0] = np.int32(np.rint((px - x0) * scale))
-                pts[j + 1, 0, 1] = np.int32(np.rint((py - y0) * scale))
-            return anyfree
+                    lo, hi = max(0, n - 1 - k), min(n - 1, m + n - 2 - k)
+                off[k] = padsum[n - 1 - hi] if rev else padsum[lo]
+                run[k] = np.inf
+            for ii in range(n):
+                i = n - 1 - ii if rev else ii
+                for j in range(m):
+                    k = i + j if sign > 0 else j - i + n - 1
+                    _step(d, i, j, c[i, j] * scale, off, run, k, lim)
+
+    @_jit
+    def sweep_rounds(d, c, max_rounds, pad, scale, lim, tol):  # noqa: F811
+        """The rounds of ``planner.cost_to_go`` in place on ``d`` (values) with entry costs
+        ``c`` (lethal = BIG already; ``pad`` = BIG·√2, ``scale`` = √2): rows, columns,
+        anti-diagonals, diagonals, until no cell improves by more than ``tol`` or
+        ``max_rounds``; returns the rounds run."""
+        n, m = d.shape
+        before = np.empty_like(d)
+        off = np.empty(n + m)
+        run = np.empty(n + m)
+        padsum = np.empty(n + 1)
+        padsum[0] = 0.0
+        for p in range(1, n + 1):
+            padsum[p] = padsum[p - 1] + pad
+        rounds = 0
+        for r in range(1, max_rounds + 1):
+            rounds = r
+            before[:, :] = d
+            _rows(d, c, lim, off, run)
+            _cols(d, c, lim, off, run)
+            _diags(d, c, 1, lim, scale, padsum, off, run)
+            _diags(d, c, -1, lim, scale, padsum, off, run)
+            better = False
+            for i in range(n):
+                for j in range(m):
+                    if d[i, j] < before[i, j] - tol:
+                        better = True
+                if better:
+                    break
+            if not better:
+                break
+        return rounds
+
+    @_jit
+    def column_ranges(depth, s, a, hr, cam_h, min_h, noise, max_h, k_obs, r_obs, k_flo, r_flo):  # noqa: F811
+        """Per subsampled column j (pixels ``depth[i·s, j·s]``): the nearest obstacle pixel
+        (row k_obs[j], horizontal range r_obs[j], inf if none) and the farthest floor pixel
+        (k_flo[j], r_flo[j], −1 if none), as ``LocalMap._free_polygon``'s numpy path
+        classifies them: valid d > 0, height = cam_h − d·a[i] against the bar
+        min_h + noise·d·d (floor below it, obstacle from it up to max_h), range d·hr[i, j].
+        Ties keep the first row (``np.argmin``/``np.argmax``)."""
+        for j in range(k_obs.shape[0]):
+            ko, ro, kf, rf = 0, np.inf, 0, -1.0
+            for i in range(a.shape[0]):
+                d = np.float64(depth[i * s, j * s])
+                if d > 0.0:
+                    height = cam_h - d * a[i]
+                    bar = min_h + noise * d * d
+                    r = d * hr[i, j]
+                    if height >= bar:
+                        if height <= max_h and r < ro:
+                            ko, ro = i, r
+                    elif r > rf:
+                        kf, rf = i, r
+            k_obs[j], r_obs[j], k_flo[j], r_flo[j] = ko, ro, kf, rf
+
+    @_jit
+    def free_polygon(depth, s, a, hr, cam_h, min_h, noise, max_h, b, nx, half_cell, free_range,  # noqa: F811
+                     forward, pose_cs, x0, y0, scale, k_obs, r_obs, k_flo, r_flo, pts):
+        """``LocalMap._free_polygon`` after its ray tables, operation for operation: the
+        column ranges (:func:`column_ranges`), each column's free range (to half a cell
+        before the nearest obstacle, else to the farthest floor pixel, at most
+        ``free_range``) along its floor direction (b[k], nx[j]) from the camera, in the
+        odometry frame (``pose_cs`` = x, y, θ, cos θ, sin θ), in fixed-point cells from
+        (x0, y0) (``scale``), camera point first, into ``pts`` ((ncol+1, 1, 2) int32).
+        Returns False when no column is free beyond 0.3 m (no polygon)."""
+        column_ranges(depth, s, a, hr, cam_h, min_h, noise, max_h, k_obs, r_obs, k_flo, r_flo)
+        x, y, th, c, sn = pose_cs
+        ncol = k_obs.shape[0]
+        anyfree = False
+        pts[0, 0, 0] = np.int32(np.rint(((x + c * forward) - x0) * scale))
+        pts[0, 0, 1] = np.int32(np.rint(((y + sn * forward) - y0) * scale))
+        for j in range(ncol):
+            ro = r_obs[j]
+            if np.isfinite(ro):
+                k = k_obs[j]
+                rng = ro - half_cell
+            else:
+                k = k_flo[j]
+                rng = max(r_flo[j], 0.0)
+            rng = min(rng, free_range)
+            if rng > 0.3:
+                anyfree = True
+            bk = b[k]
+            hn = hr[k, j]                # np.hypot(b[k], nx[j]), tabled by numpy: no libm call here
+            ux = bk / hn
+            uy = nx[j] / hn
+            fx = forward + rng * ux
+            fy = rng * uy
+            px = x + c * fx - sn * fy
+            py = y + sn * fx + c * fy
+            pts[j + 1, 0, 0] = np.int32(np.rint((px - x0) * scale))
+            pts[j + 1, 0, 1] = np.int32(np.rint((py - y0) * scale))
+        return anyfree
+
+    @_jit
+    def sq_dist(feat, out):  # noqa: F811
+        """Euclidean distance (float32 ``out``, in cells) from every cell to the nearest True
+        cell of ``feat`` (at least one): the exact squared distance in integers (Meijster,
+        Roerdink and Hesselink's two-pass algorithm: distances along each column, then the
+        lower envelope of the parabolas along each row), then one float32 square root."""
+        n, m = feat.shape
+        inf = n + m
+        g = np.empty((n, m), np.int64)      # rows in order, so that the inner loops run along rows
+        for x in range(m):
+            g[0, x] = 0 if feat[0, x] else inf
+        for y in range(1, n):
+            for x in range(m):
+                g[y, x] = 0 if feat[y, x] else g[y - 1, x] + 1
+        for y in range(n - 2, -1, -1):
+            for x in range(m):
+                if g[y + 1, x] < g[y, x]:
+                    g[y, x] = g[y + 1, x] + 1
+        g2 = g * g
+        s = np.empty(m, np.int64)
+        t = np.empty(m, np.int64)
+        for y in range(n):
+            gy = g2[y]
+            q = 0
+            s[0] = 0
+            t[0] = 0
+            for u in range(1, m):
+                while q >= 0:
+                    a = t[q] - s[q]
+                    b = t[q] - u
+                    if a * a + gy[s[q]] <= b * b + gy[u]:
+                        break
+                    q -= 1
+                if q < 0:
+                    q = 0
+                    s[0] = u
+                else:
+                    i = s[q]
+                    w = 1 + (u * u - i * i + gy[u] - gy[i]) // (2 * (u - i))
+                    if w < m:
+                        q += 1
+                        s[q] = u
+                        t[q] = w
+            for u in range(m - 1, -1, -1):
+                a = u - s[q]
+                out[y, u] = np.sqrt(np.float32(a * a + gy[s[q]]))
+                if u == t[q]:
+                    q -= 1
+
+    @_jit
+    def rays(x, y, cos_h, sin_h, s, clear, unk, d, known, has_unk, has_d, par, sc, free_len, known_len):  # noqa: F811
+        """``Navigator._rays`` operation for operation: for every heading h the points
+        (x + cos_h[h]·s[j], y + sin_h[h]·s[j]) in their map cells (outside the map: clearance −1,
+        unknown-distance 0, cost-to-go inf, not known free); a point is passable if its clearance
+        is at least ``r_ray`` (or, within 0.5 m, no less than the robot's own), and, with the
+        unknown distances, keeps ``thr`` from never-seen cells within ``look_ahead``. Per
+        heading: the score min over the passable run from the robot of cost-to-go + pw·s
+        (inf if none, or without a plan), its length × ``step_free``, and the length of its
+        known-free start × ``step_known``. ``par`` = (x0, y0, cell, r_ray, radius, look_ahead,
+        pw, step_free, step_known, n)."""
+        x0, y0, cell, r_ray, radius, look_ahead, pw, step_free, step_known, nf = par
+        n = int(nf)
+        rx = int(np.floor((x - x0) / cell))
+        ry = int(np.floor((y - y0) / cell))
+        inside0 = rx >= 0 and rx < n and ry >= 0 and ry < n
+        c0 = clear[ry, rx] if inside0 else 0.0
+        thr = 0.0
+        if has_unk:
+            u0 = unk[ry, rx] if inside0 else 0.0
+            thr = radius if u0 >= radius else max(0.0, u0 - 0.15)
+        for h in range(cos_h.shape[0]):
+            ok = True
+            kn = True
+            cnt = 0
+            kcnt = 0
+            best = np.inf
+            for j in range(s.shape[0]):
+                sj = s[j]
+                ix = int(np.floor((x + cos_h[h] * sj - x0) / cell))
+                iy = int(np.floor((y + sin_h[h] * sj - y0) / cell))
+                ins = ix >= 0 and ix < n and iy >= 0 and iy < n
+                c = clear[iy, ix] if ins else -1.0
+                good = c >= r_ray or (c >= c0 - 1e-9 and sj <= 0.5)
+                if has_unk:
+                    u = unk[iy, ix] if ins else 0.0
+                    good = good and (u >= thr or sj > look_ahead)
+                ok = ok and good
+                if not ok:
+                    break
+                cnt += 1
+                if has_d:
+                    dv = d[iy, ix] if ins else np.inf
+                    v = dv + pw * sj
+                    if v < best:
+                        best = v
+                kn = kn and ins and known[iy, ix]
+                if kn:
+                    kcnt += 1
+            sc[h] = best
+            free_len[h] = cnt * step_free
+            known_len[h] = kcnt * step_known
+
+    @_jit
+    def rasterise(points, x0, y0, cell, old, occ):  # noqa: F811
+        """``LocalMap.set_obstacles``: ``occ`` (all False on entry) gets the cells
+        floor((x − x0)/cell), floor((y − y0)/cell) of the points inside it; returns whether
+        it differs from ``old``."""
+        n, m = occ.shape
+        for k in range(points.shape[0]):
+            ix = int(np.floor((points[k, 0] - x0) / cell))
+            iy = int(np.floor((points[k, 1] - y0) / cell))
+            if ix >= 0 and ix < m and iy >= 0 and iy < n:
+                occ[iy, ix] = True
+        for i in range(n):
+            for j in range(m):
+                if occ[i, j] != old[i, j]:
+                    return True
+        return False

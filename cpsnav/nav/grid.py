@@ -106,11 +106,17 @@ class LocalMap:
         """Occupied cells = the cells of the guard's remembered points ((N, >=2) x, y). The
         clearance is kept if no cell changed (a third of the plans in a cluttered room)."""
         occ = np.zeros_like(self.occ)
-        if points.shape[0] and self.x0 is not None:
+        if not (points.shape[0] and self.x0 is not None):
+            changed = bool(self.occ.any())
+        elif _kernels.ENABLED and points.dtype == np.float64:
+            changed = _kernels.rasterise(np.ascontiguousarray(points), float(self.x0), float(self.y0), self.cell,
+                                         self.occ, occ)
+        else:
             ix, iy = self.cell_of(points[:, 0], points[:, 1])
             ok = self.inside(ix, iy)
             occ[iy[ok], ix[ok]] = True
-        if not np.array_equal(occ, self.occ):
+            changed = not np.array_equal(occ, self.occ)
+        if changed:
             self._clear = self._seen = None
         self.occ = occ
 
@@ -119,8 +125,7 @@ class LocalMap:
         cell (an obstacle point lies anywhere in its cell); large where nothing is occupied."""
         if self._clear is None:
             if self.occ.any():
-                dist = cv2.distanceTransform((~self.occ).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-                self._clear = dist.astype(np.float64) * self.cell - 0.5 * self.cell
+                self._clear = _distance(self.occ).astype(np.float64) * self.cell - 0.5 * self.cell
             else:
                 self._clear = np.full(self.occ.shape, 1e3)
         return self._clear
@@ -139,7 +144,10 @@ class LocalMap:
         cell (do not modify; recomputed only when the seen cells changed)."""
         seen = self.seen()
         if self._unk is None or not np.array_equal(seen, self._unk_seen):
-            dist = cv2.distanceTransform(seen.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+            if seen.all():      # nothing unknown: OpenCV's "no zero pixel" value, as before
+                dist = cv2.distanceTransform(seen.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+            else:
+                dist = _distance(~seen)
             self._unk = dist.astype(np.float64) * self.cell - 0.5 * self.cell
             self._unk_seen = seen
         return self._unk
@@ -206,6 +214,22 @@ class LocalMap:
         py = np.concatenate([[y + sn * cam.forward_m], y + sn * fx + c * fy])
         pts = np.column_stack([(px - self.x0) * scale, (py - self.y0) * scale])
         return np.rint(pts).astype(np.int32).reshape(-1, 1, 2)
+
+
+def _distance(features: np.ndarray) -> np.ndarray:
+    """float32 Euclidean distance [cells] from every cell to the nearest True cell of
+    ``features`` (at least one): the exact squared distance (an integer), rounded once by a
+    float32 square root. Deterministic, unlike OpenCV's precise distance transform, whose last
+    bits (up to ~4 ulp) vary with its threads and with what its buffers held before (it reads
+    memory it did not write; measured with opencv 5.1.0 on grids whose width is not a multiple
+    of its vector size). The numpy path rounds OpenCV's distance squared to the integer, which
+    its error (< 1e-5 of the distance) cannot cross; the kernel computes it exactly."""
+    if _kernels.ENABLED:
+        out = np.empty(features.shape, np.float32)
+        _kernels.sq_dist(np.ascontiguousarray(features), out)
+        return out
+    dist = cv2.distanceTransform((~features).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    return np.sqrt(np.rint(dist.astype(np.float64) ** 2).astype(np.float32))
 
 
 def _shifted(a: np.ndarray, sx: int, sy: int) -> np.ndarray:

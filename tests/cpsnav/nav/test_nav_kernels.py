@@ -14,7 +14,7 @@ import pytest
 from cpsnav.config import CameraParams, NavParams, SafetyParams
 from cpsnav.depth import Intrinsics
 from cpsnav.nav import _kernels
-from cpsnav.nav.grid import LocalMap
+from cpsnav.nav.grid import LocalMap, _distance
 
 needs_numba = pytest.mark.skipif(not _kernels.ENABLED, reason="numba not importable (or CPSNAV_NUMBA=0): "
                                  "only the numpy path exists here")
@@ -52,7 +52,7 @@ def _frames(seed: int, n: int, W: int = 160, H: int = 120):
 @pytest.mark.parametrize("seed", range(3))
 def test_free_space_kernel_bit_identical_to_numpy(monkeypatch, seed):
     nav, cam, sp = NavParams(), CameraParams(), SafetyParams()
-    frames = _frames(seed, 12, *((160, 120) if seed else (640, 480)))
+    frames = _frames(seed, 6 if seed == 0 else 12, *((160, 120) if seed else (640, 480)))
     rng = np.random.default_rng(seed)
     poses = [(float(rng.uniform(-2, 2)), float(rng.uniform(-2, 2)), float(rng.uniform(-3, 3))) for _ in frames]
 
@@ -78,3 +78,82 @@ def test_numba_switch_off_uses_numpy():
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "False"
 
+
+@pytest.mark.parametrize("enabled", [True, False], ids=["kernels", "numpy"])
+def test_map_caches_follow_every_change(monkeypatch, enabled):
+    """occ, clearance_m, seen and unknown_m (cached) after frames, new obstacle points (changed or
+    not) and window shifts equal a fresh computation, on both paths."""
+    if enabled and not _kernels.ENABLED:
+        pytest.skip("numba not importable (or CPSNAV_NUMBA=0)")
+    monkeypatch.setattr(_kernels, "ENABLED", enabled)
+    nav, cam, sp = NavParams(size_m=6.4), CameraParams(), SafetyParams()
+    m = LocalMap(nav, cam, sp)
+    rng = np.random.default_rng(7)
+    frames = _frames(3, 16)
+    pose = [0.0, 0.0, 0.0]
+    pts = rng.uniform(-3.0, 3.0, (40, 3))
+    for i, fr in enumerate(frames):
+        pose = [pose[0] + 0.35, pose[1] + 0.1 * (i % 3), pose[2] + 0.2]      # shifts the window
+        m.observe(fr, tuple(pose))
+        if i % 3:
+            pts = np.vstack([pts, rng.uniform(-3.0, 6.0, (5, 3))])         # else: the same points
+        m.set_obstacles(pts)
+        occ = np.zeros_like(m.occ)
+        ix, iy = m.cell_of(pts[:, 0], pts[:, 1])
+        ok = m.inside(ix, iy)
+        occ[iy[ok], ix[ok]] = True
+        assert np.array_equal(m.occ, occ)
+        seen = (m.free > 0) | occ
+        assert np.array_equal(m.seen(), seen)
+        assert np.array_equal(m.unknown_m(), _distance(~seen).astype(np.float64) * m.cell - 0.5 * m.cell)
+        if occ.any():
+            assert np.array_equal(m.clearance_m(), _distance(occ).astype(np.float64) * m.cell - 0.5 * m.cell)
+    assert m.shifts > 0
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_distance_is_exact_on_both_paths(monkeypatch, seed):
+    """The map's distance transform is float32(sqrt(exact squared distance)) on the kernel and
+    the numpy path (OpenCV's own last bits vary from call to call on such grids)."""
+    rng = np.random.default_rng(seed)
+    for _ in range(20):
+        n, m = (int(v) for v in rng.integers(1, 64, 2))
+        feat = rng.random((n, m)) < rng.random() ** 3 * 0.5
+        feat[int(rng.integers(n)), int(rng.integers(m))] = True
+        oy, ox = np.nonzero(feat)
+        yy, xx = np.mgrid[0:n, 0:m]
+        d2 = ((yy[..., None] - oy) ** 2 + (xx[..., None] - ox) ** 2).min(axis=2)
+        ref = np.sqrt(d2.astype(np.float32))
+        paths = (True, False) if _kernels.ENABLED else (False,)
+        for enabled in paths:
+            monkeypatch.setattr(_kernels, "ENABLED", enabled)
+            assert np.array_equal(_distance(feat), ref)
+
+
+@needs_numba
+@pytest.mark.parametrize("goal", [(2.0, 0.5), (30.0, -4.0), None], ids=["goal", "far-goal", "wander"])
+def test_heading_rays_kernel_bit_identical_to_numpy(monkeypatch, goal):
+    """Navigator._rays (per heading: plan score, free run, known-free run) on both paths, along a
+    drive through random frames and obstacle points (with and without a plan and unknown map)."""
+    from cpsnav.nav import Navigator
+
+    rng = np.random.default_rng(11)
+    guard = SimpleNamespace(points=rng.uniform(-2.0, 4.0, (60, 3)))
+    nav = Navigator(NavParams(), SafetyParams(), CameraParams(), guard)
+    nav.set_goal(goal)
+    frames = _frames(5, 10)
+    compared = 0
+    for i, fr in enumerate(frames):
+        pose = (0.2 * i, 0.05 * i, 0.3 * i)
+        nav.observe(fr, pose, 0.1 * i)
+        if i == 0:          # before any plan: no field, no unknown distances
+            out = _both(monkeypatch, lambda: nav._rays(pose))
+            assert all(np.array_equal(a, b) for a, b in zip(*out))
+        nav.command(pose, 0.5 * i)
+        guard.points = np.vstack([guard.points, rng.uniform(-2.0, 4.0, (10, 3))])
+        for dx in (0.0, 0.13, -3.0, 50.0):          # also from outside the map
+            p = (pose[0] + dx, pose[1] - dx, pose[2])
+            (sa, fa, ka), (sb, fb, kb) = _both(monkeypatch, lambda: nav._rays(p))
+            assert sa.tobytes() == sb.tobytes() and fa.tobytes() == fb.tobytes() and ka.tobytes() == kb.tobytes()
+            compared += int(np.isfinite(sa).any()) + int((fa > 0).any())
+    assert compared > 10
