@@ -503,13 +503,12 @@ def _serve(q: Any, back: Any, opts: tuple) -> None:
         except OSError:   # not allowed here: same priority as the loop
             pass
     try:
-        # everything the first frame needs, before "ready": importing cpsnav.guidance loads numba
-        # (about 1 s of CPU), which at the first image would fill the queue and drop ticks
+        pub = _Publisher(*opts)   # binds the port first: an address in use is reported at once
+        # then everything the first frame needs, before "ready": importing cpsnav.guidance loads
+        # numba (about 1 s of CPU), which at the first image would fill the queue and drop ticks
         import cpsnav.guidance  # noqa: F401
         import foxglove.messages  # noqa: F401
         import numpy  # noqa: F401
-
-        pub = _Publisher(*opts)
     except LiveError as exc:
         back.send(("error", str(exc)))
         return

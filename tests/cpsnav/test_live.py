@@ -180,7 +180,7 @@ def recording(tmp_path_factory):
     c = d / "c.yaml"
     c.write_text(SMALL)
     bag = d / "run.bag"
-    assert main(["sim", "--config", str(c), "--seconds", "2.5", "--record", str(bag)]) == 0
+    assert main(["sim", "--config", str(c), "--seconds", "1.5", "--record", str(bag)]) == 0
     return bag
 
 
