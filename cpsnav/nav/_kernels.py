@@ -19,10 +19,10 @@ import numpy as np
 
 from cpsnav import _kernels as _core
 
-__all__ = ["ENABLED", "sweep_rounds", "column_ranges", "free_polygon", "sq_dist", "rays", "rasterise", "warm"]
+__all__ = ["ENABLED", "sweep_rounds", "column_ranges", "free_polygon", "sq_dist", "col_dist", "row_dist", "rays", "rasterise", "warm"]
 
 ENABLED = False
-sweep_rounds = column_ranges = free_polygon = sq_dist = rays = rasterise = None
+sweep_rounds = column_ranges = free_polygon = sq_dist = col_dist = row_dist = rays = rasterise = None
 _warm = False
 
 
@@ -215,14 +215,13 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
         return anyfree
 
     @_jit
-    def sq_dist(feat, out):  # noqa: F811
-        """Euclidean distance (float32 ``out``, in cells) from every cell to the nearest True
-        cell of ``feat`` (at least one): the exact squared distance in integers (Meijster,
-        Roerdink and Hesselink's two-pass algorithm: distances along each column, then the
-        lower envelope of the parabolas along each row), then one float32 square root."""
+    def col_dist(feat, g2):
+        """First pass of the exact distance transform (Meijster, Roerdink and Hesselink): per
+        cell, the squared distance along its column to the nearest True cell of ``feat``
+        (``(n + m)²`` or more if the column has none), into ``g2`` (int64)."""
         n, m = feat.shape
         inf = n + m
-        g = np.empty((n, m), np.int64)      # rows in order, so that the inner loops run along rows
+        g = g2                                   # distances first, squared at the end
         for x in range(m):
             g[0, x] = 0 if feat[0, x] else inf
         for y in range(1, n):
@@ -232,19 +231,31 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
             for x in range(m):
                 if g[y + 1, x] < g[y, x]:
                     g[y, x] = g[y + 1, x] + 1
-        g2 = g * g
+        for y in range(n):
+            for x in range(m):
+                g[y, x] = g[y, x] * g[y, x]
+
+    @_jit
+    def row_dist(g2, rows, out):
+        """Second pass on the listed rows: the lower envelope of the parabolas (x − i)² + g2[y, i]
+        along each row gives the exact squared distance (an integer), written as its float32
+        square root into ``out`` (rows not listed are left alone)."""
+        n, m = g2.shape
         s = np.empty(m, np.int64)
         t = np.empty(m, np.int64)
-        for y in range(n):
+        for r in range(rows.shape[0]):
+            y = rows[r]
             gy = g2[y]
             q = 0
             s[0] = 0
             t[0] = 0
             for u in range(1, m):
+                gu = gy[u]
                 while q >= 0:
-                    a = t[q] - s[q]
+                    sq = s[q]
+                    a = t[q] - sq
                     b = t[q] - u
-                    if a * a + gy[s[q]] <= b * b + gy[u]:
+                    if a * a + gy[sq] <= b * b + gu:
                         break
                     q -= 1
                 if q < 0:
@@ -252,7 +263,7 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
                     s[0] = u
                 else:
                     i = s[q]
-                    w = 1 + (u * u - i * i + gy[u] - gy[i]) // (2 * (u - i))
+                    w = 1 + (u * u - i * i + gu - gy[i]) // (2 * (u - i))
                     if w < m:
                         q += 1
                         s[q] = u
@@ -262,6 +273,15 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
                 out[y, u] = np.sqrt(np.float32(a * a + gy[s[q]]))
                 if u == t[q]:
                     q -= 1
+
+    @_jit
+    def sq_dist(feat, out):  # noqa: F811
+        """Euclidean distance (float32 ``out``, in cells) from every cell to the nearest True
+        cell of ``feat`` (at least one): the exact squared distance in integers (:func:`col_dist`
+        then :func:`row_dist` on every row), then one float32 square root."""
+        g2 = np.empty(feat.shape, np.int64)
+        col_dist(feat, g2)
+        row_dist(g2, np.arange(feat.shape[0]), out)
 
     @_jit
     def rays(x, y, cos_h, sin_h, s, clear, unk, d, known, has_unk, has_d, par, sc, free_len, known_len):  # noqa: F811
