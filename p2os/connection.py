@@ -764,23 +764,29 @@ class Connection:
         self._emit(ConnectionLost(reason, now))
 
     # ------------------------------------------------------------------ motion
-    def _motion_frames(self, v_mps: float, omega_radps: float) -> tuple[tuple, list[bytes]]:
+    def _motion_args(self, v_mps: float, omega_radps: float) -> tuple:
+        """The integer arguments of the motion frames for (v, omega): (VEL, RVEL) or (VEL2,)."""
         m = self.model
         assert m is not None
         if self.cfg.drive == "vel2":
             from p2os.codec import encode_vel2_arg
             v_mm = v_mps * 1000.0
             d = omega_radps / m.diff_conv / m.vel_conv   # (R - L) / 2 in mm/s
-            arg = encode_vel2_arg(v_mm - d, v_mm + d, m.vel2_divisor_mmps)
-            return (arg,), [encode_command("VEL2", arg)]
+            return (encode_vel2_arg(v_mm - d, v_mm + d, m.vel2_divisor_mmps),)
         # clamp to what the protocol can carry (±32767), whatever the limits say
         vel = max(-INT_MAX, min(INT_MAX, int(round(v_mps * 1000.0 / m.vel_conv))))
         rvel = max(-INT_MAX, min(INT_MAX, int(round(math.degrees(omega_radps)))))
-        return (vel, rvel), [encode_command("VEL", vel), encode_command("RVEL", rvel)]
+        return (vel, rvel)
 
-    def _send_motion(self, v_mps: float, omega_radps: float, now: float) -> None:
-        args, frames = self._motion_frames(v_mps, omega_radps)
-        for fr in frames:
+    def _encode_motion(self, args: tuple) -> list[bytes]:
+        if self.cfg.drive == "vel2":
+            return [encode_command("VEL2", args[0])]
+        return [encode_command("VEL", args[0]), encode_command("RVEL", args[1])]
+
+    def _send_motion(self, v_mps: float, omega_radps: float, now: float, args: tuple | None = None) -> None:
+        if args is None:
+            args = self._motion_args(v_mps, omega_radps)
+        for fr in self._encode_motion(args):
             self._send(fr, now)
         self._last_motion_tx = now
         self._last_motion_args = args
@@ -840,10 +846,10 @@ class Connection:
         v = max(-lim.v_mps, min(lim.v_mps, v))
         w = max(-lim.omega_radps, min(lim.omega_radps, w))
         self._lease = _Lease(v, w, now + lease_s)
-        args, _ = self._motion_frames(v, w)
+        args = self._motion_args(v, w)      # frames are encoded only when they are sent
         if (args != self._last_motion_args or self._last_motion_tx is None
                 or now - self._last_motion_tx >= self.cfg.resend_s):
-            self._send_motion(v, w, now)
+            self._send_motion(v, w, now, args)
         return v, w
 
     def stop(self, now: float) -> None:
