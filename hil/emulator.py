@@ -444,6 +444,11 @@ class ArcosEmulator:
     def truth(self) -> Truth:
         return self._snapshot(self._tick_k * self._tick_us)
 
+    def true_motion(self) -> tuple[float, float, float, float, float]:
+        """(x_m, y_m, theta_rad, v_mps, omega_radps) of :attr:`truth`, without building the
+        whole snapshot (raw counters, odometry, flags): the lockstep's per-tick truth."""
+        return self._x, self._y, self._th, self._v / 1000.0, math.radians(self._w)
+
     def pop_truth_log(self) -> list[Truth]:
         """Truth snapshots taken at every SIP cycle (whether or not a client is OPEN) since the
         last call (at most the latest 4096)."""

@@ -358,8 +358,7 @@ class Lockstep:
         return self.driver.stop_safely(max_wait_s)
 
     def _truth(self) -> TruePose:
-        tr = self.emu.truth
-        return TruePose(tr.x_m, tr.y_m, tr.theta_rad, tr.v_mps, tr.omega_radps)
+        return TruePose(*self.emu.true_motion())
 
     def _frame(self, t: float, k: int, truth: TruePose):
         frame = self.camera.render((truth.x_m, truth.y_m, truth.theta_rad), stamp_s=t, seq=k - 1)
