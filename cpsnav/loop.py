@@ -40,13 +40,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, Mapping, Protocol
 
 from cpsnav.config import ChannelSpec, CpsnavConfig, LoopParams
 
 __all__ = [
-    "Loop", "Decision", "LoopStats", "Link", "IdealLink", "make_link", "Channels",
-    "apply_decision", "REASONS",
+    "Loop", "Decision", "Diagnostics", "GuidanceDiag", "TrackDiag", "NavDiag", "GoalDiag", "GuardDiag",
+    "LoopStats", "Link", "IdealLink", "make_link", "Channels", "apply_decision", "REASONS",
 ]
 
 #: Every ``Decision.reason``.
@@ -125,6 +125,203 @@ class Channels:
         )
 
 
+# ------------------------------------------------------------------------------- diagnostics
+# The typed record of one tick. Every record has a fixed flat JSON form (the ``kind: tick``
+# records in /cpsnav/diagnostics, docs/loop.md): ``to_dict`` writes it and ``from_dict`` reads
+# it back (recordings made before the typed record replay unchanged). A sub-record is None when
+# its part of the loop did not run this tick; then none of its keys is written. The key tables
+# below are the one place that maps fields to recorded keys.
+def _put(obj: Any, keys: tuple[tuple[str, str], ...], out: dict) -> None:
+    for f, k in keys:
+        out[k] = getattr(obj, f)
+
+
+def _kw(keys: tuple[tuple[str, str], ...], m: Mapping[str, Any], **defaults: Any) -> dict[str, Any]:
+    return {f: m.get(k, defaults.get(f)) for f, k in keys}
+
+
+@dataclass(frozen=True, slots=True)
+class GuidanceDiag:
+    """The guidance output of the frame that arrived this tick (before the sensor link)."""
+
+    seq: int
+    v_d_mps: float
+    omega_d_radps: float
+    regime: str | None
+    xc_n: float | None
+    center_depth_m: float | None
+    obstacle_fraction: float | None
+    min_obstacle_depth_m: float | None
+    stopped: bool | None
+
+    KEYS = (("seq", "seq"), ("v_d_mps", "g_v_d"), ("omega_d_radps", "g_omega_d"), ("regime", "regime"),
+            ("xc_n", "xc_n"), ("center_depth_m", "center_depth_m"), ("obstacle_fraction", "obstacle_fraction"),
+            ("min_obstacle_depth_m", "min_obstacle_depth_m"), ("stopped", "g_stopped"))
+    MARK = "g_v_d"
+
+    @classmethod
+    def of(cls, g: Any) -> "GuidanceDiag":
+        return cls(int(getattr(g, "seq", -1)), float(g.v_d_mps), float(g.omega_d_radps), getattr(g, "regime", None),
+                   getattr(g, "xc_n", None), getattr(g, "center_depth_m", None),
+                   getattr(g, "obstacle_fraction", None), getattr(g, "min_obstacle_depth_m", None),
+                   getattr(g, "stopped", None))
+
+
+@dataclass(frozen=True, slots=True)
+class NavDiag:
+    """The navigator's command (robust mode with ``nav.enabled`` and a goal or wandering)."""
+
+    state: str
+    heading_rad: float | None
+    cost_to_go_m: float | None
+    heading_error_rad: float | None
+
+    KEYS = (("state", "nav_state"), ("heading_rad", "nav_heading"), ("cost_to_go_m", "nav_cost_m"),
+            ("heading_error_rad", "nav_error"))
+    MARK = "nav_state"
+
+
+@dataclass(frozen=True, slots=True)
+class GoalDiag:
+    """The robust mode's open-space goal bias (without the navigator): the goal's bearing and
+    whether the bias was added (the guard found that side clear)."""
+
+    bearing_rad: float
+    applied: bool = False
+
+    KEYS = (("bearing_rad", "goal_bearing_rad"), ("applied", "goal_bias"))  # goal_bias: written only if True
+    MARK = "goal_bearing_rad"
+
+
+@dataclass(frozen=True, slots=True)
+class GuardDiag:
+    """The collision guard on this tick: the governed desired command and, after the
+    controller, whether the commanded speed was limited too."""
+
+    v_d_mps: float
+    limited: bool
+    escape: bool
+    points: int
+    nearest_m: float | None
+    v_c_limited: bool
+
+    KEYS = (("v_d_mps", "guard_v_d"), ("limited", "guard_limited"), ("escape", "guard_escape"),
+            ("points", "guard_points"), ("nearest_m", "guard_nearest_m"), ("v_c_limited", "guard_v_c_limited"))
+    MARK = "guard_v_d"
+
+
+@dataclass(frozen=True, slots=True)
+class TrackDiag:
+    """A tracking tick (``reason == "track"``): the desired command after navigation, goal bias
+    and guard, the controller's output, errors and sliding surfaces, the pose it used and the
+    reference pose."""
+
+    v_d_mps: float
+    omega_d_radps: float
+    v_c_mps: float
+    omega_c_radps: float
+    xe_m: float
+    ye_m: float
+    theta_e_rad: float
+    s1: float
+    s2: float
+    saturated: bool
+    x_m: float
+    y_m: float
+    theta_rad: float
+    xd_m: float
+    yd_m: float
+    thetad_rad: float
+    nav: NavDiag | None = None
+    goal: GoalDiag | None = None
+    blind_turn_radps: float | None = None     # the guard's turn in place without a usable view
+    guard: GuardDiag | None = None
+
+    KEYS = (("v_d_mps", "v_d"), ("omega_d_radps", "omega_d"), ("v_c_mps", "v_c"), ("omega_c_radps", "omega_c"),
+            ("xe_m", "xe"), ("ye_m", "ye"), ("theta_e_rad", "theta_e"), ("s1", "s1"), ("s2", "s2"),
+            ("saturated", "saturated"), ("x_m", "x"), ("y_m", "y"), ("theta_rad", "theta"), ("xd_m", "xd"),
+            ("yd_m", "yd"), ("thetad_rad", "thetad"))
+    MARK = "v_d"
+    BLIND_KEY = "guard_blind_turn"
+
+
+@dataclass(frozen=True, slots=True)
+class Diagnostics:
+    """Everything one tick saw and computed (``Decision.diagnostics``).
+
+    ``t_s``: the tick time; ``guidance``: the new frame's guidance output (None: no frame);
+    ``age_depth_s`` / ``age_odom_s``: age of the newest guidance packet / odometry at the
+    controller (None: none yet); ``frame_lost``: this frame's packet was lost on the sensor link;
+    ``ramp``: the stale ramp factor in [0, 1] (stale ticks only); ``track``: the controller step
+    (tracking ticks only); then the outcome, as in :class:`Decision`."""
+
+    t_s: float
+    reason: str
+    v_mps: float
+    omega_radps: float
+    command_lost: bool = False
+    deliver: bool = True
+    stop: bool = False
+    frame_lost: bool = False
+    age_depth_s: float | None = None
+    age_odom_s: float | None = None
+    guidance: GuidanceDiag | None = None
+    ramp: float | None = None
+    track: TrackDiag | None = None
+
+    KEYS = (("age_depth_s", "age_depth_s"), ("age_odom_s", "age_odom_s"), ("frame_lost", "frame_lost"))
+    TAIL = (("reason", "reason"), ("v_mps", "v"), ("omega_radps", "omega"), ("command_lost", "command_lost"),
+            ("deliver", "deliver"), ("stop", "stop"))
+
+    def to_dict(self, *, with_t: bool = True) -> dict[str, Any]:
+        """The flat JSON-able record (the recorded tick keys; ``t`` unless ``with_t`` is false)."""
+        out: dict[str, Any] = {"t": self.t_s} if with_t else {}
+        if self.guidance is not None:
+            _put(self.guidance, GuidanceDiag.KEYS, out)
+        _put(self, Diagnostics.KEYS, out)
+        if self.ramp is not None:
+            out["ramp"] = self.ramp
+        tk = self.track
+        if tk is not None:
+            if tk.nav is not None:
+                _put(tk.nav, NavDiag.KEYS, out)
+            if tk.goal is not None:
+                out["goal_bearing_rad"] = tk.goal.bearing_rad
+                if tk.goal.applied:
+                    out["goal_bias"] = True
+            if tk.blind_turn_radps is not None:
+                out[TrackDiag.BLIND_KEY] = tk.blind_turn_radps
+            if tk.guard is not None:
+                _put(tk.guard, GuardDiag.KEYS, out)
+            _put(tk, TrackDiag.KEYS, out)
+        _put(self, Diagnostics.TAIL, out)
+        return out
+
+    @classmethod
+    def from_dict(cls, m: Mapping[str, Any], *, t_s: float | None = None) -> "Diagnostics":
+        """Read a record written by :meth:`to_dict` (or a recorded tick record: keys that are not
+        diagnostics are ignored; ``t_s`` if the record has no ``t``). Keys missing from older
+        records read as the field's default (None for optional values)."""
+        track = None
+        if TrackDiag.MARK in m:
+            track = TrackDiag(
+                **_kw(TrackDiag.KEYS, m, saturated=False),
+                nav=NavDiag(**_kw(NavDiag.KEYS, m)) if NavDiag.MARK in m else None,
+                goal=GoalDiag(m[GoalDiag.MARK], bool(m.get("goal_bias", False))) if GoalDiag.MARK in m else None,
+                blind_turn_radps=m.get(TrackDiag.BLIND_KEY),
+                guard=(GuardDiag(**_kw(GuardDiag.KEYS, m, limited=False, escape=False, points=0, v_c_limited=False))
+                       if GuardDiag.MARK in m else None))
+        t = m.get("t", t_s)
+        if t is None:
+            raise ValueError("diagnostics record without a time (t)")
+        return cls(
+            t_s=t, **_kw(cls.TAIL, m, reason="", v_mps=0.0, omega_radps=0.0, command_lost=False, deliver=True,
+                         stop=False),
+            **_kw(cls.KEYS, m, frame_lost=False),
+            guidance=GuidanceDiag(**_kw(GuidanceDiag.KEYS, m, seq=-1)) if GuidanceDiag.MARK in m else None,
+            ramp=m.get("ramp"), track=track)
+
+
 # ------------------------------------------------------------------------------- output
 @dataclass(frozen=True)
 class Decision:
@@ -133,13 +330,13 @@ class Decision:
     ``v_mps``/``omega_radps`` is the command in effect at the robot after this tick (the held
     one if the packet was lost under ``hold``). ``deliver``: hand (v, ω) to the driver
     (``Connection.command``); ``stop``: call ``Connection.stop``; neither: leave the driver
-    alone (its lease runs on). ``reason`` is one of :data:`REASONS`; ``diagnostics`` is a flat,
-    JSON-able record of everything the tick saw and computed."""
+    alone (its lease runs on). ``reason`` is one of :data:`REASONS`; ``diagnostics`` is the
+    typed record of everything the tick saw and computed (:class:`Diagnostics`)."""
 
     v_mps: float
     omega_radps: float
     reason: str
-    diagnostics: dict
+    diagnostics: Diagnostics
     deliver: bool = True
     stop: bool = False
     command_lost: bool = False
@@ -262,8 +459,8 @@ class Loop:
         p = self.params
         st = self.stats
         st.ticks += 1
-        diag: dict[str, Any] = {"t": now}
         frame_lost = False
+        gdiag = ramp = track = None
 
         # 1. guidance and the sensor link
         if frame is not None:
@@ -283,7 +480,7 @@ class Loop:
             else:
                 frame_lost = True
                 st.frames_lost += 1
-            _guidance_diag(diag, g)
+            gdiag = GuidanceDiag.of(g)
         if odometry is not None:
             self._odom = odometry
 
@@ -295,9 +492,6 @@ class Loop:
                 self.nav.observe(frame, pose, now)
         age_d = None if pkt is None else now - pkt.t_in
         age_o = None if od is None else now - float(od.stamp_s)
-        diag["age_depth_s"] = age_d
-        diag["age_odom_s"] = age_o
-        diag["frame_lost"] = frame_lost
 
         # 2. safety rules
         stop = False
@@ -324,7 +518,7 @@ class Loop:
             self._tracking = False
             k = 0.0 if p.ramp_s <= 0 else max(0.0, 1.0 - (now - self._stale_since) / p.ramp_s)
             v, w = self._ramp_base[0] * k, self._ramp_base[1] * k
-            diag["ramp"] = k
+            ramp = k
         else:
             reason = "track"
             x, y, th = self._pose_now(od, now)
@@ -338,6 +532,7 @@ class Loop:
                 dt = max(0.0, now - (self._last_ctrl_t if self._last_ctrl_t is not None else now - p.period_s))
             self._last_ctrl_t = now
             v_d, w_d = pkt.v_d, pkt.omega_d
+            ndiag = goal = blind = guard = None
             nav = self.nav if (self.nav is not None and self.nav.active) else None
             if nav is not None:
                 # goal-directed (or wandering) navigation over the local map; the guidance's
@@ -345,28 +540,25 @@ class Loop:
                 # governs below
                 nc = nav.command((x, y, th), now, v_cap=None if pkt.invalid else pkt.v_d)
                 v_d, w_d = nc.v_mps, nc.omega_radps
-                diag.update(nav_state=nc.state, nav_heading=nc.heading_rad, nav_cost_m=nc.cost_to_go_m,
-                            nav_error=nc.heading_error_rad)
+                ndiag = NavDiag(nc.state, nc.heading_rad, nc.cost_to_go_m, nc.heading_error_rad)
             elif self._goal is not None and pkt.open and p.goal_gain_radps > 0:
                 e = math.atan2(self._goal[1] - y, self._goal[0] - x) - th
                 e = math.atan2(math.sin(e), math.cos(e))
-                diag["goal_bearing_rad"] = e
                 # not back towards an obstacle that left the camera's narrow view (guard memory)
                 reach = getattr(self.guidance, "react_range_m", 1.0) + (
                     self.guard.params.radius_m if self.guard is not None else 0.0)
-                if self.guard is None or self.guard.side_clear((x, y, th), 1 if e > 0 else -1, reach):
+                biased = self.guard is None or self.guard.side_clear((x, y, th), 1 if e > 0 else -1, reach)
+                if biased:
                     w_d += p.goal_gain_radps * math.tanh(2.0 * e)
-                    diag["goal_bias"] = True
+                goal = GoalDiag(e, biased)
             if self.guard is not None and pkt.invalid and nav is None:
                 # no usable view: an obstacle inside the camera's minimum range (the guard
                 # remembers it) -> turn in place until the view clears
                 w_d = self.guard.blind_turn((x, y, th))
-                diag["guard_blind_turn"] = w_d
+                blind = w_d
             if self.guard is not None:
                 gd = self.guard.govern(v_d, w_d, (x, y, th), float(od.v_mps), escape=nav is None)
                 v_d, w_d = gd.v_mps, gd.omega_radps
-                diag.update(guard_v_d=v_d, guard_limited=gd.limited, guard_escape=gd.escape,
-                            guard_points=gd.n_points, guard_nearest_m=gd.nearest_m)
             c = self.controller.step(x, y, th, v_d, w_d, dt, omega_meas=float(od.omega_radps))
             v, w = float(c.v_c_mps), float(c.omega_c_radps)
             if self.guard is not None:
@@ -380,10 +572,9 @@ class Loop:
                     self.controller.reset(x, y, th)
                     if abs(w_d) > abs(w):
                         w = w_d
-                diag["guard_v_c_limited"] = gc.limited
-            diag.update(v_d=v_d, omega_d=w_d, v_c=v, omega_c=w, xe=c.xe_m, ye=c.ye_m,
-                        theta_e=c.theta_e_rad, s1=c.s1, s2=c.s2, saturated=c.saturated,
-                        x=x, y=y, theta=th, xd=c.xd_m, yd=c.yd_m, thetad=c.thetad_rad)
+                guard = GuardDiag(gd.v_mps, gd.limited, gd.escape, gd.n_points, gd.nearest_m, gc.limited)
+            track = TrackDiag(v_d, w_d, v, w, c.xe_m, c.ye_m, c.theta_e_rad, c.s1, c.s2, c.saturated,
+                              x, y, th, c.xd_m, c.yd_m, c.thetad_rad, ndiag, goal, blind, guard)
             self._last_tracked = (v, w)
 
         v, w = self._clamp(v, w)
@@ -409,24 +600,14 @@ class Loop:
                 else:
                     deliver = False
                     v, w = self._applied
-        diag.update(reason=reason, v=v, omega=w, command_lost=lost, deliver=deliver and not stop, stop=stop)
-        return Decision(v, w, reason, diag, deliver=deliver and not stop, stop=stop, command_lost=lost)
+        deliver = deliver and not stop
+        diag = Diagnostics(now, reason, v, w, lost, deliver, stop, frame_lost, age_d, age_o, gdiag, ramp, track)
+        return Decision(v, w, reason, diag, deliver=deliver, stop=stop, command_lost=lost)
 
     def _interrupt(self) -> None:
         self._tracking = False
         self._stale_since = None
         self._last_tracked = (0.0, 0.0)
-
-
-def _guidance_diag(diag: dict, g: Any) -> None:
-    diag.update(
-        seq=int(getattr(g, "seq", -1)), g_v_d=float(g.v_d_mps), g_omega_d=float(g.omega_d_radps),
-        regime=getattr(g, "regime", None), xc_n=getattr(g, "xc_n", None),
-        center_depth_m=getattr(g, "center_depth_m", None),
-        obstacle_fraction=getattr(g, "obstacle_fraction", None),
-        min_obstacle_depth_m=getattr(g, "min_obstacle_depth_m", None),
-        g_stopped=getattr(g, "stopped", None),
-    )
 
 
 def apply_decision(conn: Any, d: Decision, now: float, lease_s: float) -> None:

@@ -41,6 +41,7 @@ from typing import Any, Callable, Iterable, Iterator, Protocol
 import numpy as np
 
 from cpsnav.config import CpsnavConfig
+from cpsnav.loop import Diagnostics
 
 __all__ = [
     "TickRecord", "TruePose", "RunInfo", "RunOutcome", "TickSink", "Runner", "Referee", "build_stack",
@@ -617,18 +618,17 @@ class RecordingSink:
                 self._last_od_stamp = od.stamp_s
         rec.write_command(t, d.v_mps, d.omega_radps)
         dg = d.diagnostics
-        if "v_d" in dg:
-            rec.write_command(t, dg["v_d"], dg["omega_d"], topic="/cpsnav/cmd_desired")
+        if dg.track is not None:
+            rec.write_command(t, dg.track.v_d_mps, dg.track.omega_d_radps, topic="/cpsnav/cmd_desired")
         rec.write_diagnostics(t, {"kind": "tick", "t_exact": t, "frame_seq": None if frame is None else frame.seq,
-                                  **(frame_rec or {}), "odometry": od_rec,
-                                  **{k: v for k, v in dg.items() if k != "t"}})
+                                  **(frame_rec or {}), "odometry": od_rec, **dg.to_dict(with_t=False)})
 
 
 @dataclass(frozen=True)
 class RecordedTick:
     """One tick read back from a recording: the exact time, the frame it used (None: none, or
-    missing from a damaged recording — then ``frame_missing``), the odometry sample, and the
-    command it produced."""
+    missing from a damaged recording — then ``frame_missing``), the odometry sample, the
+    command it produced, the tick's typed diagnostics, and the raw record."""
 
     t: float
     frame: Any
@@ -636,6 +636,7 @@ class RecordedTick:
     command: tuple[float, float]
     frame_missing: bool = False
     raw: dict = field(default_factory=dict, compare=False)
+    diagnostics: Diagnostics | None = field(default=None, compare=False)
 
 
 @dataclass
@@ -705,8 +706,9 @@ def read_ticks(path: Any) -> Recording:
             k += 1
             missing = frame is None
         od = tk.get("odometry")
+        dg = Diagnostics.from_dict(tk, t_s=float(tk["t_exact"]))
         ticks.append(RecordedTick(float(tk["t_exact"]), frame, SimpleNamespace(**od) if od else None,
-                                  (float(tk["v"]), float(tk["omega"])), missing, tk))
+                                  (float(tk["v"]), float(tk["omega"])), missing, tk, dg))
     commands = {round(c.stamp_s, 6): c for c in rec.commands.get("/cmd_vel", [])}
     return Recording(cfg_rec, run_rec, ground, frames, ticks, commands)
 
@@ -721,10 +723,10 @@ STATUS_TTY_S = 0.25
 def status_line(rate: float, d: Any, od: Any, seen: dict | None = None, goal_m: float | None = None) -> str:
     """rate, v, ω, mode (loop state/guidance regime), nearest obstacle, battery[, goal distance].
     ``seen``: the newest guidance view (regime, nearest) for ticks without a new frame."""
-    dg = d.diagnostics
+    g = d.diagnostics.guidance
     seen = seen or {}
-    near = dg.get("min_obstacle_depth_m", seen.get("near")) if "regime" in dg else seen.get("near")
-    regime = (dg.get("regime") if "regime" in dg else seen.get("regime")) or "-"
+    near = g.min_obstacle_depth_m if g is not None else seen.get("near")
+    regime = (g.regime if g is not None else seen.get("regime")) or "-"
     near_s = f"{near:.2f} m" if isinstance(near, (int, float)) and math.isfinite(near) else "none"
     batt = f"{od.battery_v:.1f} V" if od is not None and getattr(od, "battery_v", None) is not None else "-"
     line = (f"{rate:5.1f} Hz  v {d.v_mps:+.2f} m/s  ω {d.omega_radps:+.2f} rad/s  mode {d.reason}/{regime}"
@@ -755,9 +757,9 @@ class StatusSink:
         self._rate_n += 1
         if now - self._rate_t0 >= 1.0:
             self.rate, self._rate_n, self._rate_t0 = self._rate_n / (now - self._rate_t0), 0, now
-        dg = d.diagnostics
-        if "regime" in dg:  # guidance ran this tick: its view holds until the next frame
-            self._seen = {"regime": dg.get("regime"), "near": dg.get("min_obstacle_depth_m")}
+        g = d.diagnostics.guidance
+        if g is not None:  # guidance ran this tick: its view holds until the next frame
+            self._seen = {"regime": g.regime, "near": g.min_obstacle_depth_m}
         if self._last is None or now - self._last >= self.interval:
             self._last = now
             self.show(status_line(self.rate, d, r.odometry, self._seen, self.goal_distance(r.odometry)))

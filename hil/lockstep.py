@@ -452,7 +452,7 @@ class _TraceSink:
 
     def on_tick(self, r) -> None:
         rows, d, tr, od = self.rows, r.decision, r.truth, r.odometry
-        dg = d.diagnostics if d is not None else {}
+        tk = d.diagnostics.track if d is not None else None
         rows["t"].append(r.t_rel)
         rows["x"].append(tr.x_m)
         rows["y"].append(tr.y_m)
@@ -463,15 +463,15 @@ class _TraceSink:
         rows["odo_y"].append(od.y_m if od is not None else math.nan)
         rows["v_cmd"].append(d.v_mps if d is not None else math.nan)
         rows["omega_cmd"].append(d.omega_radps if d is not None else math.nan)
-        rows["v_d"].append(dg.get("v_d", math.nan))
-        rows["omega_d"].append(dg.get("omega_d", math.nan))
-        rows["xe"].append(dg.get("xe", math.nan))
-        rows["ye"].append(dg.get("ye", math.nan))
-        rows["theta_e"].append(dg.get("theta_e", math.nan))
+        rows["v_d"].append(tk.v_d_mps if tk is not None else math.nan)
+        rows["omega_d"].append(tk.omega_d_radps if tk is not None else math.nan)
+        rows["xe"].append(tk.xe_m if tk is not None else math.nan)
+        rows["ye"].append(tk.ye_m if tk is not None else math.nan)
+        rows["theta_e"].append(tk.theta_e_rad if tk is not None else math.nan)
         rows["clearance"].append(r.clearance_m)
         rows["reason"].append(self.reason_idx.get(d.reason, -1) if d is not None else -1)
         rows["command_lost"].append(bool(d.command_lost) if d is not None else False)
-        rows["frame_lost"].append(bool(dg.get("frame_lost", False)))
+        rows["frame_lost"].append(bool(d.diagnostics.frame_lost) if d is not None else False)
 
     def trace(self) -> "Trace":
         return Trace.from_rows(self.rows)

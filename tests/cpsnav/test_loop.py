@@ -8,7 +8,7 @@ import pytest
 
 from cpsnav.config import LoopParams
 from cpsnav.control import SlidingModeController
-from cpsnav.loop import Channels, Decision, Loop, apply_decision
+from cpsnav.loop import Channels, Decision, Diagnostics, Loop, apply_decision
 from cpsnav.params import ControlParams
 
 
@@ -96,7 +96,9 @@ def test_waits_for_depth_and_odometry_then_tracks():
     assert d.reason == "track" and d.deliver and d.v_mps > 0.2
     # R law from zero error: v_c = v_d cos 0 = v_d, omega_c = omega_d
     assert d.v_mps == pytest.approx(0.3) and d.omega_radps == pytest.approx(0.1)
-    assert {"xe", "ye", "s1", "s2", "v_d", "omega_d", "age_depth_s"} <= set(d.diagnostics)
+    dg = d.diagnostics
+    assert dg.track is not None and dg.age_depth_s is not None and dg.guidance is not None
+    assert (dg.track.v_d_mps, dg.track.omega_d_radps) == (pytest.approx(0.3), pytest.approx(0.1))
 
 
 def test_stale_depth_ramps_to_zero_then_gap_stops_then_resumes():
@@ -108,7 +110,7 @@ def test_stale_depth_ramps_to_zero_then_gap_stops_then_resumes():
     reasons = [d.reason for d in ds2]
     i_stale = reasons.index("stale_depth")
     # first stale tick: age > 0.3 s
-    assert 0.3 < ds2[i_stale].diagnostics["age_depth_s"] <= 0.3 + DT + 1e-9
+    assert 0.3 < ds2[i_stale].diagnostics.age_depth_s <= 0.3 + DT + 1e-9
     vs = [d.v_mps for d in ds2 if d.reason == "stale_depth"]
     assert ds2[i_stale - 1].reason == "track" and vs[0] == ds2[i_stale - 1].v_mps
     assert all(a >= b for a, b in zip(vs, vs[1:]))  # monotone ramp
@@ -118,12 +120,12 @@ def test_stale_depth_ramps_to_zero_then_gap_stops_then_resumes():
     assert n_ramp * DT <= P.ramp_s + DT
     gap = [d for d in ds2 if d.reason == "depth_gap"]
     assert gap and all(d.stop and not d.deliver and d.v_mps == 0.0 for d in gap)
-    assert gap[0].diagnostics["age_depth_s"] > 1.0
+    assert gap[0].diagnostics.age_depth_s > 1.0
     assert lp.stats.gap_stops == 1
     # depth returns: tracking resumes, re-anchored (zero error)
     d = lp.tick(2.5, Frame(99), Od(2.5, x_m=1.0, y_m=0.5, theta_rad=0.3))
     assert d.reason == "track"
-    assert abs(d.diagnostics["xe"]) < 1e-12 and abs(d.diagnostics["ye"]) < 1e-12
+    assert abs(d.diagnostics.track.xe_m) < 1e-12 and abs(d.diagnostics.track.ye_m) < 1e-12
 
 
 def test_stale_odometry_ramps():
@@ -170,7 +172,7 @@ def test_delayed_sensor_link_uses_delivered_packet_age():
     ds = run(lp, 0.0, 1.0)
     tracked = [d for d in ds if d.reason == "track"]
     assert tracked
-    assert all(d.diagnostics["age_depth_s"] == pytest.approx(3 * DT) for d in tracked)
+    assert all(d.diagnostics.age_depth_s == pytest.approx(3 * DT) for d in tracked)
 
 
 def test_guidance_exception_propagates():
@@ -192,7 +194,7 @@ def test_predict_odometry_propagates_pose():
     lp = make(params=LoopParams(predict_odometry=True))
     lp.tick(0.0, Frame(0), Od(0.0))
     d = lp.tick(0.1, Frame(1), Od(0.0, v_mps=0.5))
-    assert d.diagnostics["x"] == pytest.approx(0.05)
+    assert d.diagnostics.track.x_m == pytest.approx(0.05)
 
 
 class FakeConn:
@@ -208,7 +210,9 @@ class FakeConn:
 
 def test_apply_decision():
     c = FakeConn()
-    apply_decision(c, Decision(0.1, 0.2, "track", {}), 1.0, 0.5)
-    apply_decision(c, Decision(0.0, 0.0, "depth_gap", {}, deliver=False, stop=True), 2.0, 0.5)
-    apply_decision(c, Decision(0.1, 0.2, "track", {}, deliver=False, command_lost=True), 3.0, 0.5)
+    apply_decision(c, Decision(0.1, 0.2, "track", Diagnostics(1.0, "track", 0.1, 0.2)), 1.0, 0.5)
+    apply_decision(c, Decision(0.0, 0.0, "depth_gap", Diagnostics(2.0, "depth_gap", 0.0, 0.0, deliver=False, stop=True),
+                            deliver=False, stop=True), 2.0, 0.5)
+    apply_decision(c, Decision(0.1, 0.2, "track", Diagnostics(3.0, "track", 0.1, 0.2, command_lost=True, deliver=False),
+                            deliver=False, command_lost=True), 3.0, 0.5)
     assert c.calls == [("command", 0.1, 0.2, 1.0, 0.5), ("stop", 2.0)]

@@ -173,7 +173,7 @@ def _omega_d(mode, regime="open", md=None, goal=(0.0, 5.0)):
     loop = Loop(lp, _Guid(mode, regime, md), SlidingModeController(ControlParams()))
     loop.set_goal(goal)
     d = loop.tick(0.0, _F(0), _Od(0.0))
-    return d.diagnostics["omega_d"]
+    return d.diagnostics.track.omega_d_radps
 
 
 def test_goal_bias_only_in_robust_open_space():

@@ -12,6 +12,7 @@ from types import SimpleNamespace
 import pytest
 
 from cpsnav.config import load_config
+from cpsnav.loop import Diagnostics
 from cpsnav.runtime import (Referee, RunInfo, Runner, SimClock, TickRecord, TruePose, read_ticks, stop_on_signals)
 
 
@@ -27,7 +28,8 @@ class _Stack:
         self.n += 1
         if self.fail_at is not None and self.n == self.fail_at:
             raise RuntimeError("guidance failed")
-        return SimpleNamespace(v_mps=t, omega_radps=0.0, stop=False, deliver=True, diagnostics={})
+        return SimpleNamespace(v_mps=t, omega_radps=0.0, stop=False, deliver=True,
+                               diagnostics=Diagnostics(t, "track", t, 0.0))
 
 
 class _Driver:
