@@ -221,15 +221,6 @@ def _pose5(p: Any) -> tuple | None:
     return (float(p.x_m), float(p.y_m), float(p.theta_rad), float(p.v_mps), float(p.omega_radps))
 
 
-def _dg(diag: Any, key: str, default: Any = None) -> Any:
-    """A decision diagnostic by name, from a dict or a typed record."""
-    if diag is None:
-        return default
-    if isinstance(diag, dict):
-        return diag.get(key, default)
-    return getattr(diag, key, default)
-
-
 def _num(v: Any) -> float | None:
     """A JSON-able float (None for missing / non-finite)."""
     if v is None or isinstance(v, bool):

@@ -166,6 +166,11 @@ def test_mcap_has_every_channel_schema_and_count(tmp_path, capsys, cfg):
     assert len(base64.b64decode(img["data"])) == 160 * 120 * 2
     ctl = [m for _, m in seen["/cpsnav/control"]]
     assert [c["k"] for c in ctl] == list(range(1, ticks + 1))
+    # the diagnostics reach the plots: desired, commanded and SMC surfaces on the tracking ticks
+    track = [c for c in ctl if c["reason"] == "track"]
+    assert track and all(c[f] is not None for c in track for f in ("v_d", "omega_d", "v_c", "s1", "s2", "xe"))
+    guid = [m for _, m in seen["/cpsnav/guidance"]]
+    assert all(g["regime"] in ("open", "facing", "narrow", "invalid") and g["xc_n"] is not None for g in guid)
     # stamped with the run's clock: the log time is the tick time (sim seconds since the emulator's start)
     assert all(lt == round(m["t"] * 1e9) for lt, m in seen["/cpsnav/control"])
     assert ctl[-1]["t"] - ctl[0]["t"] == pytest.approx(s["sim_time_s"] - 1 / 30, abs=1e-6)
