@@ -19,10 +19,10 @@ import numpy as np
 
 from cpsnav import _kernels as _core
 
-__all__ = ["ENABLED", "sweep_rounds", "column_ranges", "free_polygon", "sq_dist", "col_dist", "row_dist", "rays", "rasterise", "warm"]
+__all__ = ["ENABLED", "sweep_rounds", "column_ranges", "free_polygon", "sq_dist", "col_dist", "row_dist", "dist_at", "rays", "rasterise", "warm"]
 
 ENABLED = False
-sweep_rounds = column_ranges = free_polygon = sq_dist = col_dist = row_dist = rays = rasterise = None
+sweep_rounds = column_ranges = free_polygon = sq_dist = col_dist = row_dist = dist_at = rays = rasterise = None
 _warm = False
 
 
@@ -44,6 +44,10 @@ def warm() -> None:
         free_polygon(depth, 1, one, np.ones((1, 1)), 0.0, 0.0, 0.0, 0.0, one, one, 0.0, 0.0, 0.0,
                      (0.0, 0.0, 0.0, 1.0, 0.0), 0.0, 0.0, 1.0, k, r, k, r, pts)
     sq_dist(np.ones((2, 2), np.bool_), np.zeros((2, 2), np.float32))
+    g2 = np.zeros((2, 2), np.int64)
+    col_dist(np.ones((2, 2), np.bool_), g2)
+    row_dist(g2, np.zeros(1, np.int64), np.zeros((2, 2), np.float32))
+    dist_at(one, one, 0.0, 0.0, 1.0, 0.0, g2, np.zeros(2, np.bool_), np.zeros((2, 2), np.float32), one)
     g = np.zeros((2, 2))
     rays(0.0, 0.0, one, one, np.ones(2), g, g, g, np.zeros((2, 2), np.bool_), True, True,
          (0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0), one, one, one)
@@ -236,43 +240,68 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
                 g[y, x] = g[y, x] * g[y, x]
 
     @_jit
+    def _row(g2, y, out, s, t):
+        """The second pass on row ``y``: the lower envelope of the parabolas (x − i)² + g2[y, i]
+        along it gives the exact squared distance (an integer), written as its float32 square
+        root into ``out[y]`` (``s``, ``t``: work arrays of the row's length)."""
+        m = g2.shape[1]
+        gy = g2[y]
+        q = 0
+        s[0] = 0
+        t[0] = 0
+        for u in range(1, m):
+            gu = gy[u]
+            while q >= 0:
+                sq = s[q]
+                a = t[q] - sq
+                b = t[q] - u
+                if a * a + gy[sq] <= b * b + gu:
+                    break
+                q -= 1
+            if q < 0:
+                q = 0
+                s[0] = u
+            else:
+                i = s[q]
+                w = 1 + (u * u - i * i + gu - gy[i]) // (2 * (u - i))
+                if w < m:
+                    q += 1
+                    s[q] = u
+                    t[q] = w
+        for u in range(m - 1, -1, -1):
+            a = u - s[q]
+            out[y, u] = np.sqrt(np.float32(a * a + gy[s[q]]))
+            if u == t[q]:
+                q -= 1
+
+    @_jit
     def row_dist(g2, rows, out):
-        """Second pass on the listed rows: the lower envelope of the parabolas (x − i)² + g2[y, i]
-        along each row gives the exact squared distance (an integer), written as its float32
-        square root into ``out`` (rows not listed are left alone)."""
-        n, m = g2.shape
+        """:func:`_row` on the listed rows (the others of ``out`` are left alone)."""
+        m = g2.shape[1]
         s = np.empty(m, np.int64)
         t = np.empty(m, np.int64)
         for r in range(rows.shape[0]):
-            y = rows[r]
-            gy = g2[y]
-            q = 0
-            s[0] = 0
-            t[0] = 0
-            for u in range(1, m):
-                gu = gy[u]
-                while q >= 0:
-                    sq = s[q]
-                    a = t[q] - sq
-                    b = t[q] - u
-                    if a * a + gy[sq] <= b * b + gu:
-                        break
-                    q -= 1
-                if q < 0:
-                    q = 0
-                    s[0] = u
-                else:
-                    i = s[q]
-                    w = 1 + (u * u - i * i + gu - gy[i]) // (2 * (u - i))
-                    if w < m:
-                        q += 1
-                        s[q] = u
-                        t[q] = w
-            for u in range(m - 1, -1, -1):
-                a = u - s[q]
-                out[y, u] = np.sqrt(np.float32(a * a + gy[s[q]]))
-                if u == t[q]:
-                    q -= 1
+            _row(g2, rows[r], out, s, t)
+
+    @_jit
+    def dist_at(x, y, x0, y0, cell, off, g2, done, dist, out):
+        """Distances at odometry-frame points (1-D ``x``, ``y``) from a lazily computed
+        distance transform ``dist`` (rows marked in ``done``; the others are computed here from
+        ``g2`` when first read): ``dist[iy, ix]·cell − off`` at the point's cell
+        floor((x − x0)/cell), floor((y − y0)/cell), −1 outside the grid."""
+        n, m = dist.shape
+        s = np.empty(m, np.int64)
+        t = np.empty(m, np.int64)
+        for k in range(x.shape[0]):
+            ix = int(np.floor((x[k] - x0) / cell))
+            iy = int(np.floor((y[k] - y0) / cell))
+            if ix >= 0 and ix < m and iy >= 0 and iy < n:
+                if not done[iy]:
+                    _row(g2, iy, dist, s, t)
+                    done[iy] = True
+                out[k] = np.float64(dist[iy, ix]) * cell - off
+            else:
+                out[k] = -1.0
 
     @_jit
     def sq_dist(feat, out):  # noqa: F811

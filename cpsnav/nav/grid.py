@@ -232,6 +232,51 @@ def _distance(features: np.ndarray) -> np.ndarray:
     return np.sqrt(np.rint(dist.astype(np.float64) ** 2).astype(np.float32))
 
 
+class _LazyDistance:
+    """The distance transform of :func:`_distance` for a large grid of which only some rows are
+    read: with the kernels, the column pass is done at once and each row's pass when the row is
+    first read (:meth:`rows`, :meth:`at`); on the numpy path every row at once. The same values
+    either way."""
+
+    def __init__(self, features: np.ndarray):
+        n = features.shape[0]
+        if _kernels.ENABLED:
+            self.g2 = np.empty(features.shape, np.int64)
+            _kernels.col_dist(np.ascontiguousarray(features), self.g2)
+            self.dist = np.empty(features.shape, np.float32)
+            self.done = np.zeros(n, dtype=bool)
+        else:
+            self.g2 = None
+            self.dist = _distance(features)
+            self.done = np.ones(n, dtype=bool)
+
+    def rows(self, rows: np.ndarray) -> np.ndarray:
+        """``dist`` with at least these rows computed."""
+        if self.g2 is not None:
+            todo = rows[~self.done[rows]]
+            if todo.size:
+                _kernels.row_dist(self.g2, np.ascontiguousarray(todo, dtype=np.int64), self.dist)
+                self.done[todo] = True
+        return self.dist
+
+    def at(self, x, y, x0: float, y0: float, cell: float, off: float) -> np.ndarray:
+        """``dist[iy, ix]·cell − off`` at the cells (floor((x − x0)/cell), floor((y − y0)/cell)) of
+        the points (any shape, float64), −1 outside the grid."""
+        x = np.asarray(x, dtype=np.float64)
+        y = np.asarray(y, dtype=np.float64)
+        if self.g2 is not None:
+            out = np.empty(x.size)
+            _kernels.dist_at(np.ascontiguousarray(x).ravel(), np.ascontiguousarray(y).ravel(), float(x0),
+                             float(y0), float(cell), float(off), self.g2, self.done, self.dist, out)
+            return out.reshape(x.shape)
+        n, m = self.dist.shape
+        jx = np.floor((x - x0) / cell).astype(np.int64)
+        jy = np.floor((y - y0) / cell).astype(np.int64)
+        ok = (jx >= 0) & (jx < m) & (jy >= 0) & (jy < n)
+        v = self.dist[np.clip(jy, 0, n - 1), np.clip(jx, 0, m - 1)].astype(np.float64) * cell - off
+        return np.where(ok, v, -1.0)
+
+
 def _shifted(a: np.ndarray, sx: int, sy: int) -> np.ndarray:
     """``a`` moved so that new[iy, ix] = old[iy + sy, ix + sx] (zeros where nothing was)."""
     out = np.zeros_like(a)

@@ -157,3 +157,29 @@ def test_heading_rays_kernel_bit_identical_to_numpy(monkeypatch, goal):
             assert sa.tobytes() == sb.tobytes() and fa.tobytes() == fb.tobytes() and ka.tobytes() == kb.tobytes()
             compared += int(np.isfinite(sa).any()) + int((fa > 0).any())
     assert compared > 10
+
+
+@pytest.mark.parametrize("enabled", [True, False], ids=["kernels", "numpy"])
+def test_lazy_distance_equals_the_whole_transform(monkeypatch, enabled):
+    """Rows computed on demand (and point reads) give the values of the whole exact transform."""
+    from cpsnav.nav.grid import _LazyDistance
+
+    if enabled and not _kernels.ENABLED:
+        pytest.skip("numba not importable (or CPSNAV_NUMBA=0)")
+    monkeypatch.setattr(_kernels, "ENABLED", enabled)
+    rng = np.random.default_rng(3)
+    for n, m in ((200, 160), (37, 90), (1, 5)):
+        feat = rng.random((n, m)) < 0.004
+        feat[int(rng.integers(n)), int(rng.integers(m))] = True
+        whole = _distance(feat)
+        lazy = _LazyDistance(feat)
+        rows = np.unique(rng.integers(0, n, 12))
+        assert np.array_equal(lazy.rows(rows)[rows], whole[rows])
+        x = rng.uniform(-1.0, m * 0.05 + 1.0, (7, 9))
+        y = rng.uniform(-1.0, n * 0.05 + 1.0, (7, 9))
+        got = lazy.at(x, y, 0.0, 0.0, 0.05, 0.01)
+        jx, jy = np.floor(x / 0.05).astype(int), np.floor(y / 0.05).astype(int)
+        ok = (jx >= 0) & (jx < m) & (jy >= 0) & (jy < n)
+        ref = np.where(ok, whole[np.clip(jy, 0, n - 1), np.clip(jx, 0, m - 1)].astype(np.float64) * 0.05 - 0.01, -1.0)
+        assert got.shape == x.shape and got.tobytes() == ref.tobytes()
+        assert np.array_equal(lazy.rows(np.arange(n)), whole)
