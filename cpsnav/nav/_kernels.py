@@ -19,10 +19,10 @@ import numpy as np
 
 from cpsnav import _kernels as _core
 
-__all__ = ["ENABLED", "sweep_rounds", "column_ranges", "free_polygon", "sq_dist", "col_dist", "row_dist", "dist_at", "rays", "rasterise", "warm"]
+__all__ = ["ENABLED", "sweep_rounds", "column_ranges", "free_polygon", "sq_dist", "col_dist", "row_dist", "dist_at", "rasterise", "warm"]
 
 ENABLED = False
-sweep_rounds = column_ranges = free_polygon = sq_dist = col_dist = row_dist = dist_at = rays = rasterise = None
+sweep_rounds = column_ranges = free_polygon = sq_dist = col_dist = row_dist = dist_at = rasterise = None
 _warm = False
 
 
@@ -48,9 +48,6 @@ def warm() -> None:
     col_dist(np.ones((2, 2), np.bool_), g2)
     row_dist(g2, np.zeros(1, np.int64), np.zeros((2, 2), np.float32))
     dist_at(one, one, 0.0, 0.0, 1.0, 0.0, g2, np.zeros(2, np.bool_), np.zeros((2, 2), np.float32), one)
-    g = np.zeros((2, 2))
-    rays(0.0, 0.0, one, one, np.ones(2), g, g, g, np.zeros((2, 2), np.bool_), True, True,
-         (0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0), one, one, one)
     rasterise(np.zeros((1, 3)), 0.0, 0.0, 1.0, np.zeros((2, 2), np.bool_), np.zeros((2, 2), np.bool_))
 
 
@@ -311,59 +308,6 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
         g2 = np.empty(feat.shape, np.int64)
         col_dist(feat, g2)
         row_dist(g2, np.arange(feat.shape[0]), out)
-
-    @_jit
-    def rays(x, y, cos_h, sin_h, s, clear, unk, d, known, has_unk, has_d, par, sc, free_len, known_len):  # noqa: F811
-        """``Navigator._rays`` operation for operation: for every heading h the points
-        (x + cos_h[h]·s[j], y + sin_h[h]·s[j]) in their map cells (outside the map: clearance −1,
-        unknown-distance 0, cost-to-go inf, not known free); a point is passable if its clearance
-        is at least ``r_ray`` (or, within 0.5 m, no less than the robot's own), and, with the
-        unknown distances, keeps ``thr`` from never-seen cells within ``look_ahead``. Per
-        heading: the score min over the passable run from the robot of cost-to-go + pw·s
-        (inf if none, or without a plan), its length × ``step_free``, and the length of its
-        known-free start × ``step_known``. ``par`` = (x0, y0, cell, r_ray, radius, look_ahead,
-        pw, step_free, step_known, n)."""
-        x0, y0, cell, r_ray, radius, look_ahead, pw, step_free, step_known, nf = par
-        n = int(nf)
-        rx = int(np.floor((x - x0) / cell))
-        ry = int(np.floor((y - y0) / cell))
-        inside0 = rx >= 0 and rx < n and ry >= 0 and ry < n
-        c0 = clear[ry, rx] if inside0 else 0.0
-        thr = 0.0
-        if has_unk:
-            u0 = unk[ry, rx] if inside0 else 0.0
-            thr = radius if u0 >= radius else max(0.0, u0 - 0.15)
-        for h in range(cos_h.shape[0]):
-            ok = True
-            kn = True
-            cnt = 0
-            kcnt = 0
-            best = np.inf
-            for j in range(s.shape[0]):
-                sj = s[j]
-                ix = int(np.floor((x + cos_h[h] * sj - x0) / cell))
-                iy = int(np.floor((y + sin_h[h] * sj - y0) / cell))
-                ins = ix >= 0 and ix < n and iy >= 0 and iy < n
-                c = clear[iy, ix] if ins else -1.0
-                good = c >= r_ray or (c >= c0 - 1e-9 and sj <= 0.5)
-                if has_unk:
-                    u = unk[iy, ix] if ins else 0.0
-                    good = good and (u >= thr or sj > look_ahead)
-                ok = ok and good
-                if not ok:
-                    break
-                cnt += 1
-                if has_d:
-                    dv = d[iy, ix] if ins else np.inf
-                    v = dv + pw * sj
-                    if v < best:
-                        best = v
-                kn = kn and ins and known[iy, ix]
-                if kn:
-                    kcnt += 1
-            sc[h] = best
-            free_len[h] = cnt * step_free
-            known_len[h] = kcnt * step_known
 
     @_jit
     def rasterise(points, x0, y0, cell, old, occ):  # noqa: F811

@@ -39,7 +39,6 @@ import cv2
 import numpy as np
 
 from cpsnav.config import CameraParams, NavParams, SafetyParams
-from cpsnav.nav import _kernels
 from cpsnav.nav.grid import LocalMap
 from cpsnav.nav.planner import block_reduce, cost_to_go
 
@@ -238,16 +237,6 @@ class Navigator:
         m = self.map
         x, y, th = pose
         clear = m.clearance_m()
-        if _kernels.ENABLED:     # the same, in one compiled loop (cpsnav.nav._kernels.rays)
-            kf = self._known if self._known is not None else m.known_free()
-            out = np.empty(_N_HEADINGS), np.empty(_N_HEADINGS), np.empty(_N_HEADINGS)
-            s = self._s
-            par = (float(m.x0), float(m.y0), float(m.cell), float(self._r_ray), float(self.safety.radius_m),
-                   _LOOK_AHEAD_M, _PROGRESS_WEIGHT, float(s[1] - s[0] if s.size > 1 else s[0]), float(s[1] - s[0]), float(m.n))
-            _kernels.rays(float(x), float(y), _COS, _SIN, s, clear, clear if self._unk is None else self._unk,
-                          clear if self.d is None else self.d, kf, self._unk is not None, self.d is not None,
-                          par, *out)
-            return out
         px = x + np.outer(_COS, self._s)
         py = y + np.outer(_SIN, self._s)
         ix, iy = m.cell_of(px, py)

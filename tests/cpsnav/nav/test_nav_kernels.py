@@ -130,35 +130,6 @@ def test_distance_is_exact_on_both_paths(monkeypatch, seed):
             assert np.array_equal(_distance(feat), ref)
 
 
-@needs_numba
-@pytest.mark.parametrize("goal", [(2.0, 0.5), (30.0, -4.0), None], ids=["goal", "far-goal", "wander"])
-def test_heading_rays_kernel_bit_identical_to_numpy(monkeypatch, goal):
-    """Navigator._rays (per heading: plan score, free run, known-free run) on both paths, along a
-    drive through random frames and obstacle points (with and without a plan and unknown map)."""
-    from cpsnav.nav import Navigator
-
-    rng = np.random.default_rng(11)
-    guard = SimpleNamespace(points=rng.uniform(-2.0, 4.0, (60, 3)))
-    nav = Navigator(NavParams(), SafetyParams(), CameraParams(), guard)
-    nav.set_goal(goal)
-    frames = _frames(5, 10)
-    compared = 0
-    for i, fr in enumerate(frames):
-        pose = (0.2 * i, 0.05 * i, 0.3 * i)
-        nav.observe(fr, pose, 0.1 * i)
-        if i == 0:          # before any plan: no field, no unknown distances
-            out = _both(monkeypatch, lambda: nav._rays(pose))
-            assert all(np.array_equal(a, b) for a, b in zip(*out))
-        nav.command(pose, 0.5 * i)
-        guard.points = np.vstack([guard.points, rng.uniform(-2.0, 4.0, (10, 3))])
-        for dx in (0.0, 0.13, -3.0, 50.0):          # also from outside the map
-            p = (pose[0] + dx, pose[1] - dx, pose[2])
-            (sa, fa, ka), (sb, fb, kb) = _both(monkeypatch, lambda: nav._rays(p))
-            assert sa.tobytes() == sb.tobytes() and fa.tobytes() == fb.tobytes() and ka.tobytes() == kb.tobytes()
-            compared += int(np.isfinite(sa).any()) + int((fa > 0).any())
-    assert compared > 10
-
-
 @pytest.mark.parametrize("enabled", [True, False], ids=["kernels", "numpy"])
 def test_lazy_distance_equals_the_whole_transform(monkeypatch, enabled):
     """Rows computed on demand (and point reads) give the values of the whole exact transform."""
