@@ -125,12 +125,17 @@ def split_run(roscore, tmp_path_factory, ros_node, camera_kernels):
         poll(lambda: alive() and all(_outbound(n, t, "/" + BAG_NODE) for n, t in links), 120,
              "rosbag record connected to the sensor and the controller")
         # the reference, cpsnav sim --realtime with the same world and config, runs alongside
-        # (the same load for both, and half the test's time)
+        # (the same load for both, and half the test's time). Started once the nodes are up: started
+        # with them, the start-ups together starved the robot node's link (no SIP for 2 s, 2 of 6 runs)
         ref = subprocess.Popen([sys.executable, "-m", "cpsnav", "sim", "--realtime", "--json", WORLD,
                                 "--config", str(config), "--seconds", str(SECONDS),
                                 "--lost-link-timeout", str(LOST_LINK_S)],
                                cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
-        call_empty("/RosAria/enable_motors", 60)
+        try:
+            call_empty("/RosAria/enable_motors", 60)
+        except Exception as exc:
+            raise AssertionError(f"enable_motors: {exc}; launch alive: {launch.poll() is None}; "
+                                 f"{''.join(out)[-3000:]}") from None
         t_on = time.monotonic()
         poll(lambda: any(line.startswith(END) for line in out) or launch.poll() is not None,
              SECONDS + 60, "the controller to finish (goal or time limit)")
