@@ -47,6 +47,7 @@ from __future__ import annotations
 import math
 import time
 import urllib.parse
+from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator
@@ -550,12 +551,7 @@ class SimDepthCamera:
                 blk[self._rng.random(n, dtype=np.float32) < nm.dropout] = np.nan
             return blk.reshape(H, W)
         if self._bank is None:
-            m = n * nm.bank_frames + W + 1
-            bank = self._rng.standard_normal(m, dtype=np.float32)
-            bank *= np.float32(nm.sigma_raw)
-            if nm.dropout > 0:
-                bank[self._rng.random(m, dtype=np.float32) < nm.dropout] = np.nan
-            self._bank = bank
+            self._bank = _noise_bank(self._rng, n * nm.bank_frames + W + 1, nm.sigma_raw, nm.dropout)
         off = int(self._rng.integers(0, self._bank.size - n + 1))
         return self._bank[off:off + n].reshape(H, W)
 
@@ -611,6 +607,34 @@ class SimDepthCamera:
         offs = np.cumsum(length) - length
         idx = np.repeat(start - offs, length) + np.arange(total)
         return idx
+
+
+#: noise banks by (generator state before, size, sigma, dropout): (bank, generator state after)
+_BANKS: "OrderedDict[tuple, tuple[np.ndarray, dict]]" = OrderedDict()
+_BANKS_MAX = 4
+
+
+def _noise_bank(rng: np.random.Generator, m: int, sigma: float, dropout: float) -> np.ndarray:
+    """``m`` noise samples (sigma·N(0, 1), NaN at a ``dropout`` fraction) drawn from ``rng``.
+    A camera made again with the same seed (every run of a sweep or suite) draws the same bank:
+    it comes from a small cache, read-only, and ``rng`` is left in the state the draws leave it
+    in, so what follows is the same as after drawing (a few MB and ~30 ms at 640x480)."""
+    bg = rng.bit_generator
+    key = (repr(bg.state), m, float(sigma), float(dropout))
+    hit = _BANKS.get(key)
+    if hit is not None:
+        _BANKS.move_to_end(key)
+        bg.state = hit[1]
+        return hit[0]
+    bank = rng.standard_normal(m, dtype=np.float32)
+    bank *= np.float32(sigma)
+    if dropout > 0:
+        bank[rng.random(m, dtype=np.float32) < dropout] = np.nan
+    bank.flags.writeable = False
+    _BANKS[key] = (bank, bg.state)
+    while len(_BANKS) > _BANKS_MAX:
+        _BANKS.popitem(last=False)
+    return bank
 
 
 def _row_intervals(conds, shape) -> tuple[np.ndarray, np.ndarray]:

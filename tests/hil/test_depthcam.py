@@ -150,6 +150,30 @@ def test_noise_is_seeded():
     assert not np.array_equal(fa[0], fc, equal_nan=True)      # seeds differ
 
 
+def test_noise_bank_cache_gives_the_frames_of_a_fresh_draw(monkeypatch):
+    """A camera made again with the same seed takes its noise bank from the cache (read-only, the
+    generator left where the draws leave it): the same frames as drawing it afresh."""
+    from hil import depthcam
+
+    w = World.load(builtin_world_path("two_boxes"))
+    K = Intrinsics(580.0 / 4, 580.0 / 4, 319.5 / 4, 239.5 / 4, 160, 120)
+    poses = [(0.1 * i, 0.05 * i, 0.02 * i) for i in range(6)]
+    monkeypatch.setattr(depthcam, "_BANKS", depthcam.OrderedDict())
+    fresh = SimDepthCamera(w, K, seed=4)
+    a = [fresh.depth(p) for p in poses]
+    assert len(depthcam._BANKS) == 1
+    again = SimDepthCamera(w, K, seed=4)
+    b = [again.depth(p) for p in poses]
+    assert again._bank is fresh._bank and not again._bank.flags.writeable
+    other = SimDepthCamera(w, K, seed=5)
+    c = [other.depth(p) for p in poses]
+    assert len(depthcam._BANKS) == 2
+    for x, y, z in zip(a, b, c):
+        assert np.array_equal(x, y, equal_nan=True)
+    assert not all(np.array_equal(x, z, equal_nan=True) for x, z in zip(a, c))
+    assert fresh._rng.bit_generator.state == again._rng.bit_generator.state
+
+
 def test_noise_false_is_exact_geometry():
     w = World.load(builtin_world_path("two_boxes"))
     cam = SimDepthCamera(w, noise=False)
