@@ -35,8 +35,8 @@ def camera_kernels():
     """Compile (or load) the numba kernels of the loop and the synthetic camera once, before any
     process of a timed comparison starts: one short lockstep ``cpsnav sim`` renders frames and
     runs the guard and the navigator. numba caches the kernels on disk (``__pycache__``), so the
-    nodes and ``sim --realtime`` started later load them. On a cold cache (a fresh clone) the
-    camera's first render alone compiles for ~5 s of CPU (18 s wall at load 19), and
+    nodes and ``sim --realtime`` started later load them. On a cold cache (a fresh clone) this
+    compiles for ~20 s of CPU (2 s warm); the camera's first render alone takes ~5 s, and
     ``sim --realtime`` starts its run clock before its first frame: its goal time came out late
     by the compile, past the split test's tolerance (the split's controller waits for the
     sensor's first frame, so the sensor's compile does not count there)."""
