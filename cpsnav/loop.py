@@ -559,6 +559,10 @@ class Loop:
             if self.guard is not None:
                 gd = self.guard.govern(v_d, w_d, (x, y, th), float(od.v_mps), escape=nav is None)
                 v_d, w_d = gd.v_mps, gd.omega_radps
+            if nav is not None and v_d <= 0.0:
+                # a turn in place: anchor the reference at the robot, else law R turns any
+                # position error into forward speed (−ω·(x_e + y_e)) while v_d is 0
+                self.controller.reset(x, y, th)
             c = self.controller.step(x, y, th, v_d, w_d, dt, omega_meas=float(od.omega_radps))
             v, w = float(c.v_c_mps), float(c.omega_c_radps)
             if self.guard is not None:
