@@ -29,6 +29,8 @@ from cpsnav.nav import _kernels
 __all__ = ["LocalMap"]
 
 _SHIFT = 4   # fixed-point bits for cv2.fillPoly
+_FINE = 4    # clearance is computed on cells this many times finer than the map's
+_SQRT2 = math.sqrt(2.0)
 
 
 class LocalMap:
@@ -50,6 +52,8 @@ class LocalMap:
         self._seen: np.ndarray | None = None   # (free > 0) | occ, until either changes
         self._unk: np.ndarray | None = None    # unknown_m() and the seen mask it was made from
         self._unk_seen: np.ndarray | None = None
+        self._focc: np.ndarray | None = None     # the obstacle points on the fine grid (clearance)
+        self._fine: np.ndarray | None = None     # their distance transform [fine cells]
         self.shifts = 0                       # window moves so far (a plan older than one is stale)
         _kernels.warm()                       # compile before the loop runs, not in its first frame
 
@@ -73,7 +77,7 @@ class LocalMap:
         self.occ = _shifted(self.occ, sx, sy)
         self.x0 += sx * self.cell
         self.y0 += sy * self.cell
-        self._clear = self._seen = self._unk = None
+        self._clear = self._seen = self._unk = self._focc = None
         self.shifts += 1
 
     def cell_of(self, x, y):
@@ -103,8 +107,9 @@ class LocalMap:
         self._seen = None
 
     def set_obstacles(self, points: np.ndarray) -> None:
-        """Occupied cells = the cells of the guard's remembered points ((N, >=2) x, y). The
-        clearance is kept if no cell changed (a third of the plans in a cluttered room)."""
+        """Occupied cells = the cells of the guard's remembered points ((N, >=2) x, y); the
+        points are also rasterised on the fine grid of :meth:`clearance_m`. The clearance is
+        kept if no fine cell changed, the seen mask if no cell did."""
         occ = np.zeros_like(self.occ)
         if not (points.shape[0] and self.x0 is not None):
             changed = bool(self.occ.any())
@@ -117,18 +122,64 @@ class LocalMap:
             occ[iy[ok], ix[ok]] = True
             changed = not np.array_equal(occ, self.occ)
         if changed:
-            self._clear = self._seen = None
+            self._seen = None
+        focc = None
+        if points.shape[0] and self.x0 is not None:
+            nf = self.n * _FINE
+            fc = self.cell / _FINE
+            jx = np.floor((points[:, 0] - self.x0) / fc).astype(np.int64)
+            jy = np.floor((points[:, 1] - self.y0) / fc).astype(np.int64)
+            good = (jx >= 0) & (jx < nf) & (jy >= 0) & (jy < nf)
+            if good.any():
+                focc = np.zeros((nf, nf), dtype=bool)
+                focc[jy[good], jx[good]] = True
+        same = (focc is None and self._focc is None) or (
+            focc is not None and self._focc is not None and np.array_equal(focc, self._focc))
+        if not same:
+            self._clear = None
         self.occ = occ
+        self._focc = focc
 
     def clearance_m(self) -> np.ndarray:
-        """Per cell: distance [m] from the cell centre to the nearest occupied cell, minus half a
-        cell (an obstacle point lies anywhere in its cell); large where nothing is occupied."""
+        """Per cell: distance [m] from the cell centre to the nearest obstacle point, to within
+        a fine cell (``cell/_FINE``): the points are rasterised on that finer grid, whose distance
+        transform is read at the fine cells around each cell centre (the smallest of the four
+        there, each half a fine cell off it), less half a fine cell: within about a fine cell
+        of the true distance (a planner's estimate; :meth:`clearance_at` is the conservative
+        one). Large where nothing
+        is occupied. (On the map's own cells a 0.75 m gap could lose 0.1 m and close.)"""
         if self._clear is None:
-            if self.occ.any():
-                self._clear = _distance(self.occ).astype(np.float64) * self.cell - 0.5 * self.cell
+            if self._focc is not None:
+                f = _FINE
+                fc = self.cell / f
+                dist = _distance(self._focc)
+                self._fine = dist
+                h = f // 2
+                d4 = dist.reshape(self.n, f, self.n, f)[:, h - 1:h + 1, :, h - 1:h + 1].min(axis=(1, 3))
+                self._clear = d4.astype(np.float64) * fc - 0.5 * fc
             else:
                 self._clear = np.full(self.occ.shape, 1e3)
+                self._fine = None
         return self._clear
+
+    def clearance_at(self, x, y) -> np.ndarray:
+        """Distance [m] from odometry-frame points to the nearest obstacle point, from the fine
+        distance transform of :meth:`clearance_m`, less a fine cell's diagonal (the point and the
+        obstacle lie anywhere in theirs): never above the true distance, at most ~2 fine cells
+        below it. -1 outside the window, large where nothing is occupied."""
+        self.clearance_m()
+        x = np.asarray(x, dtype=np.float64)
+        y = np.asarray(y, dtype=np.float64)
+        if self._fine is None:
+            ix, iy = self.cell_of(x, y)
+            return np.where(self.inside(ix, iy), 1e3, -1.0)
+        fc = self.cell / _FINE
+        nf = self._fine.shape[0]
+        jx = np.floor((x - self.x0) / fc).astype(np.int64)
+        jy = np.floor((y - self.y0) / fc).astype(np.int64)
+        ok = (jx >= 0) & (jx < nf) & (jy >= 0) & (jy < nf)
+        v = self._fine[np.clip(jy, 0, nf - 1), np.clip(jx, 0, nf - 1)].astype(np.float64) * fc - _SQRT2 * fc
+        return np.where(ok, v, -1.0)
 
     def known_free(self) -> np.ndarray:
         return (self.free > 0) & ~self.occ

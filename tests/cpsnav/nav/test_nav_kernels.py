@@ -107,7 +107,11 @@ def test_map_caches_follow_every_change(monkeypatch, enabled):
         assert np.array_equal(m.seen(), seen)
         assert np.array_equal(m.unknown_m(), _distance(~seen).astype(np.float64) * m.cell - 0.5 * m.cell)
         if occ.any():
-            assert np.array_equal(m.clearance_m(), _distance(occ).astype(np.float64) * m.cell - 0.5 * m.cell)
+            fresh = LocalMap(nav, cam, sp)
+            fresh.x0, fresh.y0 = m.x0, m.y0
+            fresh.set_obstacles(pts)
+            assert np.array_equal(m.clearance_m(), fresh.clearance_m())
+            assert np.array_equal(m.clearance_at(pts[:, 0] + 0.3, pts[:, 1]), fresh.clearance_at(pts[:, 0] + 0.3, pts[:, 1]))
     assert m.shifts > 0
 
 
