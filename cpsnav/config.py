@@ -240,18 +240,23 @@ class NavParams:
     - ``cell_m`` / ``size_m``: map cell and side of the square window, re-centred on the robot
       (whole cells) when it comes within ``size_m``/4 of an edge.
     - ``lethal_margin_m``: the planner never enters cells nearer than ``safety.radius_m`` + this
-      to a remembered obstacle; ``soft_range_m``: beyond that, a cost that falls to 0 at this
+      to a remembered obstacle, and a straight drive keeps that clearance (measured on a grid
+      4x finer than ``cell_m``, so a 0.75 m gap stays open to the 0.52 m robot); ``soft_range_m``: beyond that, a cost that falls to 0 at this
       clearance keeps paths in the middle of passages (``soft_cost`` at the lethal edge).
     - ``unknown_cost``: cost per metre of cells never seen (free space is 1): optimistic, so the
       plan explores, but prefers known free space (so a trap, once seen, is left through it).
     - ``free_range_m``: free space is carved from the camera along each image column up to the
       first obstacle or the farthest floor pixel, at most this far.
     - ``replan_s``: cost-to-go recomputed at most this often (and at every new goal).
-    - ``lookahead_m``: straight rays of this length are scored against the cost-to-go to pick
-      the heading; ``v_max_mps`` the cruise speed (the guidance's fuzzy speed and the guard
+    - ``lookahead_m``: the planned path is tracked by pure pursuit: the heading is towards the
+      farthest point of the path within this distance (along it) that the robot can reach
+      straight through clear, seen space; straight rays of this length are the fallback
+      without a path, and the free length along them caps the speed; ``v_max_mps`` the cruise speed (the guidance's fuzzy speed and the guard
       still cap it); ``turn_in_place_deg``: a larger heading error turns in place, held in
-      one direction until the error is below ``aligned_deg``; ``omega_max_radps``, ``k_heading``:
-      turn rate ``k·error``, clamped.
+      one direction until the error is below ``aligned_deg`` (or the heading moved behind the
+      turn by less than ``turn_in_place_deg``); ``omega_max_radps``, ``k_heading``: turn rate
+      ``k·error``, clamped, and never faster than the robot can stop at the heading with
+      ``omega_accel_radps2`` (the P3-DX's 100°/s²), which also bounds how fast ω_d changes.
     - ``stall_s`` / ``stall_progress_m``: no progress (neither closer along the plan nor moved)
       by this much for this long starts an escape: turn to the best free heading in the map
       and drive up to ``escape_m`` along it.
@@ -262,7 +267,7 @@ class NavParams:
     enabled: bool = spec(True)
     cell_m: float = spec(0.1, lo=0.02, hi=1.0)
     size_m: float = spec(12.8, lo=2.0, hi=100.0)
-    lethal_margin_m: float = spec(0.08, lo=0.0, hi=1.0)
+    lethal_margin_m: float = spec(0.05, lo=0.0, hi=1.0)
     soft_range_m: float = spec(0.75, lo=0.0, hi=5.0)
     soft_cost: float = spec(4.0, lo=0.0, hi=100.0)
     unknown_cost: float = spec(1.3, lo=1.0, hi=100.0)
@@ -272,7 +277,8 @@ class NavParams:
     v_max_mps: float = spec(0.3, lo=0.0, hi=2.0)
     turn_in_place_deg: float = spec(50.0, lo=0.0, hi=180.0)
     aligned_deg: float = spec(12.0, lo=0.0, hi=180.0)
-    omega_max_radps: float = spec(0.8, lo=0.0, open_lo=True, hi=5.0)
+    omega_max_radps: float = spec(1.2, lo=0.0, open_lo=True, hi=5.0)
+    omega_accel_radps2: float = spec(1.7, lo=0.0, open_lo=True, hi=50.0)
     k_heading: float = spec(1.5, lo=0.0, hi=20.0)
     stall_s: float = spec(4.0, lo=0.1, hi=600.0)
     stall_progress_m: float = spec(0.2, lo=0.0, hi=10.0)

@@ -72,7 +72,7 @@ nav:                          # robust mode: local map + planner + escape (cpsna
   enabled: true               # false = the reactive robust mode (centroid laws + goal bias + guard)
   cell_m: 0.1                 # map cell; the window is size_m square, re-centred on the robot
   size_m: 12.8
-  lethal_margin_m: 0.08       # never plan nearer than safety.radius_m + this to an obstacle
+  lethal_margin_m: 0.05       # never plan nearer than safety.radius_m + this to an obstacle
   soft_range_m: 0.75          # extra cost below this clearance: paths keep to mid-passage
   soft_cost: 4.0
   unknown_cost: 1.3           # unexplored cells cost more than known free ones (1)
@@ -82,7 +82,8 @@ nav:                          # robust mode: local map + planner + escape (cpsna
   v_max_mps: 0.3
   turn_in_place_deg: 50.0     # larger heading error: turn in place (direction held) ...
   aligned_deg: 12.0           # ... until the error is below this
-  omega_max_radps: 0.8
+  omega_max_radps: 1.2        # turn in place at up to this (the P3-DX rotates at up to 300 deg/s)
+  omega_accel_radps2: 1.7     # omega_d changes no faster (P3-DX rotational acceleration 100 deg/s^2)
   k_heading: 1.5
   stall_s: 4.0                # no progress by stall_progress_m for stall_s: escape
   stall_progress_m: 0.2

@@ -10,16 +10,25 @@ seen, and not circled). A goal outside the window is reached through its edge (e
 starts at its straight-line distance to the goal). Without a goal (``wander``) the sources are
 the frontier cells (unknown next to known free space) at least a metre away.
 
-Per tick :meth:`Navigator.command` picks a heading: every one of 72 straight rays of
-``lookahead_m`` from the robot is followed while it keeps the guard's clearance (or, when the
-robot is already nearer, does not get nearer), and scored by min over its points of
-(cost-to-go there + ½ × distance along the ray): the best ray is the one that gains the most
-on the plan per metre driven and can be followed farthest, plus small penalties for turning and for switching
-away from the previous choice (no dithering between two equal ways round an obstacle).
-Steering: a heading error above ``turn_in_place_deg`` turns in place, in one direction held
-until the error is below ``aligned_deg``; otherwise ω = k·error and v falls with the error.
-Speed is capped by the free length of the ray ahead (stopping distance) and, as the paper's
-near-field reflex, by the guidance's fuzzy speed; the guard's governor still has the last word.
+Per tick :meth:`Navigator.command` follows the plan by pure pursuit: the path is the steepest
+descent of the cost-to-go (on its 2x2 blocks, each block standing for its clearest passable
+cell, and each point moved across the path to the clearest place within 0.1 m, so it runs down
+the middle of a gap barely wider than the robot); the heading is towards the farthest path
+point within ``lookahead_m`` (along the path) that the robot can drive to straight, keeping
+the planner's clearance on the fine distance transform and, near the robot, its disc in space
+seen free (*look before you go*). Cells along the previous path are a little cheaper in the next
+plan (hysteresis: two near-equal ways round an obstacle do not alternate). If no path point is
+straight ahead in seen space (the path leads behind the robot), the robot faces the path
+direction half a metre on. Without a path, 72 straight rays of ``lookahead_m`` are scored by
+min over their points of (cost-to-go + ½ × distance) plus penalties for turning and switching.
+Steering: a heading error above ``turn_in_place_deg`` turns in place at up to
+``omega_max_radps``, slowing down in time (``omega_accel_radps2``) to stop at the heading, in one
+direction held until the error is below ``aligned_deg`` or the heading has moved behind the turn;
+otherwise ω = k·error (with a small dead band, and a small correction against the last turn
+direction is not made: no chatter), and v falls with the error. ω_d changes no faster than
+``omega_accel_radps2`` allows (what the robot can follow). Speed is capped by the free length
+of the ray ahead (stopping distance) and, as the paper's near-field reflex, by the guidance's
+fuzzy speed; the guard's governor still has the last word.
 
 Stall and escape: if for ``stall_s`` the robot neither moved nor got closer along the plan by
 ``stall_progress_m``, it escapes: it turns (held direction) to the heading with the longest run
@@ -58,6 +67,15 @@ _COARSE = 2                     # the cost-to-go is solved on blocks of _COARSE 
 _PROGRESS_WEIGHT = 0.5          # ray score: min over its points of cost-to-go + this × distance
 _HEADING_ALPHA = 0.3            # per-tick weight of a new heading choice in the low-pass
 _DEADBAND_RAD = math.radians(2.0)  # heading errors below this do not turn the robot
+_CARROT_ALPHA = 0.15            # per-tick weight of a new carrot heading (the carrot moves in cell steps)
+_FLIP_OMEGA_RADPS = 0.15        # a tracking correction against the last turn direction smaller than this is not made
+_SIGN_OMEGA_RADPS = 0.05        # |ω| above this sets the last turn direction (the metrics' dead band)
+_CENTRE_M = 0.1                 # path points are moved across the path by up to this towards the clearest place
+_CENTRE_OFFSETS = np.array(sorted(np.arange(-4, 5) * (_CENTRE_M / 4), key=abs))
+_PATH_BIAS = 0.15               # cost discount along the previous path (hysteresis of path switching)
+_PATH_M = 3.0                   # the planned path is followed (descended) this far ahead
+_START_SEARCH_M = 0.4           # a lethal robot cell starts the path at the best finite cell this near
+_NBRS = tuple((dy, dx, math.hypot(dy, dx)) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dy or dx)
 
 
 def _wrap(a):
@@ -89,6 +107,8 @@ class Navigator:
         self.map = LocalMap(nav, camera, safety)
         self.goal: tuple[float, float] | None = None
         self.d: np.ndarray | None = None          # cost-to-go [m] of the last plan
+        self._blocks = None                       # block cost-to-go and cells of the last plan (_path)
+        self._last_path: np.ndarray | None = None # the path last followed (hysteresis of the next plan)
         self.plan_rounds = 0
         self._t_plan: float | None = None
         self._dirty = True
@@ -97,7 +117,9 @@ class Navigator:
         self._hist: deque = deque()               # (t, x, y, score) for the stall test
         self._escape: tuple[float, float, float, float] | None = None  # heading, x0, y0, t0
         self._r_lethal = safety.radius_m + nav.lethal_margin_m
-        self._r_ray = safety.radius_m + safety.margin_m
+        # straight drives keep the planner's clearance, measured on the fine distance transform
+        # (within a fine cell below the truth); the guard's own margin has the last word
+        self._r_ray = safety.radius_m + nav.lethal_margin_m
         step = 0.75 * nav.cell_m
         self._s = np.arange(1, int(math.ceil(nav.lookahead_m / step)) + 1) * step
         self.stats = {"plans": 0, "escapes": 0}
@@ -107,12 +129,15 @@ class Navigator:
         self._plan_shifts = 0
         self._max_rounds = 10
         self._hv: tuple[float, float] | None = None   # low-passed heading (unit vector)
+        self._w_last: tuple[float, float | None] = (0.0, None)  # last ω_d and its time (rate limit)
+        self._w_sign = 0                              # sign of the last real turn (hysteresis)
 
     # ------------------------------------------------------------------ inputs
     def set_goal(self, goal: tuple[float, float] | None) -> None:
         self.goal = None if goal is None else (float(goal[0]), float(goal[1]))
         self._dirty = True
         self._hist.clear()
+        self._last_path = None
 
     @property
     def active(self) -> bool:
@@ -193,9 +218,21 @@ class Navigator:
         soft = np.clip((p.soft_range_m - clear[win]) / span, 0.0, 1.0)
         cost = 1.0 + p.soft_cost * soft * soft
         cost += (p.unknown_cost - 1.0) * (m.free[win] == 0)
+        if self._last_path is not None:
+            # hysteresis on path switching: the previous path (and its neighbours) is a little
+            # cheaper, so two near-equal ways round an obstacle do not alternate from plan to plan
+            ix, iy = m.cell_of(self._last_path[:, 0], self._last_path[:, 1])
+            ix, iy = ix - sx.start, iy - sy.start
+            ok = (ix >= 0) & (ix < cost.shape[1]) & (iy >= 0) & (iy < cost.shape[0])
+            if ok.any():
+                on = np.zeros(cost.shape, dtype=np.uint8)
+                on[iy[ok], ix[ok]] = 1
+                on = cv2.dilate(on, np.ones((3, 3), np.uint8)) > 0
+                cost[on] *= 1.0 - _PATH_BIAS
         srcs = self._sources(lethal, pose, win)
         self.stats["plans"] += 1
         self.d = None
+        self._blocks = None
         self.plan_rounds = 0
         if srcs is None:
             return
@@ -219,6 +256,14 @@ class Navigator:
             src_c = pool(src, False, np.any)
             val_c = pool(np.where(src, val if val is not None else 0.0, np.inf), np.inf, np.min) / k
             d, self.plan_rounds = cost_to_go(cost_c, lethal_c, src_c, val_c, max_rounds=self._max_rounds)
+            # the path is descended on the blocks (a consistent field: every finite block has a
+            # lower neighbour, down to the sources); each block stands for its clearest passable cell
+            cw = np.full((H, W), -np.inf)
+            cw[:h, :w] = np.where(lethal, -np.inf, clear[win])
+            am = cw.reshape(H // k, k, W // k, k).transpose(0, 2, 1, 3).reshape(H // k, W // k, k * k).argmax(axis=2)
+            by, bx = np.mgrid[0:H // k, 0:W // k]
+            self._blocks = (d * (k * m.cell), np.minimum(by * k + am // k, h - 1) + sy.start,
+                            np.minimum(bx * k + am % k, w - 1) + sx.start, sy.start, sx.start, k)
             # bilinear read-back (a blocky field would make the ray scores, and so the heading, jump)
             fin = np.isfinite(d)
             dd = np.where(fin, d * k, 1e6).astype(np.float32)
@@ -242,9 +287,9 @@ class Navigator:
         ix, iy = m.cell_of(px, py)
         ins = m.inside(ix, iy)
         ixc, iyc = np.clip(ix, 0, m.n - 1), np.clip(iy, 0, m.n - 1)
-        c = np.where(ins, clear[iyc, ixc], -1.0)
+        c = m.clearance_at(px, py)
         rx, ry = m.cell_of(x, y)
-        c0 = float(clear[min(max(ry, 0), m.n - 1), min(max(rx, 0), m.n - 1)]) if m.inside(rx, ry) else 0.0
+        c0 = float(m.clearance_at(x, y))
         ok = (c >= self._r_ray) | ((c >= c0 - 1e-9) & (self._s[None, :] <= 0.5))
         # look before you go: near the robot its disc must stay in space seen free (a box face
         # that was never in view is not in the guard's memory either)
@@ -271,7 +316,20 @@ class Navigator:
     # ------------------------------------------------------------------ the command
     def command(self, pose: tuple[float, float, float], now: float, v_cap: float | None = None) -> NavCommand:
         """(v_d, ω_d) for this tick from the pose (odometry frame). ``v_cap``: the guidance's
-        fuzzy speed (None = no cap)."""
+        fuzzy speed (None = no cap). ω_d changes by at most ``omega_accel_radps2`` per second
+        (what the robot can follow: a reference it cannot follow makes the controller overshoot
+        and correct back, a reversal of ω each time)."""
+        nc = self._command(pose, now, v_cap)
+        w0, t0 = self._w_last
+        if t0 is not None:
+            dw = self.params.omega_accel_radps2 * max(0.0, now - t0)
+            w = max(w0 - dw, min(w0 + dw, nc.omega_radps))
+            if w != nc.omega_radps:
+                nc = NavCommand(nc.v_mps, w, nc.state, nc.heading_rad, nc.cost_to_go_m, nc.heading_error_rad)
+        self._w_last = (nc.omega_radps, now)
+        return nc
+
+    def _command(self, pose, now: float, v_cap: float | None) -> NavCommand:
         p = self.params
         x, y, th = pose
         if self.map.x0 is None:
@@ -339,6 +397,11 @@ class Navigator:
             if free_len[k] <= 0.0:
                 return self._turn_only(pose, "no_plan", cur)
             return self._steer(float(_HEADINGS[k]), pose, free_len, v_cap, "no_plan", cur)
+        hc = self._carrot(pose, cur)
+        if hc is not None:
+            self._heading = hc
+            hs = self._lowpass(hc, _CARROT_ALPHA)
+            return self._steer(hs, pose, free_len, v_cap, "track", cur)
         pen = _TURN_COST_M_PER_RAD * np.abs(rel)
         if self._heading is not None:
             pen = pen + _SWITCH_COST_M * (np.abs(_wrap(_HEADINGS - self._heading)) > math.radians(20))
@@ -351,14 +414,145 @@ class Navigator:
         if math.isfinite(den) and den > 1e-9:
             h += max(-0.5, min(0.5, 0.5 * (a - c) / den)) * (2.0 * math.pi / _N_HEADINGS)
         self._heading = h
-        # low-pass the chosen heading (unit vector average): the choice moves in whole rays
+        # low-pass the chosen heading: the choice moves in whole rays
+        hs = self._lowpass(h, _HEADING_ALPHA)
+        return self._steer(hs, pose, free_len, v_cap, "track", cur)
+
+    def _lowpass(self, h: float, alpha: float) -> float:
+        """The chosen heading low-passed per tick (a unit-vector average, weight ``alpha``)."""
         if self._hv is None:
             self._hv = (math.cos(h), math.sin(h))
         else:
-            al = _HEADING_ALPHA
-            self._hv = ((1 - al) * self._hv[0] + al * math.cos(h), (1 - al) * self._hv[1] + al * math.sin(h))
-        hs = math.atan2(self._hv[1], self._hv[0])
-        return self._steer(hs, pose, free_len, v_cap, "track", cur)
+            self._hv = ((1 - alpha) * self._hv[0] + alpha * math.cos(h), (1 - alpha) * self._hv[1] + alpha * math.sin(h))
+        return math.atan2(self._hv[1], self._hv[0])
+
+    def _path(self, pose) -> np.ndarray | None:
+        """The planned path from the robot: steepest descent of the block cost-to-go over
+        8-connected blocks, from the robot's block (or, if that one is impassable, the best
+        finite block within ``_START_SEARCH_M``), ``_PATH_M`` long at most; each block is its
+        clearest passable cell. (k, 2) cell centres [m] or None."""
+        if self._blocks is None:
+            return None
+        m = self.map
+        dc, fy, fx, oy, ox, k = self._blocks
+        nb, mb = dc.shape
+        rx, ry = m.cell_of(pose[0], pose[1])
+        bx, by = (int(rx) - ox) // k, (int(ry) - oy) // k
+        r = int(math.ceil(_START_SEARCH_M / (k * m.cell)))
+        y0, y1, x0, x1 = max(0, by - r), min(nb, by + r + 1), max(0, bx - r), min(mb, bx + r + 1)
+        if y0 >= y1 or x0 >= x1:
+            return None
+        sub = dc[y0:y1, x0:x1]
+        if not np.isfinite(sub).any():
+            return None
+        if 0 <= by < nb and 0 <= bx < mb and math.isfinite(dc[by, bx]):
+            cx, cy = bx, by
+        else:
+            jy, jx = np.mgrid[y0:y1, x0:x1]
+            dist = np.hypot(jx - bx, jy - by) * (k * m.cell)
+            j = int(np.argmin(np.where(np.isfinite(sub), sub + 2.0 * dist, np.inf)))
+            cy, cx = int(jy.flat[j]), int(jx.flat[j])
+        pts = [(cx, cy)]
+        for _ in range(int(_PATH_M / (k * m.cell))):
+            best, bv = None, dc[cy, cx]
+            for dy, dx, _w in _NBRS:
+                ny, nx = cy + dy, cx + dx
+                if 0 <= ny < nb and 0 <= nx < mb:
+                    v = dc[ny, nx]
+                    if v < bv - 1e-9:
+                        best, bv = (nx, ny), v
+            if best is None:
+                break
+            cx, cy = best
+            pts.append(best)
+        ix = np.array([fx[q[1], q[0]] for q in pts])
+        iy = np.array([fy[q[1], q[0]] for q in pts])
+        xs, ys = m.centre_of(ix, iy)
+        return self._centred(np.column_stack([xs, ys]))
+
+    def _centred(self, path: np.ndarray) -> np.ndarray:
+        """Each path point moved across the path (up to ``_CENTRE_M``) to where the fine
+        clearance is largest, where it is below ``soft_range_m``: through a gap barely wider
+        than the robot the path runs down its middle, not a cell off it."""
+        if path.shape[0] < 3:
+            return path
+        m = self.map
+        d = np.empty_like(path)
+        d[1:-1] = path[2:] - path[:-2]
+        d[0], d[-1] = path[1] - path[0], path[-1] - path[-2]
+        nrm = np.hypot(d[:, 0], d[:, 1])
+        nrm[nrm == 0] = 1.0
+        nx, ny = -d[:, 1] / nrm, d[:, 0] / nrm
+        qx = path[:, 0:1] + nx[:, None] * _CENTRE_OFFSETS[None, :]
+        qy = path[:, 1:2] + ny[:, None] * _CENTRE_OFFSETS[None, :]
+        c = m.clearance_at(qx, qy)
+        # ties go to the smallest shift (the offsets are sorted by size)
+        k = np.argmax(c, axis=1)
+        near = c[:, 0] < self.params.soft_range_m
+        out = path.copy()
+        sel = near & (c[np.arange(c.shape[0]), k] > c[:, 0])
+        out[sel, 0] = qx[sel, k[sel]]
+        out[sel, 1] = qy[sel, k[sel]]
+        return out
+
+    def _segment_ok(self, pose, px, py) -> bool:
+        """The straight drive from the robot to (px, py) keeps the ray rules of :meth:`_rays`
+        (clearance, and near the robot the disc in seen space)."""
+        m = self.map
+        x, y = pose[0], pose[1]
+        L = math.hypot(px - x, py - y)
+        if L < 1e-6:
+            return True
+        s = np.arange(1, int(math.ceil(L / (0.5 * m.cell))) + 1) * (L / math.ceil(L / (0.5 * m.cell)))
+        qx, qy = x + (px - x) * s / L, y + (py - y) * s / L
+        ix, iy = m.cell_of(qx, qy)
+        if not bool(m.inside(ix, iy).all()):
+            return False
+        c = m.clearance_at(qx, qy)
+        rx, ry = m.cell_of(x, y)
+        c0 = float(m.clearance_at(x, y))
+        ok = (c >= self._r_ray) | ((c >= c0 - 1e-9) & (s <= 0.5))
+        if self._unk is not None:
+            u = self._unk[iy, ix]
+            u0 = float(self._unk[ry, rx]) if m.inside(rx, ry) else 0.0
+            r = self.safety.radius_m
+            thr = r if u0 >= r else max(0.0, u0 - 0.15)
+            ok &= (u >= thr) | (s > _LOOK_AHEAD_M)
+        return bool(ok.all())
+
+    def _carrot(self, pose, cur) -> float | None:
+        """Heading to the farthest point of the planned path within ``lookahead_m`` (along the
+        path) that the robot can drive to in a straight line (:meth:`_segment_ok`): pure
+        pursuit with line-of-sight shortcuts, so the heading moves smoothly as the robot moves
+        (no switching between rays). None if the path is empty or not even its first metre
+        point is reachable straight."""
+        path = self._path(pose)
+        self._last_path = path
+        if path is None or path.shape[0] < 2:
+            return None
+        x, y = pose[0], pose[1]
+        seg = np.hypot(np.diff(path[:, 0]), np.diff(path[:, 1]))
+        arc = np.concatenate([[0.0], np.cumsum(seg)])
+        k_hi = int(np.searchsorted(arc, self.params.lookahead_m, side="right")) - 1
+        k_hi = max(1, min(k_hi, path.shape[0] - 1))
+        best = None
+        # farthest first; the first reachable one wins
+        for k in range(k_hi, 0, -1):
+            if math.hypot(path[k, 0] - x, path[k, 1] - y) < 0.5 * self.map.cell:
+                continue
+            if self._segment_ok(pose, path[k, 0], path[k, 1]):
+                best = k
+                break
+        if best is None:
+            # nothing on the path is straight ahead in seen, clear space (typically: the path
+            # leads behind the robot, where the camera never looked): face the path's direction
+            # half a metre on (a turn in place, which shows what is there); the speed rules keep
+            # the robot out of the unknown
+            k = min(int(np.searchsorted(arc, 0.5)), path.shape[0] - 1)
+            if math.hypot(path[k, 0] - x, path[k, 1] - y) < 0.15:
+                return None
+            return math.atan2(path[k, 1] - y, path[k, 0] - x)
+        return math.atan2(path[best, 1] - y, path[best, 0] - x)
 
     def _turn_only(self, pose, state, cur) -> NavCommand:
         if not self._turn_dir:
@@ -369,15 +563,29 @@ class Navigator:
         p = self.params
         th = pose[2]
         e = float(_wrap(h - th))
-        if self._turn_dir and abs(e) < math.radians(p.aligned_deg):
+        if self._turn_dir and (abs(e) < math.radians(p.aligned_deg)
+                               or (e * self._turn_dir < 0 and abs(e) < math.radians(p.turn_in_place_deg))):
+            # aligned, or the target moved behind the turn (new free space seen): stop turning
+            # in place; a larger overshoot keeps the held direction (no rocking)
             self._turn_dir = 0
         if not self._turn_dir and abs(e) > math.radians(p.turn_in_place_deg):
             self._turn_dir = 1 if e > 0 else -1
         if self._turn_dir:
             # held until aligned: the chosen side does not flip while the robot turns
-            return NavCommand(0.0, self._turn_dir * p.omega_max_radps, "turn" if not escape else state, h, cur, e)
+            # at the top rate, slowing down in time to stop at the heading (no overshoot)
+            rest = e * self._turn_dir if e * self._turn_dir > 0 else math.pi
+            wt = min(p.omega_max_radps, math.sqrt(2.0 * p.omega_accel_radps2 * rest))
+            self._w_sign = self._turn_dir
+            return NavCommand(0.0, self._turn_dir * wt, "turn" if not escape else state, h, cur, e)
         ee = 0.0 if abs(e) < _DEADBAND_RAD else e - math.copysign(_DEADBAND_RAD, e)
-        w = max(-p.omega_max_radps, min(p.omega_max_radps, p.k_heading * ee))
+        wl = min(p.omega_max_radps, math.sqrt(2.0 * p.omega_accel_radps2 * abs(ee)))
+        w = max(-wl, min(wl, p.k_heading * ee))
+        # direction hysteresis: a small correction against the last turn direction waits until
+        # it is worth a reversal (the heading target moves in cell steps; chasing each one is chatter)
+        if w * self._w_sign < 0 and abs(w) < _FLIP_OMEGA_RADPS:
+            w = 0.0
+        elif abs(w) >= _SIGN_OMEGA_RADPS:
+            self._w_sign = 1 if w > 0 else -1
         lim = math.radians(p.turn_in_place_deg)
         v = p.v_max_mps * max(0.0, 1.0 - abs(e) / lim) ** 0.5
         k = int(round(th / (2 * math.pi / _N_HEADINGS))) % _N_HEADINGS
