@@ -62,7 +62,9 @@ _COS, _SIN = np.cos(_HEADINGS), np.sin(_HEADINGS)
 _TURN_COST_M_PER_RAD = 0.12     # score penalty per radian of turn from the current heading
 _SWITCH_COST_M = 0.25           # penalty for a heading > 20° away from the previous choice
 _GOAL_CELLS_M = 0.25            # goal cells: within this of the goal (grown if all lethal)
-_LOOK_AHEAD_M = 0.6             # within this the disc keeps its radius from never-seen cells
+_LOOK_AHEAD_M = 0.6             # within this the disc keeps its radius from never-seen cells ...
+_UNKNOWN_TOL_M = 0.03           # ... or gets no nearer to them than this (driving along an unseen strip beside it; the
+                                # distance is on 0.1 m cells: neighbours differ by ~0.02 m along a straight edge)
 _COARSE = 2                     # the cost-to-go is solved on blocks of _COARSE x _COARSE cells
 _PROGRESS_WEIGHT = 0.5          # ray score: min over its points of cost-to-go + this × distance
 _HEADING_ALPHA = 0.3            # per-tick weight of a new heading choice in the low-pass
@@ -300,7 +302,7 @@ class Navigator:
             # standing in seen space: keep it; not yet (start, a view filled by a near wall): any
             # ray that does not cut deep into the unknown (turning in place reveals the rest)
             thr = r if u0 >= r else max(0.0, u0 - 0.15)
-            ok &= (u >= thr) | (self._s[None, :] > _LOOK_AHEAD_M)
+            ok &= (u >= thr) | (u >= u0 - _UNKNOWN_TOL_M) | (self._s[None, :] > _LOOK_AHEAD_M)
         ok = np.logical_and.accumulate(ok, axis=1)
         free_len = ok.sum(axis=1) * (self._s[1] - self._s[0] if self._s.size > 1 else self._s[0])
         if self.d is not None:
@@ -517,7 +519,7 @@ class Navigator:
             u0 = float(self._unk[ry, rx]) if m.inside(rx, ry) else 0.0
             r = self.safety.radius_m
             thr = r if u0 >= r else max(0.0, u0 - 0.15)
-            ok &= (u >= thr) | (s > _LOOK_AHEAD_M)
+            ok &= (u >= thr) | (u >= u0 - _UNKNOWN_TOL_M) | (s > _LOOK_AHEAD_M)
         return bool(ok.all())
 
     def _carrot(self, pose, cur) -> float | None:
