@@ -293,7 +293,7 @@ def test_loss_at_the_node_boundary_is_the_seeded_gilbert_elliott_and_the_robot_s
     env = dict(roscore, ROS_PACKAGE_PATH=str(ROOT / "ros"), CPSNAV_PYTHON=sys.executable, PYTHONUNBUFFERED="1")
     launch = subprocess.Popen(["roslaunch", "--wait", "cpsnav_ros", "split.launch", "emulator:=false", "port:=emu://",
                                "depth:=sim:builtin:two_boxes?realtime=1&fps=10", f"world:={WORLD}", f"config:={config}",
-                               f"loss_cmd:={LOSS_CMD}", f"loss_sensor:={LOSS_SENSOR}", "seconds:=8",
+                               f"loss_cmd:={LOSS_CMD}", f"loss_sensor:={LOSS_SENSOR}", "seconds:=6",
                                f"lost_link_timeout:={LOST_LINK_S}"], env=env, cwd=tmp_path,
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
     out: list[str] = []
@@ -323,6 +323,8 @@ def test_loss_at_the_node_boundary_is_the_seeded_gilbert_elliott_and_the_robot_s
             raise AssertionError(f"{exc}: {len(ticks)} ticks {why}, last commands v {v}, "
                                  f"pose {pose[0] and pose[0].twist.twist}; {''.join(out)[-1500:]}") from None
         t_kill = time.monotonic()
+        with lock:
+            n_kill = len(ticks)
         try:
             kill_node("/cpsnav_sensor")
         except Exception as exc:
@@ -351,7 +353,7 @@ def test_loss_at_the_node_boundary_is_the_seeded_gilbert_elliott_and_the_robot_s
     # a lost command is no message on the wire (hold: the robot's lease runs on); stops and the
     # final zero command (2) are local safety actions and always go out
     expected = sum(t["deliver"] or t["stop"] for t in tk) + 2
-    print(f"\nloss at the node boundary: robot at rest {t_rest - t_kill:.2f} s after the sensor kill began; "
+    print(f"\nloss at the node boundary: sensor killed at tick {n_kill}, robot at rest {t_rest - t_kill:.2f} s later; "
           f"{sum(c_lost)}/{len(c_lost)} commands lost "
           f"({sum(f_lost)}/{len(f_lost)} sensor packets), {n_wire} cmd_vel on the wire of {len(tk)} ticks")
     assert sum(c_lost) > 0.1 * len(c_lost) and sum(f_lost) > 0
