@@ -310,7 +310,15 @@ class RosRobot:
         self.rospy = rospy
         self._lock = threading.Lock()
         self._od = None
-        self.pub = rospy.Publisher(cmd_topic, Twist, queue_size=5, tcp_nodelay=True)
+        # synchronous (queue_size None): publish() has written the command to every subscriber's
+        # socket when it returns. A queued publisher's writer thread can drop commands behind a
+        # starved moment (its queue is full) and loses the final zero if the node exits first
+        # (seen: 1 of 12 loss-test runs was short of cmd_vel messages at the end)
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="The publisher should be created with an explicit")
+            self.pub = rospy.Publisher(cmd_topic, Twist, queue_size=None, tcp_nodelay=True)
         self.pub_trace = rospy.Publisher(TRACE_TOPIC, TwistStamped, queue_size=20)
         self.sub = rospy.Subscriber(pose_topic, Odometry, self._on_pose, queue_size=5, tcp_nodelay=True)
         self.source_frame: tuple[float, int] | None = None   # (stamp, seq) of the frame of this tick

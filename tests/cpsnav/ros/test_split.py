@@ -312,7 +312,9 @@ def test_loss_at_the_node_boundary_is_the_seeded_gilbert_elliott_and_the_robot_s
         def driving():
             with lock:
                 n, od = len(ticks), pose[0]
-            return alive() and n >= 45 and od is not None and abs(od.twist.twist.linear.x) > 0.05
+            # in motion (driving or turning: the navigator may turn on the spot first)
+            return alive() and n >= 45 and od is not None and (abs(od.twist.twist.linear.x) > 0.05
+                                                               or abs(od.twist.twist.angular.z) > 0.1)
 
         try:
             poll(driving, 30, "1.5 s of lossy driving")
@@ -337,7 +339,11 @@ def test_loss_at_the_node_boundary_is_the_seeded_gilbert_elliott_and_the_robot_s
         poll(lambda: any(line.startswith(END) for line in out), 30, "the controller to end")
         ends = [line for line in out if "controller: " in line and " ticks; " in line]
         poll(lambda: ends and len(ticks) >= int(ends[-1].split(" after ")[1].split()[0]), 5, "every tick record")
-        poll(lambda: wire[0] >= sum(t["deliver"] or t["stop"] for t in ticks) + 2, 5, "the last cmd_vel")
+        try:
+            poll(lambda: wire[0] >= sum(t["deliver"] or t["stop"] for t in ticks) + 2, 5, "the last cmd_vel")
+        except AssertionError as exc:
+            raise AssertionError(f"{exc}: {wire[0]} cmd_vel, expected {sum(t['deliver'] or t['stop'] for t in ticks) + 2}"
+                                 f" ({len(ticks)} ticks)") from None
     finally:
         for sub in subs:
             sub.unregister()
