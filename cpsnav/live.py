@@ -3,16 +3,18 @@
 :class:`FoxgloveSink` is a runner sink (docs/loop.md, "Plugging in: sinks"). The official
 Foxglove SDK (``foxglove-sdk``: its WebSocket server and its MCAP writer, in one SDK context)
 runs in a **process of its own**, which builds and serialises every message (depth image,
-obstacle mask, annotations, transforms, scene, plot channels). On the tick the sink only copies
-a few numbers out of the :class:`cpsnav.runtime.TickRecord` (and, when an image is due, a
-reference to the frame's depth array) and puts them on a bounded inter-process queue without
-waiting: when the queue is full the tick is dropped and counted (``dropped``). The loop's
-interpreter therefore never runs the serialisation, and no serialising thread competes with it
-for the interpreter lock. The SDK server keeps a bounded backlog per client and drops the
-oldest messages of a client that does not read, so a stalled or vanished viewer never reaches
-the process's queue, let alone the tick. ``lossless=True`` (lockstep and replay with
-``--mcap``: simulated time, no command deadline) makes the tick wait for room instead (while
-the process lives), so the MCAP file holds every tick.
+obstacle mask, annotations, transforms, scene, plot channels). On the tick the sink copies a few
+numbers out of the :class:`cpsnav.runtime.TickRecord`, pickles them (about 1 KiB) and writes
+them with one non-blocking write to a pipe: a record of at most ``PIPE_BUF`` bytes goes whole or
+not at all, and when the pipe is full the tick is dropped and counted (``dropped``). When an
+image is due (at most 10 Hz live) the depth array is copied into a free shared-memory slot
+that the process frees again; no free slot, no image that tick. There is no helper thread in
+the loop's process, so nothing there competes with the loop for the interpreter lock. The SDK
+server keeps a bounded backlog per client and drops the oldest messages of a client that does
+not read, so a stalled or vanished viewer never reaches the pipe, let alone the tick.
+``lossless=True`` (lockstep and replay with ``--mcap``: simulated time, no command deadline)
+makes the tick wait for room instead (while the process lives) and sends the depth in the
+record, so the MCAP file holds every tick.
 
 Every message is stamped with the run's clock (``TickRecord.t``, in ns). Channels (one schema
 each, the same live and in the MCAP file): see :data:`TOPICS`.
@@ -29,10 +31,12 @@ import json
 import math
 import multiprocessing
 import os
-import queue
+import pickle
+import select
 import signal
+import struct
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Callable
 
@@ -83,6 +87,9 @@ PUT_RETRY_S = 0.2
 #: shared with other nice-0 work (load 14 on 2 cores) it got so little CPU that it published 8
 #: of 90 ticks (the rest dropped); the loop does not need it (the process cannot block the tick)
 PROCESS_NICE = 0
+#: shared-memory slots for the depth of imaged frames (live): a frame finds none free (the
+#: process is behind) and is not imaged
+IMAGE_SLOTS = 3
 #: after the process said it is done (the MCAP file complete), it may take this long to stop the
 #: server before it is ended [s]
 SERVER_STOP_GRACE_S = 2.0
@@ -157,12 +164,14 @@ _DIAG_KEYS = ("v_d", "omega_d", "v_c", "omega_c", "s1", "s2", "xe", "ye", "theta
 
 @dataclass(frozen=True)
 class _Image:
-    """A frame to image: the depth array (not modified after the tick), its seq, and the loop's
+    """A frame to image: the depth array (lossless: in the record itself), or where it was
+    copied (``slot``: shared-memory name, slot index, shape, dtype), its seq, and the loop's
     guidance output for it (passage width, centroid in pixels; None if unknown)."""
 
     depth_m: Any
     seq: int | None
     gout: Any
+    slot: tuple | None = None
 
 
 @dataclass(frozen=True)
@@ -277,7 +286,7 @@ class FoxgloveSink:
 
     The process starts in the constructor and binds the server before it returns (an address in
     use raises :class:`LiveError` before the run starts). ``port``: the bound port.
-    ``dropped``: ticks not streamed (queue full, or the process gone); ``published``: ticks the
+    ``dropped``: ticks not streamed (pipe full, or the process gone); ``published``: ticks the
     process streamed (known after :meth:`close`). ``image_hz``: the image channels (depth, mask,
     annotations, guidance) at most this often (frames in between are not sent and are counted in
     ``images_skipped``; not with ``lossless``). ``error``: what went wrong in the process (a
@@ -319,13 +328,26 @@ class FoxgloveSink:
             if not p.parent.is_dir():
                 raise LiveError(f"--mcap {p}: no such directory {p.parent}")
         ctx = multiprocessing.get_context("spawn")   # a fresh interpreter: no threads or locks inherited
-        self._q = ctx.Queue(maxsize=max(1, int(queue_size)))
-        self._q.cancel_join_thread()   # never wait at exit for a process that is gone
+        # the records go down a pipe that the tick writes itself, without waiting (no feeder
+        # thread in this process): a record of at most PIPE_BUF bytes is written whole or not at
+        # all; the pipe holds about ``queue_size`` records of that size
+        rd, self._wr = ctx.Pipe(duplex=False)
+        self._wfd = self._wr.fileno()
+        os.set_blocking(self._wfd, False)
+        try:
+            import fcntl
+
+            fcntl.fcntl(self._wfd, fcntl.F_SETPIPE_SZ, max(1, int(queue_size)) * select.PIPE_BUF)
+        except (ImportError, AttributeError, OSError):   # not Linux: the system's pipe size
+            pass
+        self._broken = False     # a record was cut short (the process died mid-write): no more
+        self._slots: _Slots | None = None
         self._back, back_w = ctx.Pipe(duplex=False)   # the process's few messages, written synchronously
         opts = (None if live is None else (str(live[0]), int(live[1])),
                 None if mcap is None else str(mcap), bool(allow_overwrite))
-        self._proc = ctx.Process(target=_serve, args=(self._q, back_w, opts), name="cpsnav-live", daemon=True)
+        self._proc = ctx.Process(target=_serve, args=(rd, back_w, opts), name="cpsnav-live", daemon=True)
         self._proc.start()
+        rd.close()
         back_w.close()
         msg = self._await(start_timeout_s)
         if msg is None or msg[0] != "ready":
@@ -391,7 +413,29 @@ class FoxgloveSink:
         if self._closed:
             self.dropped += 1
             return
-        self._put(("tick", self.snapshot(rec)))
+        snap = self.snapshot(rec)
+        slot = None
+        if snap.image is not None and not self.lossless:
+            # the depth goes by shared memory (one copy); no free slot: this frame is not imaged
+            slot = self._take_slot(snap.image.depth_m)
+            snap = replace(snap, image=None if slot is None else replace(snap.image, depth_m=None, slot=slot))
+            if slot is None:
+                self.images_skipped += 1
+        if not self._send(("tick", snap), None if self.lossless else False):
+            self.dropped += 1
+            if slot is not None:
+                self._slots.give_back(slot[2])
+
+    def _take_slot(self, depth: Any) -> tuple | None:
+        import numpy as np
+
+        a = np.ascontiguousarray(depth)
+        if self._slots is None:
+            try:
+                self._slots = _Slots(a.nbytes, IMAGE_SLOTS)
+            except OSError:   # no shared memory here: no images
+                return None
+        return self._slots.take(a)
 
     def snapshot(self, rec: Any) -> _Snap:
         """What the process gets of one tick (plain numbers; the frame's depth array when an
@@ -423,30 +467,43 @@ class FoxgloveSink:
 
     def _put(self, item: tuple, force: bool = False) -> None:
         """A tick never waits for the process unless the sink is lossless (then only while the
-        process lives); a full queue drops the tick and counts it."""
-        if self._closed:
-            if item[0] == "tick":
-                self.dropped += 1
-            return
-        if self.lossless or force:
-            if not self._put_wait(item, None if self.lossless else CLOSE_TIMEOUT_S) and item[0] == "tick":
-                self.dropped += 1
-            return
-        try:
-            self._q.put_nowait(item)
-        except queue.Full:
+        process lives); a full pipe drops the tick and counts it."""
+        wait = CLOSE_TIMEOUT_S if force else (None if self.lossless else False)
+        if (self._closed or not self._send(item, wait)) and item[0] == "tick":
             self.dropped += 1
 
-    def _put_wait(self, item: tuple, timeout_s: float | None) -> bool:
-        """Put, waiting for room while the process lives (at most ``timeout_s``)."""
-        deadline = None if timeout_s is None else time.monotonic() + timeout_s
-        while True:
+    def _send(self, item: tuple, wait: float | None | bool) -> bool:
+        """Write one record (mp.connection framing: a 4-byte length, then the pickle).
+        ``wait=False``: one non-blocking write of at most PIPE_BUF bytes, whole or nothing;
+        otherwise write it all, waiting for room while the process lives (at most ``wait``
+        seconds; None: as long as it lives)."""
+        if self._broken:
+            return False
+        data = pickle.dumps(item, protocol=pickle.HIGHEST_PROTOCOL)
+        buf = struct.pack("!i", len(data)) + data
+        if wait is False:
+            if len(buf) > select.PIPE_BUF:
+                return False
             try:
-                self._q.put(item, timeout=PUT_RETRY_S)
-                return True
-            except queue.Full:
-                if not self._proc.is_alive() or (deadline is not None and time.monotonic() >= deadline):
-                    return False
+                return os.write(self._wfd, buf) == len(buf)
+            except OSError:   # BlockingIOError: the pipe is full; BrokenPipeError: the process is gone
+                return False
+        deadline = None if wait is None else time.monotonic() + float(wait)
+        view = memoryview(buf)
+        while view:
+            try:
+                view = view[os.write(self._wfd, view):]
+                continue
+            except BlockingIOError:
+                pass
+            except OSError:
+                self._broken = len(view) < len(buf)
+                return False
+            if not self._proc.is_alive() or (deadline is not None and time.monotonic() >= deadline):
+                self._broken = len(view) < len(buf)
+                return False
+            select.select([], [self._wfd], [], PUT_RETRY_S)   # room in the pipe, or look again
+        return True
 
     def close(self, timeout_s: float = CLOSE_TIMEOUT_S) -> None:
         """Let the process write what is queued, close the MCAP file and stop the server; wait
@@ -458,7 +515,7 @@ class FoxgloveSink:
         if p is None:
             return
         done = None
-        if p.is_alive() and self._put_wait(("stop", None), timeout_s):
+        if p.is_alive() and self._send(("stop", None), timeout_s):
             while True:
                 msg = self._await(timeout_s)
                 if msg is None or msg[0] == "done":
@@ -476,8 +533,56 @@ class FoxgloveSink:
                 self.error = done[1]["error"]
         elif self.error is None and self._ready:
             self.error = f"the live process ended early (exit code {p.exitcode})"
-        self._q.close()
+        self._wr.close()
         self._back.close()
+        if self._slots is not None:
+            self._slots.release()
+            self._slots = None
+
+
+class _Slots:
+    """``n`` slots of ``size`` bytes in one shared-memory block, each with a flag byte at the
+    start of the block (0 free, 1 filled): the tick fills a free one (one copy) and sets its
+    flag; the process copies it out and clears the flag. Each flag has one writer at a time."""
+
+    def __init__(self, size: int, n: int):
+        from multiprocessing import shared_memory
+
+        self.size, self.n = int(size), int(n)
+        self.shm = shared_memory.SharedMemory(create=True, size=self.n + self.n * self.size)
+        self.shm.buf[:self.n] = bytes(self.n)
+
+    @staticmethod
+    def view(shm: Any, n: int, i: int, shape: tuple, dtype: str):
+        """Slot ``i`` of a block of ``n`` slots, as an array (in the process)."""
+        import numpy as np
+
+        size = int(np.prod(shape)) * np.dtype(dtype).itemsize
+        return np.ndarray(shape, dtype=dtype, buffer=shm.buf, offset=n + i * size)
+
+    def take(self, a: Any) -> tuple | None:
+        """Copy ``a`` into a free slot: (name, slots, index, shape, dtype), or None (none free,
+        or not this size)."""
+        import numpy as np
+
+        if a.nbytes != self.size:
+            return None
+        flags = self.shm.buf
+        for i in range(self.n):
+            if flags[i] == 0:
+                np.ndarray(a.shape, dtype=a.dtype, buffer=self.shm.buf, offset=self.n + i * self.size)[...] = a
+                flags[i] = 1
+                return (self.shm.name, self.n, i, a.shape, a.dtype.str)
+        return None
+
+    def give_back(self, i: int) -> None:
+        self.shm.buf[i] = 0
+
+    def release(self) -> None:
+        try:
+            self.shm.close()
+        finally:
+            self.shm.unlink()
 
 
 # ------------------------------------------------------------------------------- the process
@@ -496,7 +601,7 @@ def _serve(q: Any, back: Any, opts: tuple) -> None:
     try:
         pub = _Publisher(*opts)   # binds the port first: an address in use is reported at once
         # then everything the first frame needs, before "ready": importing cpsnav.guidance loads
-        # numba (about 1 s of CPU), which at the first image would fill the queue and drop ticks
+        # numba (about 1 s of CPU), which at the first image would fill the pipe and drop ticks
         import cpsnav.guidance  # noqa: F401
         import foxglove.messages  # noqa: F401
         import numpy  # noqa: F401
@@ -511,11 +616,13 @@ def _serve(q: Any, back: Any, opts: tuple) -> None:
     try:
         while True:
             try:
-                kind, item = q.get(timeout=PARENT_POLL_S)
-            except queue.Empty:
-                if parent is not None and not parent.is_alive():
-                    break
-                continue
+                if not q.poll(PARENT_POLL_S):
+                    if parent is not None and not parent.is_alive():
+                        break
+                    continue
+                kind, item = q.recv()
+            except (EOFError, OSError):   # the parent closed the pipe or is gone
+                break
             if kind == "stop":
                 break
             pub.handle(kind, item)
@@ -583,6 +690,7 @@ class _Publisher:
         self._last_path_t: float | None = None
         self._last_scene_t: float | None = None
         self.scene_wanted = False   # a viewer subscribed to the scene: send it with the next tick
+        self._shm: dict = {}        # the parent's image slots, attached by name
         self._lost = (0, 0)
 
     def handle(self, kind: str, item: Any) -> None:
@@ -615,6 +723,9 @@ class _Publisher:
         """Close the MCAP file, then stop the server (the SDK waits for every client to go: a
         client that stopped reading holds it, until the parent ends this process)."""
         self.close_writer()
+        for shm in self._shm.values():
+            shm.close()
+        self._shm.clear()
         if self.server is not None:
             try:
                 self.server.stop()
@@ -750,7 +861,21 @@ class _Publisher:
                                        PointsAnnotationType, RawImage, TextAnnotation)
 
         im = s.image
-        d = np.asarray(im.depth_m, dtype=np.float32)
+        if im.slot is not None:
+            name, n, i, shape, dtype = im.slot
+            shm = self._shm.get(name)
+            if shm is None:
+                from multiprocessing import shared_memory
+
+                shm = self._shm[name] = shared_memory.SharedMemory(name=name)
+            view = _Slots.view(shm, n, i, shape, dtype)
+            try:
+                d = np.array(view, dtype=np.float32)   # a copy: the slot is free again at once
+            finally:
+                del view
+                shm.buf[i] = 0
+        else:
+            d = np.asarray(im.depth_m, dtype=np.float32)
         h, w = d.shape
         with np.errstate(invalid="ignore"):
             mm = np.where(np.isfinite(d) & (d > 0), np.clip(d * 1000.0, 0, 65535), 0).astype(np.uint16)

@@ -95,8 +95,9 @@ def _ticks(n, t0=0.0):
 
 
 def test_full_queue_drops_and_counts_and_never_blocks_the_tick(tmp_path):
-    """The serialising process is stopped (SIGSTOP): ticks beyond the queue's size are dropped
-    and counted, every on_tick returns at once; resumed, it publishes the rest."""
+    """The serialising process is stopped (SIGSTOP): once its pipe is full (``queue_size`` x 4
+    KiB, here 8 KiB) the ticks are dropped and counted, every on_tick returns at once; resumed,
+    it publishes what the pipe held."""
     from cpsnav.runtime import RunInfo
 
     sink = FoxgloveSink(mcap=tmp_path / "d.mcap", queue_size=2)
@@ -104,14 +105,14 @@ def test_full_queue_drops_and_counts_and_never_blocks_the_tick(tmp_path):
     os.kill(sink.pid, signal.SIGSTOP)
     try:
         t0 = time.thread_time()
-        for rec in _ticks(20):
+        for rec in _ticks(200):
             sink.on_tick(rec)
         cpu = time.thread_time() - t0
     finally:
         os.kill(sink.pid, signal.SIGCONT)
     sink.close()
-    assert sink.dropped >= 17 and sink.published + sink.dropped == 20 and sink.error is None
-    assert cpu < 1.0  # 20 puts that never waited (CPU time of this thread: a blocked put would spin or wait)
+    assert sink.dropped >= 150 and sink.published + sink.dropped == 200 and sink.error is None
+    assert cpu < 1.0  # 200 writes that never waited (CPU time of this thread)
 
 
 def test_a_killed_process_drops_ticks_and_is_reported(tmp_path):
@@ -121,10 +122,12 @@ def test_a_killed_process_drops_ticks_and_is_reported(tmp_path):
     sink = FoxgloveSink(mcap=tmp_path / "d.mcap", queue_size=2)
     sink.on_start(RunInfo(0.0, CpsnavConfig(), 0, None, (0.0, 0.0, 0.0)))
     os.kill(sink.pid, signal.SIGKILL)
+    sink._proc.join(30)   # gone (its end of the pipe closed)
+    assert not sink._proc.is_alive()
     for rec in _ticks(10):
         sink.on_tick(rec)
     sink.close()
-    assert sink.dropped >= 8
+    assert sink.dropped == 10
     assert sink.error is not None and "ended early" in sink.error
 
 
