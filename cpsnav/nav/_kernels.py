@@ -19,10 +19,10 @@ import numpy as np
 
 from cpsnav import _kernels as _core
 
-__all__ = ["ENABLED", "sweep_rounds", "column_ranges", "free_polygon", "sq_dist", "col_dist", "row_dist", "dist_at", "rasterise", "warm"]
+__all__ = ["ENABLED", "sweep_rounds", "column_ranges", "free_polygon", "sq_dist", "col_dist", "row_dist", "dist_at", "rasterise", "rasterise_fine", "rays", "warm"]
 
 ENABLED = False
-sweep_rounds = column_ranges = free_polygon = sq_dist = col_dist = row_dist = dist_at = rasterise = None
+sweep_rounds = column_ranges = free_polygon = sq_dist = col_dist = row_dist = dist_at = rasterise = rasterise_fine = rays = None
 _warm = False
 
 
@@ -49,6 +49,10 @@ def warm() -> None:
     row_dist(g2, np.zeros(1, np.int64), np.zeros((2, 2), np.float32))
     dist_at(one, one, 0.0, 0.0, 1.0, 0.0, g2, np.zeros(2, np.bool_), np.zeros((2, 2), np.float32), one)
     rasterise(np.zeros((1, 3)), 0.0, 0.0, 1.0, np.zeros((2, 2), np.bool_), np.zeros((2, 2), np.bool_))
+    rasterise_fine(np.zeros((1, 3)), 0.0, 0.0, 1.0, np.zeros((2, 2), np.bool_))
+    g = np.zeros((2, 2))
+    rays(0.0, 0.0, one, one, np.ones(2), np.zeros((1, 2)), 0.0, g, g, np.zeros((2, 2), np.bool_), True, True,
+         (0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0), one, one, one)
 
 
 if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
@@ -325,3 +329,70 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
                 if occ[i, j] != old[i, j]:
                     return True
         return False
+
+    @_jit
+    def rasterise_fine(points, x0, y0, cell, occ):  # noqa: F811
+        """``occ`` (all False on entry) gets the cells floor((x − x0)/cell), floor((y − y0)/cell)
+        of the points inside it (the fine grid of ``LocalMap.set_obstacles``); returns whether
+        any point was inside."""
+        n, m = occ.shape
+        anyin = False
+        for k in range(points.shape[0]):
+            ix = int(np.floor((points[k, 0] - x0) / cell))
+            iy = int(np.floor((points[k, 1] - y0) / cell))
+            if ix >= 0 and ix < m and iy >= 0 and iy < n:
+                occ[iy, ix] = True
+                anyin = True
+        return anyin
+
+    @_jit
+    def rays(x, y, cos_h, sin_h, s, c, c0, unk, d, known, has_unk, has_d, par, sc, free_len, known_len):  # noqa: F811
+        """``Navigator._rays`` after its clearance reads, operation for operation: for every
+        heading h the points (x + cos_h[h]·s[j], y + sin_h[h]·s[j]) with clearance ``c[h, j]``
+        (``c0`` at the robot), in their map cells (outside the map: unknown-distance 0,
+        cost-to-go inf, not known free). A point is passable if its clearance is at least
+        ``r_ray`` (or, within 0.5 m, no less than the robot's own) and, with the unknown
+        distances, it keeps ``thr`` from never-seen cells or gets no nearer to them than ``tol``
+        less than the robot, within ``look_ahead``. Per heading: the score (min over the
+        passable run from the robot of cost-to-go + pw·s; inf if none or without a plan), the
+        run's length × ``step_free`` and its known-free start × ``step_known``.
+        ``par`` = (x0, y0, cell, r_ray, radius, look_ahead, tol, pw, step_free, step_known, n)."""
+        x0, y0, cell, r_ray, radius, look_ahead, tol, pw, step_free, step_known, nf = par
+        n = int(nf)
+        rx = int(np.floor((x - x0) / cell))
+        ry = int(np.floor((y - y0) / cell))
+        inside0 = rx >= 0 and rx < n and ry >= 0 and ry < n
+        thr = 0.0
+        u0 = 0.0
+        if has_unk:
+            u0 = unk[ry, rx] if inside0 else 0.0
+            thr = radius if u0 >= radius else max(0.0, u0 - 0.15)
+        for h in range(cos_h.shape[0]):
+            kn = True
+            cnt = 0
+            kcnt = 0
+            best = np.inf
+            for j in range(s.shape[0]):
+                sj = s[j]
+                ix = int(np.floor((x + cos_h[h] * sj - x0) / cell))
+                iy = int(np.floor((y + sin_h[h] * sj - y0) / cell))
+                ins = ix >= 0 and ix < n and iy >= 0 and iy < n
+                cj = c[h, j]
+                good = cj >= r_ray or (cj >= c0 - 1e-9 and sj <= 0.5)
+                if has_unk:
+                    u = unk[iy, ix] if ins else 0.0
+                    good = good and (u >= thr or u >= u0 - tol or sj > look_ahead)
+                if not good:
+                    break
+                cnt += 1
+                if has_d:
+                    dv = d[iy, ix] if ins else np.inf
+                    v = dv + pw * sj
+                    if v < best:
+                        best = v
+                kn = kn and ins and known[iy, ix]
+                if kn:
+                    kcnt += 1
+            sc[h] = best
+            free_len[h] = cnt * step_free
+            known_len[h] = kcnt * step_known

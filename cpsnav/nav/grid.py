@@ -53,7 +53,7 @@ class LocalMap:
         self._unk: np.ndarray | None = None    # unknown_m() and the seen mask it was made from
         self._unk_seen: np.ndarray | None = None
         self._focc: np.ndarray | None = None     # the obstacle points on the fine grid (clearance)
-        self._fine: np.ndarray | None = None     # their distance transform [fine cells]
+        self._fine: _LazyDistance | None = None  # their distance transform [fine cells]
         self.shifts = 0                       # window moves so far (a plan older than one is stale)
         _kernels.warm()                       # compile before the loop runs, not in its first frame
 
@@ -127,12 +127,17 @@ class LocalMap:
         if points.shape[0] and self.x0 is not None:
             nf = self.n * _FINE
             fc = self.cell / _FINE
-            jx = np.floor((points[:, 0] - self.x0) / fc).astype(np.int64)
-            jy = np.floor((points[:, 1] - self.y0) / fc).astype(np.int64)
-            good = (jx >= 0) & (jx < nf) & (jy >= 0) & (jy < nf)
-            if good.any():
+            if _kernels.ENABLED and points.dtype == np.float64:
                 focc = np.zeros((nf, nf), dtype=bool)
-                focc[jy[good], jx[good]] = True
+                if not _kernels.rasterise_fine(np.ascontiguousarray(points), float(self.x0), float(self.y0), fc, focc):
+                    focc = None
+            else:
+                jx = np.floor((points[:, 0] - self.x0) / fc).astype(np.int64)
+                jy = np.floor((points[:, 1] - self.y0) / fc).astype(np.int64)
+                good = (jx >= 0) & (jx < nf) & (jy >= 0) & (jy < nf)
+                if good.any():
+                    focc = np.zeros((nf, nf), dtype=bool)
+                    focc[jy[good], jx[good]] = True
         same = (focc is None and self._focc is None) or (
             focc is not None and self._focc is not None and np.array_equal(focc, self._focc))
         if not same:
@@ -152,9 +157,9 @@ class LocalMap:
             if self._focc is not None:
                 f = _FINE
                 fc = self.cell / f
-                dist = _distance(self._focc)
-                self._fine = dist
                 h = f // 2
+                self._fine = _LazyDistance(self._focc)     # rows computed when read: these two of f
+                dist = self._fine.rows((np.arange(self.n)[:, None] * f + np.arange(h - 1, h + 1)[None, :]).ravel())
                 d4 = dist.reshape(self.n, f, self.n, f)[:, h - 1:h + 1, :, h - 1:h + 1].min(axis=(1, 3))
                 self._clear = d4.astype(np.float64) * fc - 0.5 * fc
             else:
@@ -174,12 +179,7 @@ class LocalMap:
             ix, iy = self.cell_of(x, y)
             return np.where(self.inside(ix, iy), 1e3, -1.0)
         fc = self.cell / _FINE
-        nf = self._fine.shape[0]
-        jx = np.floor((x - self.x0) / fc).astype(np.int64)
-        jy = np.floor((y - self.y0) / fc).astype(np.int64)
-        ok = (jx >= 0) & (jx < nf) & (jy >= 0) & (jy < nf)
-        v = self._fine[np.clip(jy, 0, nf - 1), np.clip(jx, 0, nf - 1)].astype(np.float64) * fc - _SQRT2 * fc
-        return np.where(ok, v, -1.0)
+        return self._fine.at(x, y, self.x0, self.y0, fc, _SQRT2 * fc)
 
     def known_free(self) -> np.ndarray:
         return (self.free > 0) & ~self.occ

@@ -48,6 +48,7 @@ import cv2
 import numpy as np
 
 from cpsnav.config import CameraParams, NavParams, SafetyParams
+from cpsnav.nav import _kernels
 from cpsnav.nav.grid import LocalMap
 from cpsnav.nav.planner import block_reduce, cost_to_go
 
@@ -286,12 +287,23 @@ class Navigator:
         clear = m.clearance_m()
         px = x + np.outer(_COS, self._s)
         py = y + np.outer(_SIN, self._s)
+        c = m.clearance_at(px, py)
+        c0 = float(m.clearance_at(x, y))
+        if _kernels.ENABLED:     # the rest in one compiled loop (cpsnav.nav._kernels.rays), the same values
+            kf = self._known if self._known is not None else m.known_free()
+            out = np.empty(_N_HEADINGS), np.empty(_N_HEADINGS), np.empty(_N_HEADINGS)
+            s = self._s
+            par = (float(m.x0), float(m.y0), float(m.cell), float(self._r_ray), float(self.safety.radius_m),
+                   _LOOK_AHEAD_M, _UNKNOWN_TOL_M, _PROGRESS_WEIGHT, float(s[1] - s[0] if s.size > 1 else s[0]),
+                   float(s[1] - s[0]), float(m.n))
+            _kernels.rays(float(x), float(y), _COS, _SIN, s, np.ascontiguousarray(c, dtype=np.float64), c0,
+                          clear if self._unk is None else self._unk, clear if self.d is None else self.d, kf,
+                          self._unk is not None, self.d is not None, par, *out)
+            return out
         ix, iy = m.cell_of(px, py)
         ins = m.inside(ix, iy)
         ixc, iyc = np.clip(ix, 0, m.n - 1), np.clip(iy, 0, m.n - 1)
-        c = m.clearance_at(px, py)
         rx, ry = m.cell_of(x, y)
-        c0 = float(m.clearance_at(x, y))
         ok = (c >= self._r_ray) | ((c >= c0 - 1e-9) & (self._s[None, :] <= 0.5))
         # look before you go: near the robot its disc must stay in space seen free (a box face
         # that was never in view is not in the guard's memory either)

@@ -158,3 +158,57 @@ def test_lazy_distance_equals_the_whole_transform(monkeypatch, enabled):
         ref = np.where(ok, whole[np.clip(jy, 0, n - 1), np.clip(jx, 0, m - 1)].astype(np.float64) * 0.05 - 0.01, -1.0)
         assert got.shape == x.shape and got.tobytes() == ref.tobytes()
         assert np.array_equal(lazy.rows(np.arange(n)), whole)
+
+
+@needs_numba
+@pytest.mark.parametrize("goal", [(2.0, 0.5), (30.0, -4.0), None], ids=["goal", "far-goal", "wander"])
+def test_heading_rays_kernel_bit_identical_to_numpy(monkeypatch, goal):
+    """Navigator._rays (per heading: plan score, free run, known-free run) on both paths, along a
+    drive through random frames and obstacle points (with and without a plan and unknown map)."""
+    from cpsnav.nav import Navigator
+
+    rng = np.random.default_rng(11)
+    guard = SimpleNamespace(points=rng.uniform(-2.0, 4.0, (60, 3)))
+    nav = Navigator(NavParams(), SafetyParams(), CameraParams(), guard)
+    nav.set_goal(goal)
+    frames = _frames(5, 10)
+    compared = 0
+    for i, fr in enumerate(frames):
+        pose = (0.2 * i, 0.05 * i, 0.3 * i)
+        nav.observe(fr, pose, 0.1 * i)
+        if i == 0:          # before any plan: no field, no unknown distances
+            out = _both(monkeypatch, lambda: nav._rays(pose))
+            assert all(np.array_equal(a, b) for a, b in zip(*out))
+        nav.command(pose, 0.5 * i)
+        guard.points = np.vstack([guard.points, rng.uniform(-2.0, 4.0, (10, 3))])
+        for dx in (0.0, 0.13, -3.0, 50.0):          # also from outside the map
+            p = (pose[0] + dx, pose[1] - dx, pose[2])
+            (sa, fa, ka), (sb, fb, kb) = _both(monkeypatch, lambda: nav._rays(p))
+            assert sa.tobytes() == sb.tobytes() and fa.tobytes() == fb.tobytes() and ka.tobytes() == kb.tobytes()
+            compared += int(np.isfinite(sa).any()) + int((fa > 0).any())
+    assert compared > 10
+
+
+@needs_numba
+def test_fine_clearance_kernels_bit_identical_to_numpy(monkeypatch):
+    """The fine obstacle grid, the clearance per cell and clearance_at at points all over the
+    window (rows the planner did not read are computed on demand) on both paths."""
+    rng = np.random.default_rng(5)
+    frames = _frames(2, 3)
+
+    def run():
+        m = LocalMap(NavParams(size_m=6.4), CameraParams(), SafetyParams())
+        out = []
+        for i, fr in enumerate(frames):
+            m.observe(fr, (0.3 * i, 0.0, 0.4 * i))
+            r = np.random.default_rng(i)
+            m.set_obstacles(r.uniform(-4.0, 4.0, (80 + 40 * i, 3)))
+            qx, qy = r.uniform(-4.0, 4.0, (2, 500))
+            out.append((m._focc.copy(), m.clearance_m().copy(), m.clearance_at(qx, qy), m.clearance_at(0.1, 0.2)))
+        return out
+
+    a, b = _both(monkeypatch, run)
+    for x, y in zip(a, b):
+        for u, v in zip(x, y):
+            assert np.asarray(u).tobytes() == np.asarray(v).tobytes()
+    assert (a[-1][2] > 0).any() and (a[-1][2] == -1.0).any()
