@@ -19,10 +19,10 @@ import numpy as np
 
 from cpsnav import _kernels as _core
 
-__all__ = ["ENABLED", "sweep_rounds", "column_ranges", "free_polygon", "sq_dist", "col_dist", "row_dist", "dist_at", "rasterise", "rasterise_fine", "rays", "warm"]
+__all__ = ["ENABLED", "sweep_rounds", "column_ranges", "free_polygon", "sq_dist", "col_dist", "row_dist", "block_centre_dist", "dist_at", "rasterise", "rasterise_fine", "rays", "warm"]
 
 ENABLED = False
-sweep_rounds = column_ranges = free_polygon = sq_dist = col_dist = row_dist = dist_at = rasterise = rasterise_fine = rays = None
+sweep_rounds = column_ranges = free_polygon = sq_dist = col_dist = row_dist = block_centre_dist = dist_at = rasterise = rasterise_fine = rays = None
 _warm = False
 
 
@@ -47,6 +47,7 @@ def warm() -> None:
     g2 = np.zeros((2, 2), np.int64)
     col_dist(np.ones((2, 2), np.bool_), g2)
     row_dist(g2, np.zeros(1, np.int64), np.zeros((2, 2), np.float32))
+    block_centre_dist(g2, 2, np.zeros((1, 1), np.float32))
     dist_at(one, one, 0.0, 0.0, 1.0, 0.0, g2, np.zeros(2, np.bool_), np.zeros((2, 2), np.float32), one)
     rasterise(np.zeros((1, 3)), 0.0, 0.0, 1.0, np.zeros((2, 2), np.bool_), np.zeros((2, 2), np.bool_))
     rasterise_fine(np.zeros((1, 3)), 0.0, 0.0, 1.0, np.zeros((2, 2), np.bool_))
@@ -241,12 +242,11 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
                 g[y, x] = g[y, x] * g[y, x]
 
     @_jit
-    def _row(g2, y, out, s, t):
-        """The second pass on row ``y``: the lower envelope of the parabolas (x − i)² + g2[y, i]
-        along it gives the exact squared distance (an integer), written as its float32 square
-        root into ``out[y]`` (``s``, ``t``: work arrays of the row's length)."""
-        m = g2.shape[1]
-        gy = g2[y]
+    def _envelope(gy, s, t):
+        """Forward part of the second pass on one row of squared column distances ``gy``: the
+        lower envelope of the parabolas (x − i)² + gy[i] as the parabolas s[0..q] and the x where
+        each starts, t[0..q]; returns q."""
+        m = gy.shape[0]
         q = 0
         s[0] = 0
         t[0] = 0
@@ -269,11 +269,52 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
                     q += 1
                     s[q] = u
                     t[q] = w
+        return q
+
+    @_jit
+    def _row(g2, y, out, s, t):
+        """The second pass on row ``y``: the exact squared distance (an integer) along it from
+        the envelope (:func:`_envelope`), written as its float32 square root into ``out[y]``."""
+        m = g2.shape[1]
+        gy = g2[y]
+        q = _envelope(gy, s, t)
         for u in range(m - 1, -1, -1):
             a = u - s[q]
             out[y, u] = np.sqrt(np.float32(a * a + gy[s[q]]))
             if u == t[q]:
                 q -= 1
+
+    @_jit
+    def block_centre_dist(g2, f, out):
+        """Per block of f×f cells (``out`` is n/f × m/f): the smallest distance of :func:`_row`
+        over the 2×2 cells at the block's centre (rows and columns f·i + f//2 − 1 and f·i + f//2),
+        without the other rows: the two rows' column distances are merged first (the squared
+        distance at a cell of either row is the envelope of their smaller one), then one row
+        pass; the float32 square root of the smallest squared distance (the same value as the
+        smallest of the square roots)."""
+        nb, mb = out.shape
+        m = g2.shape[1]
+        h = f // 2
+        s = np.empty(m, np.int64)
+        t = np.empty(m, np.int64)
+        gy = np.empty(m, np.int64)
+        d2 = np.empty(m, np.int64)
+        for i in range(nb):
+            r0 = f * i + h - 1
+            for x in range(m):
+                a = g2[r0, x]
+                b = g2[r0 + 1, x]
+                gy[x] = a if a < b else b
+            q = _envelope(gy, s, t)
+            for u in range(m - 1, -1, -1):
+                a = u - s[q]
+                d2[u] = a * a + gy[s[q]]
+                if u == t[q]:
+                    q -= 1
+            for j in range(mb):
+                a = d2[f * j + h - 1]
+                b = d2[f * j + h]
+                out[i, j] = np.sqrt(np.float32(a if a < b else b))
 
     @_jit
     def row_dist(g2, rows, out):

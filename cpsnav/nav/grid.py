@@ -157,10 +157,9 @@ class LocalMap:
             if self._focc is not None:
                 f = _FINE
                 fc = self.cell / f
-                h = f // 2
-                self._fine = _LazyDistance(self._focc)     # rows computed when read: these two of f
-                dist = self._fine.rows((np.arange(self.n)[:, None] * f + np.arange(h - 1, h + 1)[None, :]).ravel())
-                d4 = dist.reshape(self.n, f, self.n, f)[:, h - 1:h + 1, :, h - 1:h + 1].min(axis=(1, 3))
+                self._fine = _LazyDistance(self._focc)     # rows computed when read (clearance_at)
+                # the smallest of the 2x2 fine cells at each cell centre
+                d4 = self._fine.block_centre(f)
                 self._clear = d4.astype(np.float64) * fc - 0.5 * fc
             else:
                 self._clear = np.full(self.occ.shape, 1e3)
@@ -309,6 +308,18 @@ class _LazyDistance:
                 _kernels.row_dist(self.g2, np.ascontiguousarray(todo, dtype=np.int64), self.dist)
                 self.done[todo] = True
         return self.dist
+
+    def block_centre(self, f: int) -> np.ndarray:
+        """Per block of f×f cells: the smallest distance over the 2×2 cells at its centre (rows
+        and columns f·i + f//2 − 1, f·i + f//2), float32; the kernel needs no row of ``dist``."""
+        h = f // 2
+        if self.g2 is not None:
+            n, m = self.g2.shape
+            out = np.empty((n // f, m // f), np.float32)
+            _kernels.block_centre_dist(self.g2, f, out)
+            return out
+        d = self.dist
+        return np.minimum(np.minimum(d[h - 1::f, h - 1::f], d[h - 1::f, h::f]), np.minimum(d[h::f, h - 1::f], d[h::f, h::f]))
 
     def at(self, x, y, x0: float, y0: float, cell: float, off: float) -> np.ndarray:
         """``dist[iy, ix]·cell − off`` at the cells (floor((x − x0)/cell), floor((y − y0)/cell)) of

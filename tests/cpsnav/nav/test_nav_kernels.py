@@ -212,3 +212,21 @@ def test_fine_clearance_kernels_bit_identical_to_numpy(monkeypatch):
         for u, v in zip(x, y):
             assert np.asarray(u).tobytes() == np.asarray(v).tobytes()
     assert (a[-1][2] > 0).any() and (a[-1][2] == -1.0).any()
+
+
+@pytest.mark.parametrize("f", [2, 4, 5])
+def test_block_centre_distance_equals_the_whole_transform(monkeypatch, f):
+    """The smallest distance over each block's 2x2 centre cells, on both paths, equals that of
+    the whole exact transform."""
+    from cpsnav.nav.grid import _LazyDistance
+
+    rng = np.random.default_rng(f)
+    n, m = 12 * f, 9 * f
+    feat = rng.random((n, m)) < 0.01
+    feat[0, 0] = True
+    d = _distance(feat)
+    h = f // 2
+    ref = d.reshape(n // f, f, m // f, f)[:, h - 1:h + 1, :, h - 1:h + 1].min(axis=(1, 3))
+    for enabled in ((True, False) if _kernels.ENABLED else (False,)):
+        monkeypatch.setattr(_kernels, "ENABLED", enabled)
+        assert _LazyDistance(feat).block_centre(f).tobytes() == ref.tobytes()
