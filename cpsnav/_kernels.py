@@ -125,12 +125,15 @@ if os.environ.get("CPSNAV_NUMBA", "1").strip() not in ("0", "false", "no", "off"
             """``safety._points_robot`` and the memory-range/cell part of ``Guard.observe`` in one
             pass over the subsampled pixels (row-major): the obstacle pixels within the memory
             range, as odometry-frame x, y, the height, and the grid cell. float32 as numpy for
-            the height test, float64 after. Returns (n, ambiguous): ``ambiguous`` > 0 if some
-            point lies within the hypot band of the range (the caller then uses numpy)."""
+            the height test, float64 after. Returns (n, ambiguous, the cells' bounding box kx0, kx1,
+            ky0, ky1): ``ambiguous`` > 0 if some point lies within the hypot band of the range
+            (the caller then uses numpy)."""
             H, W = d.shape
             n = 0
             amb = 0
             zero = np.float32(0.0)
+            kx0 = ky0 = np.iinfo(np.int64).max
+            kx1 = ky1 = np.iinfo(np.int64).min
             i = 0
             for r in range(0, H, stride):
                 a = arow[i]
@@ -153,14 +156,20 @@ if os.environ.get("CPSNAV_NUMBA", "1").strip() not in ("0", "false", "no", "off"
                             owx[n] = wx
                             owy[n] = wy
                             ohz[n] = np.float64(h)
-                            okx[n] = np.int64(np.floor(wx / cell))
-                            oky[n] = np.int64(np.floor(wy / cell))
+                            kx = np.int64(np.floor(wx / cell))
+                            ky = np.int64(np.floor(wy / cell))
+                            okx[n] = kx
+                            oky[n] = ky
+                            kx0 = min(kx0, kx)
+                            kx1 = max(kx1, kx)
+                            ky0 = min(ky0, ky)
+                            ky1 = max(ky1, ky)
                             n += 1
                         elif not q >= r2hi:
                             amb += 1
                     j += 1
                 i += 1
-            return n, amb
+            return n, amb, kx0, kx1, ky0, ky1
 
         @_jit
         def guard_cells(kx, ky, n, kx0, ky0, nxg, nyg, okx, oky, grid, first, dup):  # noqa: F811

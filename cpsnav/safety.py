@@ -343,16 +343,15 @@ class Guard:
                           np.empty(npx, np.int64), np.empty(npx, np.intp))
         wx, wy, hz, kx, ky, first = self._bufs
         f32 = np.float32
-        n, amb = _kernels.guard_points(depth, stride, arow, brow, ncol, f32(cam.height_m), f32(p.min_height_m),
-                                       f32(p.height_noise_per_m2), f32(p.max_height_m), float(cam.forward_m),
-                                       x, y, c, s, r2lo, r2hi, float(p.cell_m), wx, wy, hz, kx, ky)
+        n, amb, kx0, kx1, ky0, ky1 = _kernels.guard_points(
+            depth, stride, arow, brow, ncol, f32(cam.height_m), f32(p.min_height_m), f32(p.height_noise_per_m2),
+            f32(p.max_height_m), float(cam.forward_m), x, y, c, s, r2lo, r2hi, float(p.cell_m), wx, wy, hz, kx, ky)
         if amb:
             return False
         m = 0
         if n:
             kxn, kyn = kx[:n], ky[:n]
-            kx0, ky0 = int(kxn.min()), int(kyn.min())
-            nxg, nyg = int(kxn.max()) - kx0 + 1, int(kyn.max()) - ky0 + 1
+            nxg, nyg = kx1 - kx0 + 1, ky1 - ky0 + 1
             # the grid's (kx, ky) order is the key order while a grid column is shorter than _KEY_MUL
             if nxg * nyg > max(_GRID_MAX_CELLS, 4 * n) or nyg > _KEY_MUL:
                 return False
