@@ -404,6 +404,8 @@ class Guidance:
             self._limit_m1 = self._limit_m1[()]
         self._limit2d = np.ascontiguousarray(np.broadcast_to(self._limit_m1, (r1 - r0, n)), dtype=np.uint32)
         self._kbufs = (np.empty(n, np.uint16), np.empty(n, np.uint16), np.empty(n, np.float32))
+        self._react = self.strategy.reaction_range(self)   # from the params, as the ROI
+        self._rb1 = np.uint32(int(np.array(self._react, dtype=np.float32).view(np.uint32)) - 1)
         if p.center_region == "roi":
             cr = (r0 + r1) // 2
         else:
@@ -509,8 +511,7 @@ class Guidance:
 
     def _react_b1(self) -> np.uint32:
         """bits(reaction range as float32) − 1: an obstacle pixel is within it iff bits − 1 <= this."""
-        react = self.strategy.reaction_range(self)
-        return np.uint32(int(np.array(react, dtype=np.float32).view(np.uint32)) - 1)
+        return self._rb1
 
     def _column_depths(self, seg: "_Segmentation", depth: np.ndarray, j: int, near: bool) -> np.ndarray:
         """The obstacle depths of ROI column j in row order (within the reaction range if
@@ -534,7 +535,7 @@ class Guidance:
         within the strategy's reaction range count for facing and narrow."""
         p = self.params
         pd, pm = self._patch_mask(depth)
-        react = self.strategy.reaction_range(self)
+        react = self._react
         counts, near = seg.counts, False
         if react < p.max_range_m or self.strategy.limits_patch:
             with np.errstate(invalid="ignore"):
