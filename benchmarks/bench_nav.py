@@ -87,24 +87,28 @@ def _line(label: str, a: np.ndarray) -> str:
 
 
 def main() -> None:
-    from cpsnav.nav import _kernels
-
+    try:
+        from cpsnav.nav import _kernels
+    except ImportError:      # a tree from before the kernels (to compare with): its one path
+        _kernels = None
     cfg, frames, poses, goal = _record()
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     results = {}
-    modes = [True, False] if _kernels.ENABLED else [False]
+    modes = [True, False] if _kernels is not None and _kernels.ENABLED else [False]
     for enabled in modes:
-        _kernels.ENABLED = enabled
-        _kernels.warm()          # a no-op on the numpy path; the lockstep run above compiled already
+        if _kernels is not None:
+            _kernels.ENABLED = enabled
+            _kernels.warm()      # a no-op on the numpy path; the lockstep run above compiled already
         per, rep, dig, nav = replay(cfg, frames, poses, goal)
         results[enabled] = (per, rep, dig)
-        name = "numba kernels" if enabled else "numpy fallback (CPSNAV_NUMBA=0)"
+        name = "numba kernels" if enabled else ("numpy fallback (CPSNAV_NUMBA=0)" if _kernels is not None else "numpy")
         print(f"nav map+planner 640x480, {name}: {per.size} frames, {int(rep.sum())} replans, "
               f"{nav.map.n}x{nav.map.n} cells, CPU time (load {load:.1f})")
         print(_line("every frame", per))
         print(_line("frames with a replan", per[rep]))
         print(_line("frames without", per[~rep]))
-    _kernels.ENABLED = modes[0]
+    if _kernels is not None:
+        _kernels.ENABLED = modes[0]
     if len(results) == 2:
         (pk, _, dk), (pn, _, dn) = results[True], results[False]
         print(f"nav kernels vs numpy fallback: {pn.mean() / pk.mean():.1f}x less CPU per frame (mean), "
