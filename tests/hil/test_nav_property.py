@@ -28,7 +28,8 @@ CASES = [
 
 #: cases that do not meet the stall target yet (measured; docs/scenarios.md). Strict: when the
 #: navigator gets better and the case passes, this list must shrink.
-STALL_KNOWN_FAIL = {("maze", 100): "22.4 s without progress measured on main at 4aea52d (goal reached late; not yet traced)"}
+STALL_KNOWN_FAIL = {("maze", 100): "19.8 s without progress and no goal in 40 s with pure pursuit (22.4 s at "
+                                    "4aea52d); docs/scenarios.md explains it from the trace"}
 
 
 @functools.lru_cache(maxsize=None)

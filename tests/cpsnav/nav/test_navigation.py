@@ -86,9 +86,9 @@ def test_u_trap_before_the_goal_is_left():
     s = res.summary
     assert not s.collided and s.min_clearance_m >= 0.05
     assert s.reached_goal, f"final pose {s.final_pose}"
-    # issue 10's target is 5 s; turning round at the bottom of the U (180° in place) measured
-    # 6.9 s here (docs/scenarios.md), so this bounds the regression, not the target
-    assert _longest_stall_s(res) < 8.0
+    # issue 10's target is 5 s; measured 5.03 s here with pure pursuit and 1.2 rad/s turns
+    # (6.9 s with the ray scoring at 0.8 rad/s): this bounds the regression, just above the target
+    assert _longest_stall_s(res) < 6.0
 
 
 def test_low_step_across_the_path_is_passed_through_the_gap():
@@ -128,8 +128,9 @@ def test_without_a_goal_the_robot_wanders_and_keeps_moving():
     assert not s.collided and s.min_clearance_m >= 0.05
     assert s.distance_m > 3.0
     # no goal, so issue 10's 5 s progress bound does not apply as such; measured: the longest
-    # stretch without moving 0.1 m is 6.7 s (a turn round to the next frontier), bounded here
-    assert _longest_stall_s(res) < 8.0
+    # stretch without moving 0.1 m is 5.2 s (a turn round to the next frontier; 6.7 s at
+    # 0.8 rad/s), bounded here
+    assert _longest_stall_s(res) < 6.0
     assert ls.loop.nav is not None and ls.loop.nav.goal is None
 
 
