@@ -3,7 +3,8 @@ fallback (CPSNAV_NUMBA=0): the guard's obstacle memory, frame by frame."""
 
 from __future__ import annotations
 
-import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,6 +13,9 @@ from cpsnav import _kernels, safety
 from cpsnav.config import CameraParams, SafetyParams
 from cpsnav.depth import DepthFrame
 
+sys.path.insert(0, str(Path(__file__).parent))
+from _depth_frames import random_frame  # noqa: E402
+
 pytestmark = pytest.mark.skipif(not _kernels.ENABLED, reason="numba not importable (or CPSNAV_NUMBA=0): "
                                 "only the numpy path exists here")
 
@@ -19,18 +23,9 @@ P = SafetyParams()
 
 
 def _frame(rng, K):
-    """Floor-like depth rows, random nearer boxes, noise, holes and a few inf/negative pixels."""
-    v = np.arange(K.height)[:, None]
-    d = np.where(v > K.height * 0.5, 0.5 / np.maximum((v - K.cy) / K.fy * 0.97 + 0.26, 1e-3), np.nan)
-    d = np.broadcast_to(d, (K.height, K.width)).astype(np.float32).copy()
-    for _ in range(rng.integers(1, 6)):
-        r0, c0 = rng.integers(0, K.height - 5), rng.integers(0, K.width - 5)
-        d[r0:r0 + rng.integers(3, K.height // 2), c0:c0 + rng.integers(3, K.width // 2)] = rng.uniform(0.4, 5.0)
-    d += rng.normal(0, 0.01, d.shape).astype(np.float32)
-    d[rng.random(d.shape) < 0.05] = np.nan
-    d[rng.random(d.shape) < 0.002] = np.inf
-    d[rng.random(d.shape) < 0.002] = -1.0
-    return DepthFrame(0.0, d, K, 0)
+    """Boxes up to half the image, the floor from mid-height, inf and negative pixels too."""
+    return random_frame(rng, K, horizon=0.5, n_boxes=(1, 6), box_px=(K.height // 2, K.width // 2),
+                        max_depth=None, bad_frac=0.002)
 
 
 def _state(g):

@@ -5,13 +5,17 @@ formulation: a sort-based dedup of [new, old] points, np.hypot, sqrt of every pa
 from __future__ import annotations
 
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from cpsnav import safety
 from cpsnav.config import CameraParams, SafetyParams
-from cpsnav.depth import DepthFrame
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _depth_frames import random_frame  # noqa: E402
 
 CAM = CameraParams(width=160, height=120, noise=False)
 P = SafetyParams()
@@ -67,17 +71,7 @@ class _RefMemory:
 
 
 def _random_frame(rng, K):
-    """Floor-ish depth with random boxes of nearer depth, noise and NaN holes."""
-    v = np.arange(K.height)[:, None]
-    d = np.where(v > K.height * 0.55, 0.5 / np.maximum((v - K.cy) / K.fy * 0.97 + 0.26, 1e-3), np.nan)
-    d = np.broadcast_to(d, (K.height, K.width)).astype(np.float32).copy()
-    for _ in range(rng.integers(0, 5)):
-        r0, c0 = rng.integers(0, K.height - 5), rng.integers(0, K.width - 5)
-        d[r0:r0 + rng.integers(3, 60), c0:c0 + rng.integers(3, 60)] = rng.uniform(0.4, 5.0)
-    d += rng.normal(0, 0.01, d.shape).astype(np.float32)
-    d[rng.random(d.shape) < 0.05] = np.nan
-    d[d > 4.5] = np.nan
-    return DepthFrame(0.0, d, K, 0)
+    return random_frame(rng, K)
 
 
 @pytest.mark.parametrize("seed", range(4))
