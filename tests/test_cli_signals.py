@@ -19,8 +19,7 @@ from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent / "cpsnav" / "ros"))
-from _rosutil import poll  # noqa: E402 - the suite's poll-with-a-deadline helper (stdlib only)
+from _poll import poll
 
 REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""),
@@ -75,10 +74,6 @@ class Proc:
             self.p.wait()
 
 
-def _poll(pred, timeout: float, what: str):
-    return poll(pred, timeout, what, every_s=0.02)
-
-
 def _truth(path: Path) -> list[dict]:
     try:
         text = path.read_text()
@@ -90,7 +85,7 @@ def _truth(path: Path) -> list[dict]:
 def _emulator(tmp: Path, name: str) -> tuple[Proc, str, Path]:
     truth = tmp / f"{name}.truth.jsonl"
     emu = Proc(tmp, name, "emulate", "--pty", "--truth", str(truth))
-    line = _poll(lambda: emu.out().strip() or (emu.p.poll() is not None and "exited"), START_S, f"{name} listening")
+    line = poll(lambda: emu.out().strip() or (emu.p.poll() is not None and "exited"), START_S, f"{name} listening")
     assert line.startswith("listening pty /dev/"), (line, emu.err())
     return emu, line.split(" ", 2)[2], truth
 
@@ -115,7 +110,7 @@ def _clean(proc: Proc, rc: int, want: int) -> None:
 
 def _check_robot_stopped(truth: Path, proc: Proc, sig: int) -> float:
     """-> seconds from the signal to the truth line showing the robot at rest, link closed."""
-    rest = _poll(lambda: _at_rest_after(truth, proc.t_signal), 5.0, f"{sig.name}: robot at rest in the truth log")
+    rest = poll(lambda: _at_rest_after(truth, proc.t_signal), 5.0, f"{sig.name}: robot at rest in the truth log")
     dt = rest["t"] - proc.t_signal
     assert dt < STOP_S, f"{sig.name}: at rest only {dt:.2f} s after the signal"
     later = [r for r in _truth(truth) if r["t"] > rest["t"]]
@@ -134,7 +129,7 @@ def test_drive_and_emulate_every_signal(tmp_path):
             procs += [emu, drive]
             cells.append((sig, emu, drive, truth))
         for sig, emu, drive, truth in cells:
-            _poll(lambda: _moving(truth, 0.3) or drive.p.poll() is not None, START_S, f"drive {sig.name} moving")
+            poll(lambda: _moving(truth, 0.3) or drive.p.poll() is not None, START_S, f"drive {sig.name} moving")
             assert drive.p.poll() is None, drive.err()
             drive.burst(sig)
         for sig, emu, drive, truth in cells:
@@ -169,7 +164,7 @@ def test_run_every_signal_stops_the_robot_and_closes_the_recording(tmp_path):
             procs += [emu, run]
             cells.append((sig, run, truth, out))
         for sig, run, truth, out in cells:
-            _poll(lambda: _moving(truth) or run.p.poll() is not None, START_S, f"run {sig.name} moving")
+            poll(lambda: _moving(truth) or run.p.poll() is not None, START_S, f"run {sig.name} moving")
             assert run.p.poll() is None, run.err()
             run.burst(sig)
         for sig, run, truth, out in cells:
@@ -204,7 +199,7 @@ def test_record_every_signal_leaves_a_complete_bag(tmp_path):
             return max(n, default=0)
 
         for sig, rec, out in cells:
-            _poll(lambda: frames_so_far(rec) >= 2 or rec.p.poll() is not None, START_S, f"record {sig.name}")
+            poll(lambda: frames_so_far(rec) >= 2 or rec.p.poll() is not None, START_S, f"record {sig.name}")
             assert rec.p.poll() is None, rec.err()
             rec.burst(sig)
         for sig, rec, out in cells:
@@ -251,7 +246,7 @@ def test_sim_realtime_every_signal(tmp_path):
                 child = _child_emulator(sim.p.pid)
                 return (child if child and _moving(child[1]) else None) or (sim.p.poll() is not None and "exited")
 
-            child = _poll(ready, START_S, f"sim --realtime {sig.name} moving")
+            child = poll(ready, START_S, f"sim --realtime {sig.name} moving")
             assert child != "exited", sim.err()
             cell[2] = child
             sim.burst(sig)

@@ -9,11 +9,11 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from _poll import wait_until
 
 from cpsnav.cli import main
 from cpsnav.depth import DepthFrame, Intrinsics
@@ -55,9 +55,7 @@ def test_sigkill_mid_recording_every_format_frames_recovered(tmp_path):
                                             stdin=subprocess.DEVNULL, stdout=fh), d)
     try:
         for name, (p, d) in procs.items():
-            deadline = time.monotonic() + 60.0
-            while _written(d / "out") < 12 and p.poll() is None and time.monotonic() < deadline:
-                time.sleep(0.01)
+            wait_until(lambda: _written(d / "out") >= 12 or p.poll() is not None, 60.0, every_s=0.01)
             assert p.poll() is None and _written(d / "out") >= 12, name
             p.send_signal(signal.SIGKILL)  # mid-recording: somewhere inside the next frames
         for p, _ in procs.values():

@@ -8,6 +8,7 @@ import threading
 import time
 
 import pytest
+from _poll import wait_until
 
 from cpsnav import signals
 
@@ -31,15 +32,6 @@ def _deliver(sig: int) -> None:
         pass
 
 
-def _poll(pred, timeout=2.0):
-    deadline = time.monotonic() + timeout
-    while not pred():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.005)
-    return True
-
-
 @pytest.mark.parametrize("sig", signals.TERMINATING, ids=lambda s: signal.Signals(s).name)
 def test_first_signal_raises_interrupted_later_ones_are_ignored(installed, sig):
     with pytest.raises(KeyboardInterrupt) as ei:
@@ -48,8 +40,8 @@ def test_first_signal_raises_interrupted_later_ones_are_ignored(installed, sig):
     assert signals.exit_code() == 128 + sig == ei.value.exit_code
     for _ in range(4):  # a burst: nothing more is raised
         signal.pthread_kill(threading.main_thread().ident, sig)
-        assert _poll(lambda: True)
-    _poll(lambda: signals._state.count >= 2)
+        assert wait_until(lambda: True, 2.0)
+    wait_until(lambda: signals._state.count >= 2, 2.0)
     assert signals.first_signal() == sig and signals.stop_event().wait(2.0)
 
 

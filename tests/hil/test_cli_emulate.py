@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
+from _poll import wait_until
 
 REPO = Path(__file__).resolve().parents[2]
 ENV = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""),
@@ -78,13 +79,8 @@ def _truth_lines(path: Path) -> list[dict]:
 
 
 def _wait_truth(path: Path, pred, timeout: float):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        for rec in _truth_lines(path):
-            if pred(rec):
-                return rec
-        time.sleep(0.02)
-    return None
+    """The first truth record matching ``pred`` within ``timeout`` s, else None."""
+    return wait_until(lambda: next((r for r in _truth_lines(path) if pred(r)), None), timeout, every_s=0.02) or None
 
 
 def test_listening_line_truth_file_and_sigint_exit_0(tmp_path):
@@ -98,9 +94,7 @@ def test_listening_line_truth_file_and_sigint_exit_0(tmp_path):
         assert rec is not None
         assert set(rec) == {"t", "x_m", "y_m", "theta_rad", "v_mps", "omega_radps", "motors", "estop", "client"}
         assert rec["client"] == "noconn" and rec["motors"] is False
-        deadline = time.monotonic() + 5.0
-        while len(_truth_lines(truth)) < 3 and time.monotonic() < deadline:
-            time.sleep(0.02)
+        wait_until(lambda: len(_truth_lines(truth)) >= 3, 5.0, every_s=0.02)   # asserted below
     finally:
         rc = _stop(proc, signal.SIGINT)
     assert rc == 0

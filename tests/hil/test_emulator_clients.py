@@ -7,21 +7,17 @@ from __future__ import annotations
 import os
 import random
 import socket
-import sys
 import threading
 import time
-from pathlib import Path
 
 import pytest
+from _poll import wait_until
 
 from hil.emulator import ArcosEmulator
 from hil.link import PtyEmulator, TcpEmulatorServer
 from p2os import connect
 from p2os.codec import encode_command, frame
 from p2os.tables import COMMANDS, ArgKind
-
-sys.path.insert(0, str(Path(__file__).parent))
-from test_link import _wait  # noqa: E402  - poll with a deadline
 
 
 def _sock(srv: TcpEmulatorServer) -> socket.socket:
@@ -41,7 +37,7 @@ def _status(url: str, timeout_s: float = 3.0) -> float:
 def test_silent_tcp_client_is_dropped_and_the_next_one_connects():
     with TcpEmulatorServer(port=0, emulator=ArcosEmulator(watchdog_ms=200)) as srv:  # idle 0.6 s
         s = _sock(srv)
-        assert _wait(lambda: srv.connections == 1, 2.0)
+        assert wait_until(lambda: srv.connections == 1, 2.0)
         s.settimeout(3.0)
         t0 = time.monotonic()
         assert s.recv(64) == b""                   # the server hung up on the silent client
@@ -56,8 +52,8 @@ def test_frozen_open_tcp_client_is_dropped_robot_stopped_and_released():
         robot = connect(url, timeout_s=3.0)
         robot.enable()
         robot.command(0.3, 0.0, lease_s=30.0)       # then the owner freezes: nothing more is sent
-        assert _wait(lambda: srv.truth.v_mps > 0.05, 2.0)   # (the watchdog trips at 0.3 s)
-        assert _wait(lambda: srv.idle_drops == 1, 3.0)
+        assert wait_until(lambda: srv.truth.v_mps > 0.05, 2.0)   # (the watchdog trips at 0.3 s)
+        assert wait_until(lambda: srv.idle_drops == 1, 3.0)
         tr = srv.truth
         assert tr.client_state == "noconn" and not tr.motors and tr.v_mps == 0.0
         robot._shutdown()                           # the frozen process goes away
@@ -71,7 +67,7 @@ def test_client_dead_mid_handshake_on_tcp_and_a_queued_client_connects():
         s = _sock(srv)
         for step in (0, 1, 2):
             s.sendall(encode_command(f"SYNC{step}"))
-        assert _wait(lambda: srv.truth.client_state == "ready", 2.0)
+        assert wait_until(lambda: srv.truth.client_state == "ready", 2.0)
         took = _status(f"socket://{srv.address[0]}:{srv.address[1]}", timeout_s=4.0)
         assert took < 3.0 and srv.idle_drops == 1
         s.close()
@@ -114,7 +110,7 @@ def test_pty_client_dead_mid_handshake_or_stray_bytes_do_not_lock_out(junk):
             else:
                 for step in (0, 1, 2):
                     os.write(fd, encode_command(f"SYNC{step}"))
-                assert _wait(lambda: emu.truth.client_state == "ready", 2.0)
+                assert wait_until(lambda: emu.truth.client_state == "ready", 2.0)
         finally:
             os.close(fd)
         took = _status(emu.device_path, timeout_s=4.0)
@@ -180,7 +176,7 @@ def test_fuzz_tcp_server_bounded_and_seeded():
             clients += 1
             assert srv.error is None
         assert clients >= 30, clients
-        assert _wait(lambda: srv.truth.client_state == "noconn" and not srv.truth.motors
+        assert wait_until(lambda: srv.truth.client_state == "noconn" and not srv.truth.motors
                      and srv.truth.v_mps == 0.0, 2.0), srv.truth
         _status(url)
         assert srv.error is None

@@ -9,6 +9,7 @@ import time
 
 import pytest
 import serial
+from _poll import wait_until
 
 import hil  # noqa: F401 - registers emu://
 from hil.emulator import ArcosEmulator
@@ -186,15 +187,6 @@ def _recv_frames(sock: socket.socket, parser: FrameParser, want: int, limit: flo
     return out
 
 
-def _wait(cond, limit: float = 2.0) -> bool:
-    deadline = time.monotonic() + limit
-    while time.monotonic() < deadline:
-        if cond():
-            return True
-        time.sleep(0.005)
-    return cond()
-
-
 def test_tcp_one_client_at_a_time_and_eof_is_close():
     with TcpEmulatorServer("127.0.0.1", 0) as srv:
         a = socket.create_connection(srv.address)
@@ -209,7 +201,7 @@ def test_tcp_one_client_at_a_time_and_eof_is_close():
         b.sendall(E(0))
         assert _recv_frames(b, FrameParser(None), 1, limit=0.3) == []
         a.close()
-        assert _wait(lambda: srv.connections == 2)
+        assert wait_until(lambda: srv.connections == 2, 2.0)
         assert srv.call(lambda e: e.client_state) in ("noconn", "sync1")
         pb = FrameParser(None)
         got = _recv_frames(b, pb, 1)                    # b's SYNC0, sent while queued

@@ -8,10 +8,10 @@ import signal
 import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
+from _poll import poll
 
 from cpsnav.errors import ConfigError
 from hil.sweep import expand, load_spec, read_journal, run_sweep
@@ -129,14 +129,6 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _wait_for(cond, timeout_s: float, what: str) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not cond():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}")
-        time.sleep(0.05)
-
-
 def test_scheduler_and_workers_as_processes_survive_a_killed_worker(serial, tmp_path):
     """`dask scheduler` and two `dask worker` processes on 127.0.0.1; one worker is SIGKILLed
     while it runs a sweep run: the scheduler retries its runs on the other, the table is the
@@ -160,7 +152,7 @@ def test_scheduler_and_workers_as_processes_survive_a_killed_worker(serial, tmp_
             with socket.socket() as s:
                 return s.connect_ex(("127.0.0.1", port)) == 0
 
-        _wait_for(listening, 180, "the dask scheduler to listen")   # slow imports on a loaded machine
+        poll(listening, 180, "the dask scheduler to listen")   # slow imports on a loaded machine
         with Client(addr, timeout="60s") as c:
             c.wait_for_workers(2, timeout=180)
             pids = c.run(os.getpid)
@@ -197,7 +189,7 @@ def test_ctrl_c_then_resume_skips_done_runs(serial, tmp_path):
     cmd = [sys.executable, "-m", "cpsnav", "sweep", str(spec), "--out", str(out), "--workers", "0"]
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        _wait_for(lambda: len(read_journal(out / "journal.jsonl")) >= 1 or p.poll() is not None, 120, "a first run")
+        poll(lambda: len(read_journal(out / "journal.jsonl")) >= 1 or p.poll() is not None, 120, "a first run")
         p.send_signal(signal.SIGINT)
         _, err = p.communicate(timeout=60)
     finally:

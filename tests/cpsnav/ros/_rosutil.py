@@ -8,10 +8,10 @@ import signal
 import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
+from _poll import poll  # noqa: F401 - the suite's poll-with-a-deadline helper, used by the ROS tests
 
 ROOT = Path(__file__).resolve().parents[3]
 
@@ -20,18 +20,6 @@ def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
-
-
-def poll(pred, timeout_s: float, what: str, every_s: float = 0.05):
-    """Wait for ``pred()`` to be truthy; fail naming ``what`` after ``timeout_s``."""
-    deadline = time.monotonic() + timeout_s
-    while True:
-        v = pred()
-        if v:
-            return v
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
-        time.sleep(every_s)
 
 
 def stop_process(p: subprocess.Popen, sig=signal.SIGINT, timeout_s: float = 10.0) -> int | None:
