@@ -16,6 +16,10 @@ REAL = (ROOT / ".." / "shared" / "data" / "real-depth").resolve()
 PGMS = sorted(REAL.glob("slambook2_ch5_rgbd_depth_*.pgm"))
 TUM = REAL / "tum_fr2_desk_slambook2_ch7_1_depth.png"
 FAKENECT_DIR = Path("/usr/lib/x86_64-linux-gnu/fakenect")
+#: recorded time between the frames of the synthetic fakenect dump [s]
+FAKENECT_FRAME_S = 0.25
+#: length of the dump's playback [s]: beyond any test's hang guard
+FAKENECT_PLAYBACK_S = 90.0
 
 
 @pytest.fixture(scope="session")
@@ -47,19 +51,28 @@ def raw_from_metres(z_m: np.ndarray) -> np.ndarray:
 
 @pytest.fixture
 def fakenect_dump(tmp_path, real_frames):
-    """A fakenect dump directory (INDEX.txt + native-endian P5 depth files) cycling through the
-    three ch5 frames 8 times. Returns (dir, list of the raw uint16 arrays in order). Debian's
-    fakenect 0.5.3 does not loop and its sync thread may crash at the end of the index, so tests
-    read fewer frames than the dump holds."""
+    """A fakenect dump directory (INDEX.txt + native-endian P5 depth files): 8 files cycling
+    through the three ch5 frames, then symlinks to them for FAKENECT_PLAYBACK_S of playback in
+    all. Returns (dir, list of the 8 raw uint16 arrays in order).
+
+    fakenect plays the dump on the wall clock at its recorded times, whether or not anyone reads
+    it, and Debian's 0.5.3 does not loop: at the end of the index its sync thread stops and a
+    reader waits for ever. So the frames are FAKENECT_FRAME_S apart (a reader on a loaded machine
+    must get each frame before the next replaces it) and the index runs far longer than any test
+    reads (a slow reader must not run off its end)."""
     d = tmp_path / "dump"
     d.mkdir()
     names, raws = [], []
-    for i in range(8):
-        raw = raw_from_metres(real_frames[i % 3].depth_m.astype(np.float64))
-        name = f"d-{1000.0 + i / 30:f}-{(i + 1) * 2000000}.pgm"
-        (d / name).write_bytes(b"P5 640 480 65535\n" + raw.astype("<u2").tobytes())
+    n = int(FAKENECT_PLAYBACK_S / FAKENECT_FRAME_S)
+    for i in range(n):
+        name = f"d-{1000.0 + i * FAKENECT_FRAME_S:f}-{(i + 1) * 2000000}.pgm"
+        if i < 8:
+            raw = raw_from_metres(real_frames[i % 3].depth_m.astype(np.float64))
+            (d / name).write_bytes(b"P5 640 480 65535\n" + raw.astype("<u2").tobytes())
+            raws.append(raw)
+        else:
+            (d / name).symlink_to(names[i % 8])
         names.append(name)
-        raws.append(raw)
     (d / "INDEX.txt").write_text("\n".join(names) + "\n")
     return d, raws
 
