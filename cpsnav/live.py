@@ -456,7 +456,7 @@ class FoxgloveSink:
             else:
                 self.images_skipped += 1
         return _Snap(float(rec.t), int(rec.k), None if d is None else d.reason, rec.command, _pose5(rec.odometry),
-                     _pose5(rec.truth), _flat(None if d is None else d.diagnostics), int(rec.frames_lost),
+                     _pose5(rec.truth), _flat(d), int(rec.frames_lost),
                      int(rec.commands_lost), rec.clearance_m, self.dropped, image)
 
     def on_end(self, outcome: Any) -> None:

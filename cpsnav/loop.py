@@ -39,10 +39,11 @@ that ran on while the robot was held.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Mapping, Protocol
 
 from cpsnav.config import ChannelSpec, CpsnavConfig, LoopParams
+from cpsnav.control import ControlOutput
 
 __all__ = [
     "Loop", "Decision", "Diagnostics", "GuidanceDiag", "TrackDiag", "NavDiag", "GoalDiag", "GuardDiag",
@@ -210,37 +211,30 @@ class GuardDiag:
     MARK = "guard_v_d"
 
 
+#: the recorded keys of the controller step (cpsnav.control.ControlOutput)
+CONTROL_KEYS = (("v_c_mps", "v_c"), ("omega_c_radps", "omega_c"), ("xe_m", "xe"), ("ye_m", "ye"),
+                ("theta_e_rad", "theta_e"), ("s1", "s1"), ("s2", "s2"), ("saturated", "saturated"),
+                ("xd_m", "xd"), ("yd_m", "yd"), ("thetad_rad", "thetad"))
+
+
 @dataclass(frozen=True, slots=True)
 class TrackDiag:
     """A tracking tick (``reason == "track"``): the desired command after navigation, goal bias
-    and guard, the controller's output, errors and sliding surfaces, the pose it used and the
-    reference pose."""
+    and guard, the pose the controller used, and its step (``control``; its v_c, ω_c are the
+    command after the guard's second look)."""
 
     v_d_mps: float
     omega_d_radps: float
-    v_c_mps: float
-    omega_c_radps: float
-    xe_m: float
-    ye_m: float
-    theta_e_rad: float
-    s1: float
-    s2: float
-    saturated: bool
     x_m: float
     y_m: float
     theta_rad: float
-    xd_m: float
-    yd_m: float
-    thetad_rad: float
+    control: ControlOutput
     nav: NavDiag | None = None
     goal: GoalDiag | None = None
     blind_turn_radps: float | None = None     # the guard's turn in place without a usable view
     guard: GuardDiag | None = None
 
-    KEYS = (("v_d_mps", "v_d"), ("omega_d_radps", "omega_d"), ("v_c_mps", "v_c"), ("omega_c_radps", "omega_c"),
-            ("xe_m", "xe"), ("ye_m", "ye"), ("theta_e_rad", "theta_e"), ("s1", "s1"), ("s2", "s2"),
-            ("saturated", "saturated"), ("x_m", "x"), ("y_m", "y"), ("theta_rad", "theta"), ("xd_m", "xd"),
-            ("yd_m", "yd"), ("thetad_rad", "thetad"))
+    KEYS = (("v_d_mps", "v_d"), ("omega_d_radps", "omega_d"), ("x_m", "x"), ("y_m", "y"), ("theta_rad", "theta"))
     MARK = "v_d"
     BLIND_KEY = "guard_blind_turn"
 
@@ -249,19 +243,13 @@ class TrackDiag:
 class Diagnostics:
     """Everything one tick saw and computed (``Decision.diagnostics``).
 
-    ``t_s``: the tick time; ``guidance``: the new frame's guidance output (None: no frame);
+    ``t_s``: the tick time; ``frame_lost``: this frame's packet was lost on the sensor link;
     ``age_depth_s`` / ``age_odom_s``: age of the newest guidance packet / odometry at the
-    controller (None: none yet); ``frame_lost``: this frame's packet was lost on the sensor link;
+    controller (None: none yet); ``guidance``: the new frame's guidance output (None: no frame);
     ``ramp``: the stale ramp factor in [0, 1] (stale ticks only); ``track``: the controller step
-    (tracking ticks only); then the outcome, as in :class:`Decision`."""
+    (tracking ticks only)."""
 
     t_s: float
-    reason: str
-    v_mps: float
-    omega_radps: float
-    command_lost: bool = False
-    deliver: bool = True
-    stop: bool = False
     frame_lost: bool = False
     age_depth_s: float | None = None
     age_odom_s: float | None = None
@@ -270,11 +258,10 @@ class Diagnostics:
     track: TrackDiag | None = None
 
     KEYS = (("age_depth_s", "age_depth_s"), ("age_odom_s", "age_odom_s"), ("frame_lost", "frame_lost"))
-    TAIL = (("reason", "reason"), ("v_mps", "v"), ("omega_radps", "omega"), ("command_lost", "command_lost"),
-            ("deliver", "deliver"), ("stop", "stop"))
 
     def to_dict(self, *, with_t: bool = True) -> dict[str, Any]:
-        """The flat JSON-able record (the recorded tick keys; ``t`` unless ``with_t`` is false)."""
+        """The flat JSON-able record of the diagnostics (``t`` unless ``with_t`` is false);
+        :meth:`Decision.to_dict` adds the outcome."""
         out: dict[str, Any] = {"t": self.t_s} if with_t else {}
         if self.guidance is not None:
             _put(self.guidance, GuidanceDiag.KEYS, out)
@@ -294,18 +281,18 @@ class Diagnostics:
             if tk.guard is not None:
                 _put(tk.guard, GuardDiag.KEYS, out)
             _put(tk, TrackDiag.KEYS, out)
-        _put(self, Diagnostics.TAIL, out)
+            _put(tk.control, CONTROL_KEYS, out)
         return out
 
     @classmethod
     def from_dict(cls, m: Mapping[str, Any], *, t_s: float | None = None) -> "Diagnostics":
-        """Read a record written by :meth:`to_dict` (or a recorded tick record: keys that are not
-        diagnostics are ignored; ``t_s`` if the record has no ``t``). Keys missing from older
-        records read as the field's default (None for optional values)."""
+        """Read a record written by :meth:`to_dict` (or a recorded tick record: other keys are
+        ignored; ``t_s`` if the record has no ``t``). Keys missing from older records read as
+        the field's default (None for optional values)."""
         track = None
         if TrackDiag.MARK in m:
             track = TrackDiag(
-                **_kw(TrackDiag.KEYS, m, saturated=False),
+                **_kw(TrackDiag.KEYS, m), control=ControlOutput(**_kw(CONTROL_KEYS, m, saturated=False)),
                 nav=NavDiag(**_kw(NavDiag.KEYS, m)) if NavDiag.MARK in m else None,
                 goal=GoalDiag(m[GoalDiag.MARK], bool(m.get("goal_bias", False))) if GoalDiag.MARK in m else None,
                 blind_turn_radps=m.get(TrackDiag.BLIND_KEY),
@@ -314,12 +301,9 @@ class Diagnostics:
         t = m.get("t", t_s)
         if t is None:
             raise ValueError("diagnostics record without a time (t)")
-        return cls(
-            t_s=t, **_kw(cls.TAIL, m, reason="", v_mps=0.0, omega_radps=0.0, command_lost=False, deliver=True,
-                         stop=False),
-            **_kw(cls.KEYS, m, frame_lost=False),
-            guidance=GuidanceDiag(**_kw(GuidanceDiag.KEYS, m, seq=-1)) if GuidanceDiag.MARK in m else None,
-            ramp=m.get("ramp"), track=track)
+        return cls(t_s=t, **_kw(cls.KEYS, m, frame_lost=False),
+                   guidance=GuidanceDiag(**_kw(GuidanceDiag.KEYS, m, seq=-1)) if GuidanceDiag.MARK in m else None,
+                   ramp=m.get("ramp"), track=track)
 
 
 # ------------------------------------------------------------------------------- output
@@ -331,7 +315,10 @@ class Decision:
     one if the packet was lost under ``hold``). ``deliver``: hand (v, ω) to the driver
     (``Connection.command``); ``stop``: call ``Connection.stop``; neither: leave the driver
     alone (its lease runs on). ``reason`` is one of :data:`REASONS`; ``diagnostics`` is the
-    typed record of everything the tick saw and computed (:class:`Diagnostics`)."""
+    typed record of everything the tick saw and computed (:class:`Diagnostics`).
+
+    :meth:`to_dict` is the flat tick record (docs/loop.md, "Recording"), :meth:`from_dict`
+    reads it back."""
 
     v_mps: float
     omega_radps: float
@@ -340,6 +327,20 @@ class Decision:
     deliver: bool = True
     stop: bool = False
     command_lost: bool = False
+
+    KEYS = (("reason", "reason"), ("v_mps", "v"), ("omega_radps", "omega"), ("command_lost", "command_lost"),
+            ("deliver", "deliver"), ("stop", "stop"))
+
+    def to_dict(self, *, with_t: bool = True) -> dict[str, Any]:
+        out = self.diagnostics.to_dict(with_t=with_t)
+        _put(self, Decision.KEYS, out)
+        return out
+
+    @classmethod
+    def from_dict(cls, m: Mapping[str, Any], *, t_s: float | None = None) -> "Decision":
+        return cls(diagnostics=Diagnostics.from_dict(m, t_s=t_s),
+                   **_kw(cls.KEYS, m, reason="", v_mps=0.0, omega_radps=0.0, command_lost=False, deliver=True,
+                         stop=False))
 
 
 @dataclass
@@ -577,8 +578,9 @@ class Loop:
                     if abs(w_d) > abs(w):
                         w = w_d
                 guard = GuardDiag(gd.v_mps, gd.limited, gd.escape, gd.n_points, gd.nearest_m, gc.limited)
-            track = TrackDiag(v_d, w_d, v, w, c.xe_m, c.ye_m, c.theta_e_rad, c.s1, c.s2, c.saturated,
-                              x, y, th, c.xd_m, c.yd_m, c.thetad_rad, ndiag, goal, blind, guard)
+            if (v, w) != (c.v_c_mps, c.omega_c_radps):
+                c = replace(c, v_c_mps=v, omega_c_radps=w)   # the command after the guard
+            track = TrackDiag(v_d, w_d, x, y, th, c, ndiag, goal, blind, guard)
             self._last_tracked = (v, w)
 
         v, w = self._clamp(v, w)
@@ -605,7 +607,7 @@ class Loop:
                     deliver = False
                     v, w = self._applied
         deliver = deliver and not stop
-        diag = Diagnostics(now, reason, v, w, lost, deliver, stop, frame_lost, age_d, age_o, gdiag, ramp, track)
+        diag = Diagnostics(now, frame_lost, age_d, age_o, gdiag, ramp, track)
         return Decision(v, w, reason, diag, deliver=deliver, stop=stop, command_lost=lost)
 
     def _interrupt(self) -> None:

@@ -41,7 +41,7 @@ from typing import Any, Callable, Iterable, Iterator, Protocol
 import numpy as np
 
 from cpsnav.config import CpsnavConfig
-from cpsnav.loop import Diagnostics
+from cpsnav.loop import Decision
 
 __all__ = [
     "TickRecord", "TruePose", "RunInfo", "RunOutcome", "TickSink", "Runner", "Referee", "build_stack",
@@ -621,14 +621,14 @@ class RecordingSink:
         if dg.track is not None:
             rec.write_command(t, dg.track.v_d_mps, dg.track.omega_d_radps, topic="/cpsnav/cmd_desired")
         rec.write_diagnostics(t, {"kind": "tick", "t_exact": t, "frame_seq": None if frame is None else frame.seq,
-                                  **(frame_rec or {}), "odometry": od_rec, **dg.to_dict(with_t=False)})
+                                  **(frame_rec or {}), "odometry": od_rec, **d.to_dict(with_t=False)})
 
 
 @dataclass(frozen=True)
 class RecordedTick:
     """One tick read back from a recording: the exact time, the frame it used (None: none, or
     missing from a damaged recording — then ``frame_missing``), the odometry sample, the
-    command it produced, the tick's typed diagnostics, and the raw record."""
+    command it produced, the tick's decision as recorded, and the raw record."""
 
     t: float
     frame: Any
@@ -636,7 +636,7 @@ class RecordedTick:
     command: tuple[float, float]
     frame_missing: bool = False
     raw: dict = field(default_factory=dict, compare=False)
-    diagnostics: Diagnostics | None = field(default=None, compare=False)
+    decision: Decision | None = field(default=None, compare=False)
 
 
 @dataclass
@@ -706,9 +706,9 @@ def read_ticks(path: Any) -> Recording:
             k += 1
             missing = frame is None
         od = tk.get("odometry")
-        dg = Diagnostics.from_dict(tk, t_s=float(tk["t_exact"]))
+        dec = Decision.from_dict(tk, t_s=float(tk["t_exact"]))
         ticks.append(RecordedTick(float(tk["t_exact"]), frame, SimpleNamespace(**od) if od else None,
-                                  (float(tk["v"]), float(tk["omega"])), missing, tk, dg))
+                                  (float(tk["v"]), float(tk["omega"])), missing, tk, dec))
     commands = {round(c.stamp_s, 6): c for c in rec.commands.get("/cmd_vel", [])}
     return Recording(cfg_rec, run_rec, ground, frames, ticks, commands)
 

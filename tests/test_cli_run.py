@@ -195,7 +195,7 @@ def _decision(regime=None, min_obstacle_depth_m=None):
     from cpsnav.loop import Decision, Diagnostics, GuidanceDiag
 
     g = None if regime is None else GuidanceDiag(1, 0.25, -0.1, regime, 0.0, 2.0, 0.1, min_obstacle_depth_m, False)
-    return Decision(0.25, -0.1, "track", Diagnostics(0.0, "track", 0.25, -0.1, guidance=g))
+    return Decision(0.25, -0.1, "track", Diagnostics(0.0, guidance=g))
 
 
 def test_status_line_fields_and_last_guidance_view():

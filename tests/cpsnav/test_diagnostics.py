@@ -1,6 +1,6 @@
-"""The typed tick diagnostics (cpsnav.loop.Diagnostics): every field survives the recorded
-record (to_dict -> JSON -> from_dict), records written before the typed record read back to
-the same keys and values, and a recorded run reads back to the loop's own records."""
+"""The typed tick record (cpsnav.loop.Decision and its Diagnostics): every field survives the
+recorded record (to_dict -> JSON -> from_dict), records written before the typed record read
+back to the same keys and values, and a recorded run reads back to the loop's own decisions."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from cpsnav.loop import Diagnostics
+from cpsnav.loop import Decision, Diagnostics
 
 
 def _filled(cls, counter, flag: bool):
@@ -43,13 +43,13 @@ def _filled(cls, counter, flag: bool):
 @pytest.mark.parametrize("flag", [True, False])
 def test_every_field_survives_the_record_round_trip(flag):
     """Fails if a field is added to (or dropped from) the record without its key."""
-    d = _filled(Diagnostics, itertools.count(1), flag)
+    d = _filled(Decision, itertools.count(1), flag)
     rec = json.loads(json.dumps(d.to_dict()))
-    back = Diagnostics.from_dict(rec)
+    back = Decision.from_dict(rec)
     assert back == d
     assert back.to_dict() == rec
     # the recorder writes the record without "t" (the tick record has t_exact)
-    assert Diagnostics.from_dict(d.to_dict(with_t=False), t_s=d.t_s) == d
+    assert Decision.from_dict(d.to_dict(with_t=False), t_s=d.diagnostics.t_s) == d
     # every leaf field has its own key (goal_bias is written only when True)
     assert len(rec) == _leaves(d) - (0 if flag else 1)
 
@@ -60,11 +60,11 @@ def _leaves(obj) -> int:
 
 
 def test_absent_parts_write_no_keys():
-    d = Diagnostics(1.5, "waiting", 0.0, 0.0)
+    d = Decision(0.0, 0.0, "waiting", Diagnostics(1.5))
     assert d.to_dict() == {"t": 1.5, "age_depth_s": None, "age_odom_s": None, "frame_lost": False,
                            "reason": "waiting", "v": 0.0, "omega": 0.0, "command_lost": False,
                            "deliver": True, "stop": False}
-    assert Diagnostics.from_dict(d.to_dict()) == d
+    assert Decision.from_dict(d.to_dict()) == d
     with pytest.raises(ValueError):
         Diagnostics.from_dict({"reason": "waiting"})
 
@@ -90,8 +90,8 @@ BRANCHES = [
 @pytest.mark.parametrize("old", RECORDED + BRANCHES)
 def test_records_written_before_the_typed_record_read_back_the_same(old):
     rec = {"kind": "tick", "t_exact": 3.0, "frame_seq": 7, "odometry": None, "stamp_s": 3.0, **old}
-    d = Diagnostics.from_dict(rec, t_s=rec["t_exact"])
-    assert d.t_s == 3.0
+    d = Decision.from_dict(rec, t_s=rec["t_exact"])
+    assert d.diagnostics.t_s == 3.0
     assert d.to_dict(with_t=False) == old
     assert json.dumps(d.to_dict(with_t=False), sort_keys=True) == json.dumps(old, sort_keys=True)
 
@@ -102,7 +102,7 @@ class _Capture:
 
     def on_tick(self, r):
         if r.decision is not None:
-            self.decisions.append(r.decision.diagnostics)
+            self.decisions.append(r.decision)
 
 
 @pytest.mark.parametrize("world,mode,nav,loss", [
@@ -126,11 +126,12 @@ def test_a_recorded_run_reads_back_to_the_loops_own_records(tmp_path, world, mod
     with Recorder(bag) as rec:
         Lockstep(cfg, world, seconds=3.0, seed=3, recorder=rec, sinks=(cap,)).run()
     ticks = read_ticks(bag).ticks
-    assert [t.diagnostics for t in ticks] == cap.decisions
-    parts = {"guidance": any(d.guidance for d in cap.decisions), "track": any(d.track for d in cap.decisions)}
+    assert [t.decision for t in ticks] == cap.decisions
+    dgs = [d.diagnostics for d in cap.decisions]
+    parts = {"guidance": any(d.guidance for d in dgs), "track": any(d.track for d in dgs)}
     assert all(parts.values()), parts
     if mode == "robust":
-        assert all(d.track.guard for d in cap.decisions if d.track)
-        assert any(d.track.nav if nav else d.track.goal for d in cap.decisions if d.track)
+        assert all(d.track.guard for d in dgs if d.track)
+        assert any(d.track.nav if nav else d.track.goal for d in dgs if d.track)
     if loss is not None:
-        assert any(d.frame_lost for d in cap.decisions) and any(d.command_lost for d in cap.decisions)
+        assert any(d.frame_lost for d in dgs) and any(d.command_lost for d in cap.decisions)

@@ -125,7 +125,7 @@ def test_stale_depth_ramps_to_zero_then_gap_stops_then_resumes():
     # depth returns: tracking resumes, re-anchored (zero error)
     d = lp.tick(2.5, Frame(99), Od(2.5, x_m=1.0, y_m=0.5, theta_rad=0.3))
     assert d.reason == "track"
-    assert abs(d.diagnostics.track.xe_m) < 1e-12 and abs(d.diagnostics.track.ye_m) < 1e-12
+    assert abs(d.diagnostics.track.control.xe_m) < 1e-12 and abs(d.diagnostics.track.control.ye_m) < 1e-12
 
 
 def test_stale_odometry_ramps():
@@ -210,9 +210,9 @@ class FakeConn:
 
 def test_apply_decision():
     c = FakeConn()
-    apply_decision(c, Decision(0.1, 0.2, "track", Diagnostics(1.0, "track", 0.1, 0.2)), 1.0, 0.5)
-    apply_decision(c, Decision(0.0, 0.0, "depth_gap", Diagnostics(2.0, "depth_gap", 0.0, 0.0, deliver=False, stop=True),
+    apply_decision(c, Decision(0.1, 0.2, "track", Diagnostics(1.0)), 1.0, 0.5)
+    apply_decision(c, Decision(0.0, 0.0, "depth_gap", Diagnostics(2.0),
                             deliver=False, stop=True), 2.0, 0.5)
-    apply_decision(c, Decision(0.1, 0.2, "track", Diagnostics(3.0, "track", 0.1, 0.2, command_lost=True, deliver=False),
+    apply_decision(c, Decision(0.1, 0.2, "track", Diagnostics(3.0),
                             deliver=False, command_lost=True), 3.0, 0.5)
     assert c.calls == [("command", 0.1, 0.2, 1.0, 0.5), ("stop", 2.0)]

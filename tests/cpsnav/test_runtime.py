@@ -29,7 +29,7 @@ class _Stack:
         if self.fail_at is not None and self.n == self.fail_at:
             raise RuntimeError("guidance failed")
         return SimpleNamespace(v_mps=t, omega_radps=0.0, stop=False, deliver=True,
-                               diagnostics=Diagnostics(t, "track", t, 0.0))
+                               diagnostics=Diagnostics(t))
 
 
 class _Driver:
