@@ -41,7 +41,7 @@ from cpsnav.runtime import (ConnectionDriver, Referee, RecordingSink, RunInfo, R
 
 __all__ = [
     "Lockstep", "SimResult", "SimSummary", "Trace", "simulate", "BytePump", "default_world",
-    "resolve_world", "SimFault", "build_loop", "make_ground",
+    "resolve_world", "run_seconds", "SimFault", "build_loop", "make_ground",
 ]
 
 
@@ -69,6 +69,17 @@ def default_world():
             {"box": {"x_m": 5.0, "y_m": -0.2, "length_m": 0.5, "width_m": 0.5, "height_m": 0.8}},
         ],
     }, name="two_boxes_builtin", source="<built-in>")
+
+
+def run_seconds(seconds: float | None, world: Any, config: CpsnavConfig) -> float:
+    """How long a simulated run lasts: ``seconds`` (a caller's ``--seconds``), else the world's
+    time limit, else ``sim.seconds`` of the config; a positive finite number (ConfigError). The
+    one check of a run's duration below the CLI (whose ``--seconds`` type checks the flag)."""
+    limit = world.time_limit_s
+    s = float(seconds if seconds is not None else (limit if limit else config.sim.seconds))
+    if not (s > 0 and math.isfinite(s)):
+        raise ConfigError(f"seconds: must be a positive number, got {s!r}")
+    return s
 
 
 def resolve_world(spec: Any = None, config: CpsnavConfig | None = None):
@@ -291,10 +302,7 @@ class Lockstep:
         cfg = self.config
         self.world = resolve_world(world, cfg)
         self.seed = cfg.sim.seed if seed is None else int(seed)
-        limit = self.world.time_limit_s
-        self.seconds = float(seconds if seconds is not None else (limit if limit else cfg.sim.seconds))
-        if not (self.seconds > 0 and math.isfinite(self.seconds)):
-            raise ConfigError(f"--seconds: must be a positive number, got {self.seconds!r}")
+        self.seconds = run_seconds(seconds, self.world, cfg)
         self.model = load_model(cfg.robot_model)
         self.emu = ArcosEmulator(self.model, seed=self.seed, world=self.world)
         start = self.world.robot

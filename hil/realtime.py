@@ -44,10 +44,9 @@ from typing import Any, Callable
 
 from cpsnav.config import CpsnavConfig
 from cpsnav.depth import DepthFrame
-from cpsnav.errors import ConfigError
 from cpsnav import signals
 from cpsnav.runtime import RealtimeLoop, Referee, RunInfo, TruePose, build_stack, stop_on_signals
-from hil.lockstep import SimFault, SimSummary, make_camera, make_ground, resolve_world
+from hil.lockstep import SimFault, SimSummary, make_camera, make_ground, resolve_world, run_seconds
 
 __all__ = ["run_realtime", "EmulatorProcess", "TruthTail", "TruthCameraSource", "TruthMonitor",
            "MAX_EXTRAPOLATION_S"]
@@ -402,10 +401,7 @@ def run_realtime(config: CpsnavConfig | None = None, world: Any = None, *, secon
     cfg = config or CpsnavConfig()
     w = resolve_world(world, cfg)
     seed = cfg.sim.seed if seed is None else int(seed)
-    limit = w.time_limit_s
-    seconds = float(seconds if seconds is not None else (limit if limit else cfg.sim.seconds))
-    if not (seconds > 0 and math.isfinite(seconds)):
-        raise ConfigError(f"--seconds: must be a positive number, got {seconds!r}")
+    seconds = run_seconds(seconds, w, cfg)
     start = w.robot
     start_pose = (start.x_m, start.y_m, start.theta_rad) if start is not None else (0.0, 0.0, 0.0)
     wfile = _world_file(w)

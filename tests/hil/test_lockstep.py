@@ -201,3 +201,21 @@ def test_connect_failure_is_a_sim_fault(monkeypatch):
     monkeypatch.setattr(ls.emu, "feed", lambda data, now: None)  # a mute robot
     with pytest.raises(SimFault):
         ls.run()
+
+
+def test_run_seconds_is_the_one_duration_check_of_lockstep_and_realtime():
+    import math as _m
+
+    from cpsnav.config import CpsnavConfig
+    from cpsnav.errors import ConfigError
+    from hil.lockstep import Lockstep, resolve_world, run_seconds
+
+    cfg = CpsnavConfig()
+    w = resolve_world("two_boxes", cfg)
+    assert run_seconds(3, w, cfg) == 3.0
+    assert run_seconds(None, w, cfg) == (w.time_limit_s or cfg.sim.seconds)
+    for bad in (0, -1.0, _m.nan, _m.inf):
+        with pytest.raises(ConfigError, match="seconds: must be a positive number"):
+            run_seconds(bad, w, cfg)
+    with pytest.raises(ConfigError):
+        Lockstep(cfg, w, seconds=_m.nan)
