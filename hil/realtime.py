@@ -410,6 +410,9 @@ def run_realtime(config: CpsnavConfig | None = None, world: Any = None, *, secon
 
     rec = None
     own_rec = False
+    from hil.warm import warm_kernels
+
+    warm_kernels(cfg)   # before the link exists: a compiling kernel holds the GIL for seconds
     emu = EmulatorProcess(wfile, cfg.robot_model, startup_timeout_s=startup_timeout_s, truth_out=truth_out)
     tail = None
     robot = None

@@ -122,6 +122,16 @@ def _ground_for(source: Any, path: Path | None):
     return None
 
 
+def _warm(cfg) -> None:
+    """Load the numba kernels before the robot's port opens (:mod:`hil.warm`); say so when it
+    took long (a cold cache: the first run after installing)."""
+    from hil.warm import warm_kernels
+
+    cpu = warm_kernels(cfg)
+    if cpu > 3.0:
+        print(f"cpsnav run: compiled the numba kernels ({cpu:.0f} s CPU; cached for later runs)", file=sys.stderr)
+
+
 def run(args) -> int:
     from cpsnav.cli import CliError
     from cpsnav.config import load_config
@@ -160,6 +170,7 @@ def run(args) -> int:
         if goal is not None and cfg.guidance.mode != "robust":
             print("cpsnav run: note: the goal bias needs guidance.mode robust; the goal only ends the run",
                   file=sys.stderr)
+        _warm(cfg)   # before the port: a compiling kernel must not starve the driver's reader
         robot = pr.connect(args.port, baud=args.baud, lease_s=cfg.loop.lease_s)
         if args.record is not None:
             from cpsnav.record import Recorder
