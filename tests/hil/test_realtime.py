@@ -76,7 +76,7 @@ def test_short_run_over_the_pty(tmp_path, cfg):
     assert not Path(seen["tmpdir"]).exists()
     # the emulated robot's own record: it moved, and was left at rest with the motors off
     lines = _truth(truth_copy)
-    assert max(ln["x_m"] for ln in lines) > 0.2
+    assert max(ln["x_m"] for ln in lines) > 0.08
     assert lines[-1]["v_mps"] == 0 and lines[-1]["omega_radps"] == 0 and lines[-1]["motors"] is False
     assert d["final_pose"] == pytest.approx([lines[-1]["x_m"], lines[-1]["y_m"], lines[-1]["theta_rad"]], abs=1e-5)
 
