@@ -11,9 +11,7 @@ from hil.paths import worlds_dir
 from cpsnav.cli import main
 
 
-def test_run_cli_for_a_few_ticks(capsys, tmp_path):
-    cfg = tmp_path / "c.yaml"
-    cfg.write_text("camera: {width: 160, height: 120}\n")
+def test_run_cli_for_a_few_ticks(capsys):
     assert main(["run", "--port", "emu://", "--depth", f"sim:{worlds_dir() / 'single_box.yaml'}",
                  "--seconds", "1.0", "--quiet"]) in (0,)
     err = capsys.readouterr().err
