@@ -488,8 +488,10 @@ class SimDepthCamera:
             for i in range(4):
                 (ax, ay), (bx, by) = sq[i], sq[(i + 1) % 4]
                 rects.append(self._rect([(ax, ay, 0.0), (bx, by, 0.0), (bx, by, h), (ax, ay, h)]))
-            if hc > h:
-                rects.append(self._rect([(X, Y, h) for X, Y in sq]))
+            # the camera may be inside the prism (in the square around the cylinder, outside the
+            # cylinder): rays leave it through the top and the bottom too, so both caps count
+            rects.append(self._rect([(X, Y, h) for X, Y in sq]))
+            rects.append(self._rect([(X, Y, 0.0) for X, Y in sq]))
             rects = [q for q in rects if q is not None]
             if not rects:
                 return

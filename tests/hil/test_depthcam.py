@@ -276,7 +276,7 @@ def test_mount_validation():
 
 # ---- property: random scenes agree with the brute-force reference --------------------------------
 
-from hypothesis import HealthCheck, assume, given, settings  # noqa: E402
+from hypothesis import HealthCheck, assume, example, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 _box = st.builds(lambda x, y, l, w_, yaw, h: {"box": {"x_m": x, "y_m": y, "length_m": l, "width_m": w_, "yaw_rad": yaw, "height_m": h}},
@@ -290,6 +290,11 @@ _cyl = st.builds(lambda x, y, r, h: {"cylinder": {"x_m": x, "y_m": y, "radius_m"
 @given(obstacles=st.lists(st.one_of(_box, _cyl), min_size=1, max_size=6), floor=st.booleans(),
        x=st.floats(-2, 2), y=st.floats(-2, 2), th=st.floats(-3.2, 3.2),
        height=st.floats(0.2, 1.5), tilt=st.floats(-0.4, 1.2), row0=st.integers(0, 440))
+# found with a fresh seed: the camera inside the square around the big cylinder (outside the
+# cylinder), looking down; the rays that leave that prism through its bottom saw nothing
+@example(obstacles=[{"cylinder": {"x_m": 0.0, "y_m": 0.0, "radius_m": 0.0625, "height_m": 1.0}},
+                    {"cylinder": {"x_m": 0.0, "y_m": 0.6875, "radius_m": 0.625, "height_m": 1.0}}],
+         floor=False, x=0.0, y=0.0, th=0.5, height=0.5, tilt=1.0, row0=0)
 def test_random_scenes_match_reference(obstacles, floor, x, y, th, height, tilt, row0):
     w = World.from_mapping({"floor": floor, "obstacles": obstacles})
     mount = Mount(height_m=height, tilt_rad=tilt)
