@@ -16,10 +16,11 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from cpsnav.cli import main
+from cpsnav.cli._args import seconds as seconds_type
 
 cv2 = pytest.importorskip("cv2")
 
@@ -71,6 +72,13 @@ def _commands(d):
     ]
 
 
+def _seconds_or_none(text: str) -> float | None:
+    try:
+        return seconds_type(text)
+    except Exception:  # noqa: BLE001 - argparse.ArgumentTypeError, ValueError: not a valid duration
+        return None
+
+
 def _with(argv: list[str], option: str, value: str) -> list[str]:
     a = list(argv)
     if not option.startswith("-"):  # a positional: the first argument after the command words
@@ -91,6 +99,9 @@ def test_bad_cli_arguments_one_line_exit_1_or_2(files, data):
     argv, options = data.draw(st.sampled_from(cmds), label="command")
     option = data.draw(st.sampled_from(options), label="option")
     value = data.draw(values, label="value")
+    # a drawn --seconds that happens to be valid and long ("1_000", "537") just runs, in real time
+    # for drive and run: not this property, and unbounded work (it hung a run for minutes)
+    assume(option != "--seconds" or _seconds_or_none(value) is None or _seconds_or_none(value) <= 1.0)
     argv = _with(argv, option, value)
     if argv[0] in ("record", "calibrate-ground"):  # outputs never overwrite: a fresh name each time
         out = files / f"o{data.draw(st.integers(0, 10 ** 9), label='name')}"
