@@ -6,8 +6,10 @@
   0.5 m minimum range, behind the robot, below the tilt — and dropped only when the camera sees
   through where they were. The map rasterises them (one memory, two uses).
 - **Free** cells are carved from each frame: along every (subsampled) image column, from the
-  camera to the first obstacle pixel, or to the farthest floor pixel if there is none (at most
-  ``nav.free_range_m``), as one polygon per frame; the robot's own disc is free. Free is
+  camera to just before the first obstacle pixel, or to the farthest floor pixel if there is
+  none (at most ``nav.free_range_m``), as one polygon per frame in which the wedge between two
+  adjacent columns reaches only as far as the nearer of them; a cell is free when its centre
+  is in the polygon (to within a fine cell); the robot's own disc is free. Free is
   sticky (the camera cannot see behind the robot, and the way just driven stays known free).
 - **Unknown** is everything else.
 
@@ -30,6 +32,7 @@ __all__ = ["LocalMap"]
 
 _SHIFT = 4   # fixed-point bits for cv2.fillPoly
 _FINE = 4    # clearance is computed on cells this many times finer than the map's
+_FINE_BITS = _FINE.bit_length() - 1   # _FINE = 2**_FINE_BITS: the polygon's fixed point on the fine grid
 _SQRT2 = math.sqrt(2.0)
 
 
@@ -99,12 +102,69 @@ class LocalMap:
         self._place(x, y)
         poly = self._free_polygon(frame, pose)
         if poly is not None:
-            cv2.fillPoly(self.free, [poly], 1, lineType=cv2.LINE_8, shift=_SHIFT)
+            self._fill_free(poly)
         # the robot stands on its own disc
         r = max(1, int(self.safety.radius_m / self.cell))
         cx, cy = (x - self.x0) / self.cell, (y - self.y0) / self.cell
         cv2.circle(self.free, (int(cx), int(cy)), r, 1, -1)
         self._seen = None
+
+    def _pull_back(self) -> float:
+        """How far before the nearest obstacle pixel a column's free range ends: half a fine
+        cell. (Half a map cell while every cell the outline touched was freed; with the
+        centre rule of :meth:`_fill_free` that left the truly free cell before a face unknown.)"""
+        return 0.5 * self.cell / _FINE
+
+    @staticmethod
+    def _staircase(poly: np.ndarray) -> np.ndarray:
+        """The free polygon with each wedge between two adjacent columns carved only to the
+        nearer of their two ranges (camera point first, then one vertex per column, as
+        :meth:`_free_polygon` returns it). A polygon edge straight from a near column's end to
+        a far one's cuts through the space behind the near one's obstacle (behind a wall's end,
+        which the next column passes); a lone column seeing far between two near ones is a
+        spike whose grazed cells were freed."""
+        q = poly.reshape(-1, 2).astype(np.float64)
+        c, e = q[0], q[1:] - q[0]
+        if e.shape[0] < 2:
+            return poly
+        r = np.hypot(e[:, 0], e[:, 1])
+        m = np.minimum(r[:-1], r[1:])                   # per wedge j (columns j, j+1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            fa = np.where(r[:-1] > 0, m / r[:-1], 0.0)
+            fb = np.where(r[1:] > 0, m / r[1:], 0.0)
+        out = np.empty((2 * m.size + 1, 2))
+        out[0] = c
+        out[1::2] = c + e[:-1] * fa[:, None]
+        out[2::2] = c + e[1:] * fb[:, None]
+        return np.rint(out).astype(np.int32).reshape(-1, 1, 2)
+
+    def _fill_free(self, poly: np.ndarray) -> None:
+        """Mark free the cells whose centre the free polygon covers (``poly``: fixed-point cell
+        coordinates, ``_SHIFT`` bits, x = (x - x0)/cell; :meth:`_staircase` first). OpenCV
+        centres pixel i on coordinate i and also fills every pixel its outline touches; on the
+        map's own cells that freed the cell half a cell towards +x/+y and any cell the outline
+        grazed: in maze_small at 320x240 (docs/scenarios.md) the cells of a wall face no frame
+        had shown, where a column's ray passed 1-4 cm in front of the face and a polygon edge cut
+        behind the wall's end; 17 s later the robot drove into that face. So the polygon is
+        filled on the ``_FINE`` times finer grid, shifted by half a fine cell (fine pixel j then
+        covers [j, j+1)), and a cell is free if one of the 2x2 fine cells at its centre is
+        filled: its centre is inside the polygon to within about a fine cell."""
+        q = self._staircase(poly).reshape(-1, 2)
+        one = 1 << _SHIFT
+        lo = q.min(axis=0) // one
+        hi = q.max(axis=0) // one + 1
+        cx0, cy0 = max(int(lo[0]), 0), max(int(lo[1]), 0)
+        cx1, cy1 = min(int(hi[0]), self.n), min(int(hi[1]), self.n)
+        if cx0 >= cx1 or cy0 >= cy1:
+            return
+        fbits = _SHIFT - _FINE_BITS             # the same integers, read as fine-grid fixed point
+        off = np.array([cx0 * one + (1 << (fbits - 1)), cy0 * one + (1 << (fbits - 1))], np.int32)
+        f = _FINE
+        mask = np.zeros(((cy1 - cy0) * f, (cx1 - cx0) * f), np.uint8)
+        cv2.fillPoly(mask, [(q - off).reshape(-1, 1, 2)], 1, lineType=cv2.LINE_8, shift=fbits)
+        h = f // 2
+        centre = mask[h - 1::f, h - 1::f] | mask[h - 1::f, h::f] | mask[h::f, h - 1::f] | mask[h::f, h::f]
+        self.free[cy0:cy1, cx0:cx1] |= centre
 
     def set_obstacles(self, points: np.ndarray) -> None:
         """Occupied cells = the cells of the guard's remembered points ((N, >=2) x, y); the
@@ -229,7 +289,7 @@ class LocalMap:
             k_obs, ro, k_flo, rf = np.empty(ncol, np.int64), np.empty(ncol), np.empty(ncol, np.int64), np.empty(ncol)
             ok = _kernels.free_polygon(depth, s, self._a.ravel(), self._hr, float(cam.height_m),
                                        float(sp.min_height_m), float(sp.height_noise_per_m2), float(sp.max_height_m),
-                                       self._b.ravel(), self._nx.ravel(), 0.5 * self.cell, float(self.nav.free_range_m),
+                                       self._b.ravel(), self._nx.ravel(), self._pull_back(), float(self.nav.free_range_m),
                                        float(cam.forward_m), (x, y, th, c, sn), float(self.x0), float(self.y0), scale,
                                        k_obs, ro, k_flo, rf, pts)
             return pts if ok else None
@@ -250,7 +310,7 @@ class LocalMap:
         rf = r_flo[k_flo, cols]
         has_o = np.isfinite(ro)
         k = np.where(has_o, k_obs, k_flo)
-        rng = np.where(has_o, ro - 0.5 * self.cell, np.maximum(rf, 0.0))
+        rng = np.where(has_o, ro - self._pull_back(), np.maximum(rf, 0.0))
         rng = np.minimum(rng, self.nav.free_range_m)
         if not (rng > 0.3).any():
             return None
