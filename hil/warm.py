@@ -8,8 +8,9 @@ control tick of ``cpsnav run`` or ``sim --realtime`` that starves the driver's r
 its lost-link limit (0.5 s): the run ends "the link is lost" before the robot has moved. So those
 commands call :func:`warm_kernels` first, before they open the robot's port.
 
-It runs one short lockstep simulation per guidance mode on a shipped world (boxes and
-cylinders in view from the start, a goal behind them), at the config's camera resolution and with its parameters, so every
+It runs a 2 s lockstep simulation per guidance mode on two shipped worlds (obstacles in view
+from the start, one within the governor's reach, a goal behind them) with the config's
+parameters on a 160x120 image (numba compiles per argument type, not per size), so that every
 kernel is called with the argument types of a real run. ``tests/hil/test_warm.py`` checks that a
 different run afterwards compiles nothing new.
 """
@@ -20,8 +21,11 @@ import time
 
 __all__ = ["warm_kernels", "kernel_signatures"]
 
-_WORLD = "cluttered_room"   # shipped: boxes and cylinders in view from the start, a goal
-_SECONDS = 1.0
+#: shipped worlds: boxes and cylinders in view from the start with a goal behind them
+#: (cluttered_room), and a wall within the governor's reach from the first tick (close_wall_start:
+#: the guard's nearest-point and admissibility kernels run only with remembered points that near)
+_WORLDS = ("cluttered_room", "close_wall_start")
+_SECONDS = 2.0
 
 
 def _modules():
@@ -50,8 +54,13 @@ def warm_kernels(config) -> float:
         return 0.0
     from hil.lockstep import resolve_world, simulate
 
-    world = resolve_world(_WORLD)
+    import dataclasses
+
+    # a small image: kernels are compiled per argument type, not per size
+    config = config.replace(camera=dataclasses.replace(config.camera, width=160, height=120))
     t0 = time.process_time()
-    for mode in ("paper", "robust"):
-        simulate(config.with_guidance_mode(mode), world, seconds=_SECONDS, keep_trace=False)
+    for name in _WORLDS:
+        world = resolve_world(name)
+        for mode in ("paper", "robust"):
+            simulate(config.with_guidance_mode(mode), world, seconds=_SECONDS, keep_trace=False)
     return time.process_time() - t0

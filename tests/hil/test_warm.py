@@ -27,9 +27,9 @@ _PROBE = textwrap.dedent("""
     # other worlds, another resolution, loss on both links, both modes
     small = cfg.replace(camera=dataclasses.replace(cfg.camera, width=320, height=240))
     lossy = small.with_channels(sensor=ChannelSpec.burst_loss(0.1, 0.3, seed=1), command=ChannelSpec.burst_loss(0.0857, 0.2, seed=2))
-    for c, world in ((lossy, "cylinder_forest"), (cfg, "thin_legs")):
+    for c, world in ((lossy, "cylinder_forest"), (cfg, "start_in_corner")):
         for mode in ("robust", "paper"):
-            simulate(c.with_guidance_mode(mode), world, seconds=2.0, keep_trace=False)
+            simulate(c.with_guidance_mode(mode), world, seconds=4.0, keep_trace=False)
     after = kernel_signatures()
     print(json.dumps({"before": before, "after": after}))
 """)
