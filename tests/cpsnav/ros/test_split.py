@@ -216,7 +216,10 @@ def test_rosbag_record_of_the_split_replays(split_run, tmp_path):
     n_ticks = int(ticks[-1].split(" after ")[1].split()[0]) if ticks else None
     print(f"\nreplay of the rosbag: {res}; controller ticks {n_ticks}")
     assert res["ticks"] == n_ticks, (res, n_ticks)
-    assert res["missing_frames"] == 0 and res["frames"] >= 0.5 * n_ticks and res["ground"] == "recorded", res
+    # rosbag record is a TCPROS subscriber: it may drop a 300 KB depth message when it falls
+    # behind (seen once in a fresh-clone CI run on a cold kernel cache: 1 of 622 ticks' frames)
+    assert res["missing_frames"] <= 0.01 * n_ticks, res
+    assert res["frames"] >= 0.5 * n_ticks and res["ground"] == "recorded", res
     assert res["goal"] is not None
     if res["identical"]:
         return
