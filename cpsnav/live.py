@@ -35,6 +35,7 @@ import pickle
 import select
 import signal
 import struct
+import threading
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -93,6 +94,11 @@ IMAGE_SLOTS = 3
 #: after the process said it is done (the MCAP file complete), it may take this long to stop the
 #: server before it is ended [s]
 SERVER_STOP_GRACE_S = 2.0
+#: at the end the server stays up at most this long for viewers to receive what is queued for
+#: them (the run's end event last); it stops as soon as every viewer has gone. The SDK's stop()
+#: closes a viewer that is behind with its queued messages unsent (seen with foxglove-sdk 0.30.3:
+#: a reader 5 ms per message behind got 143 of 300, the end event not among them) [s]
+END_LINGER_S = 3.0
 
 
 class LiveError(CpsnavError):
@@ -523,7 +529,7 @@ class FoxgloveSink:
                     break
         # after "done" the MCAP file is complete; the process then stops the server, which
         # waits for every client (a stalled one: for ever), so it gets a grace period, then ends
-        p.join(SERVER_STOP_GRACE_S if done is not None else timeout_s)
+        p.join(END_LINGER_S + SERVER_STOP_GRACE_S if done is not None else timeout_s)
         if p.is_alive():
             p.kill()
             p.join(timeout_s)
@@ -645,6 +651,18 @@ class _Listener:
     def on_subscribe(self, client: Any, channel: Any) -> None:
         if getattr(channel, "topic", None) == "/cpsnav/scene":
             self.pub.scene_wanted = True
+        with self.pub.viewers_changed:
+            self.pub.viewers.setdefault(client.id, set()).add(getattr(channel, "id", None))
+
+    def on_unsubscribe(self, client: Any, channel: Any) -> None:
+        """Also called for each of its subscriptions when a viewer disconnects."""
+        with self.pub.viewers_changed:
+            subs = self.pub.viewers.get(client.id)
+            if subs is not None:
+                subs.discard(getattr(channel, "id", None))
+                if not subs:
+                    del self.pub.viewers[client.id]
+            self.pub.viewers_changed.notify_all()
 
     def __getattr__(self, name: str):   # the SDK calls every other callback too: nothing to do
         if name.startswith("on_"):
@@ -690,6 +708,8 @@ class _Publisher:
         self._last_path_t: float | None = None
         self._last_scene_t: float | None = None
         self.scene_wanted = False   # a viewer subscribed to the scene: send it with the next tick
+        self.viewers: dict = {}     # client id -> ids of the channels it is subscribed to
+        self.viewers_changed = threading.Condition()
         self._shm: dict = {}        # the parent's image slots, attached by name
         self._lost = (0, 0)
 
@@ -727,6 +747,10 @@ class _Publisher:
             shm.close()
         self._shm.clear()
         if self.server is not None:
+            # let the viewers receive what is queued for them (the end event last): until every
+            # viewer has gone, at most END_LINGER_S
+            with self.viewers_changed:
+                self.viewers_changed.wait_for(lambda: not self.viewers, END_LINGER_S)
             try:
                 self.server.stop()
             finally:

@@ -26,6 +26,7 @@ import hil  # noqa: E402,F401 - emu://
 from cpsnav.cli import main  # noqa: E402
 from cpsnav.config import CpsnavConfig, load_config  # noqa: E402
 from cpsnav.live import FoxgloveSink, Pacer, parse_live_address  # noqa: E402
+from _poll import wait_until  # noqa: E402
 
 SMALL = "camera: {width: 160, height: 120}\n"
 PER_TICK = ("/cpsnav/control", "/cpsnav/links")
@@ -259,6 +260,8 @@ async def _clients(port: int, deadline: float, stall: bool):
                     lst.append((ts, raw[13:]))
                 if c["topic"] == "/cpsnav/control":
                     last_k = max(last_k, json.loads(raw[13:])["k"])
+                if c["topic"] == "/cpsnav/events" and b"run ended" in raw:
+                    break   # the last message of a run: leaving lets the server stop at once
         finally:
             if stalled is not None:
                 stalled.transport.abort()
@@ -462,3 +465,58 @@ def test_the_sdk_refuses_a_client_offering_only_foxglove_websocket_v1():
         assert asyncio.run(offer(["foxglove.websocket.v1", "foxglove.sdk.v1"])) == "foxglove.sdk.v1"
     finally:
         sink.close()
+
+
+def test_the_end_event_reaches_a_viewer_that_is_behind_while_another_stalls():
+    """The SDK's stop() closes a viewer that is behind with its queued messages unsent; the
+    publisher keeps the server up (at most END_LINGER_S) until every viewer has gone, so a slow
+    reader still gets every message up to the run's end event, with a stalled viewer attached."""
+    import threading
+
+    from cpsnav import live
+
+    pub = live._Publisher(("127.0.0.1", 0), None, False)
+    n_msgs = 200
+    closed = threading.Event()
+
+    def produce():
+        for i in range(n_msgs):
+            pub._log("Info", f"m{i} " + "x" * 50_000, float(i))
+        pub.handle("end", live._End(float(n_msgs), "run ended: test"))
+        pub.close_writer()
+        pub.close()
+        closed.set()
+
+    async def clients():
+        url = f"ws://127.0.0.1:{pub.port}"
+        sub = ["foxglove.sdk.v1"]
+        stalled = await websockets.connect(url, subprotocols=sub, max_size=None, max_queue=1)
+        got = []
+        try:
+            async with websockets.connect(url, subprotocols=sub, max_size=None) as ws:
+                while True:
+                    raw = await asyncio.wait_for(ws.recv(), timeout=30)
+                    if isinstance(raw, str):
+                        m = json.loads(raw)
+                        if m.get("op") == "advertise":
+                            s = json.dumps({"op": "subscribe",
+                                            "subscriptions": [{"id": c["id"], "channelId": c["id"]}
+                                                              for c in m["channels"]]})
+                            await ws.send(s)
+                            await stalled.send(s)
+                            await asyncio.to_thread(wait_until, lambda: len(pub.viewers) == 2, 10)
+                            threading.Thread(target=produce, daemon=True).start()
+                        continue
+                    got.append(raw)
+                    if b"run ended" in raw:
+                        break
+                    await asyncio.sleep(0.005)   # a viewer slower than the publisher
+        except websockets.ConnectionClosed:
+            pass
+        finally:
+            stalled.transport.abort()
+        return got
+
+    got = asyncio.run(clients())
+    assert wait_until(closed.is_set, 20)
+    assert len(got) == n_msgs + 1 and b"run ended" in got[-1], len(got)
