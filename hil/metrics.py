@@ -38,11 +38,26 @@ from typing import Any, Sequence
 import numpy as np
 
 __all__ = ["NavFields", "NavMetrics", "nav_metrics", "world_goal_field", "MetricsSink", "path_length", "omega_reversals", "no_progress_stretches",
-           "spl", "PROGRESS_M", "STALL_WINDOW_S", "OMEGA_DEADBAND_RADPS"]
+           "spl", "PROGRESS_M", "STALL_WINDOW_S", "OMEGA_DEADBAND_RADPS", "Targets", "TARGETS"]
 
 PROGRESS_M = 0.10
 STALL_WINDOW_S = 2.0
 OMEGA_DEADBAND_RADPS = 0.05
+
+
+@dataclass(frozen=True)
+class Targets:
+    """Issue 10's targets for the robust mode, per run (a run meets a target or not) and over a
+    set of runs (goals, mean SPL); the suite and sweep summaries count the runs that miss each."""
+
+    goals_fraction: float = 0.95        # goals reached of the reachable runs
+    max_stall_s: float = 5.0            # no stretch longer than this without progress
+    reversals_per_min: float = 6.0      # ω sign reversals per minute, at most
+    mean_spl: float = 0.8               # over the reachable runs, at least
+    min_clearance_m: float = 0.05       # the disc's closest approach, at least
+
+
+TARGETS = Targets()
 
 
 @dataclass(frozen=True, kw_only=True)

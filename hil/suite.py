@@ -23,7 +23,7 @@ from typing import Any, Sequence
 from cpsnav.config import CameraParams, ChannelSpec, CpsnavConfig
 from hil.metrics import NavFields
 
-__all__ = ["LOSS_SETTINGS", "SuiteRow", "run_one", "suite_config", "run_suite", "format_table", "format_metrics",
+__all__ = ["LOSS_SETTINGS", "SuiteRow", "run_one", "suite_config", "run_suite", "format_table", "format_metrics", "aggregate",
            "generated_worlds", "run_suite_cli", "SUITE_CAMERA", "GENERATED_DEFAULT", "GENERATED_SEED0"]
 
 #: (label, loss, mean burst) — "none" has no channel.
@@ -171,23 +171,43 @@ def format_table(rows: Sequence[SuiteRow], losses: Sequence[str]) -> str:
     return "\n".join(lines)
 
 
-def _agg(rs: Sequence[SuiteRow]) -> dict:
-    reach = [r for r in rs if r.goal_reachable]
-    spls = [r.spl for r in reach if r.spl is not None]
-    stalls = [r.max_stall_s for r in reach if r.max_stall_s is not None]
-    revs = [r.omega_reversals_per_min for r in rs if r.omega_reversals_per_min is not None]
+def _get(r: Any, k: str) -> Any:
+    return r.get(k) if isinstance(r, dict) else getattr(r, k, None)
+
+
+def _num(v: Any) -> float | None:
+    """A metric value as a float (the sweep's journal rows carry JSON numbers; None, '' or text: None)."""
+    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None
+
+
+def aggregate(rs: Sequence[Any]) -> dict:
+    """Issue 10's metrics over runs (:class:`SuiteRow` objects or sweep rows, the ``sim --json``
+    fields by name): goals reached of the reachable runs (unreachable and goal-less runs apart),
+    collisions, the minimum clearance and the runs below the target, the longest no-progress
+    stretch and the runs with one above the target, ω reversals per minute (mean, max, runs above
+    the target) and the mean SPL over the reachable runs (:data:`hil.metrics.TARGETS`)."""
+    from hil.metrics import TARGETS as T
+
+    reach = [r for r in rs if _get(r, "goal_reachable")]
+    spls = [v for v in (_num(_get(r, "spl")) for r in reach) if v is not None]
+    stalls = [v for v in (_num(_get(r, "max_stall_s")) for r in reach) if v is not None]
+    revs = [v for v in (_num(_get(r, "omega_reversals_per_min")) for r in rs) if v is not None]
+    clr = [v for v in (_num(_get(r, "min_clearance_m")) for r in rs) if v is not None]
     return {
         "runs": len(rs),
         "reachable": len(reach),
-        "reached": sum(r.reached_goal for r in reach),
-        "unreachable": sum(r.goal_reachable is False for r in rs),
-        "no_goal": sum(r.goal_reachable is None for r in rs),
-        "collisions": sum(r.collided for r in rs),
-        "min_clearance_m": min((r.min_clearance_m for r in rs), default=math.inf),
+        "reached": sum(bool(_get(r, "reached_goal")) for r in reach),
+        "unreachable": sum(_get(r, "goal_reachable") is False for r in rs),
+        "no_goal": sum(_get(r, "goal_reachable") is None for r in rs),
+        "collisions": sum(bool(_get(r, "collided")) for r in rs),
+        "min_clearance_m": min(clr, default=math.inf),
+        "low_clearance_runs": sum(v < T.min_clearance_m for v in clr),
         "max_stall_s": max(stalls, default=None),
-        "stalled_s": sum(r.stalled_s or 0.0 for r in reach),
+        "stall_runs": sum(v > T.max_stall_s for v in stalls),
+        "stalled_s": sum(_num(_get(r, "stalled_s")) or 0.0 for r in reach),
         "reversals_per_min_mean": sum(revs) / len(revs) if revs else None,
         "reversals_per_min_max": max(revs, default=None),
+        "reversal_runs": sum(v > T.reversals_per_min for v in revs),
         "mean_spl": sum(spls) / len(spls) if spls else None,
     }
 
@@ -200,13 +220,15 @@ def format_metrics(rows: Sequence[SuiteRow]) -> str:
     """Per (world, mode) over loss settings and seeds, then totals per mode (shipped and generated
     worlds apart): goals reached of reachable, collisions, min clearance, max stall, ω reversals
     per minute (mean / max), mean SPL. Unreachable goals are counted apart."""
+    from hil.metrics import TARGETS as T
+
     keys = list(dict.fromkeys((r.world, r.mode) for r in rows))
     w0 = max(8, max((len(w) for w, _ in keys), default=8))
     head = (f"{'world':<{w0}} {'mode':>6} {'goals':>7} {'coll':>4} {'min clr':>8} {'max stall':>9} "
             f"{'rev/min':>11} {'SPL':>5}")
     lines = [head, "-" * len(head)]
     for w, m in keys:
-        a = _agg([r for r in rows if r.world == w and r.mode == m])
+        a = aggregate([r for r in rows if r.world == w and r.mode == m])
         goals = (f"{a['reached']}/{a['reachable']}" if a["reachable"] else
                  ("unreach" if a["unreachable"] else "no goal"))
         rev = f"{_f(a['reversals_per_min_mean'], '%.1f')}/{_f(a['reversals_per_min_max'], '%.0f')}"
@@ -218,12 +240,13 @@ def format_metrics(rows: Sequence[SuiteRow]) -> str:
             rs = [r for r in rows if r.mode == m and (sel is None or r.generated == sel)]
             if not rs or (sel is None and len({r.generated for r in rows if r.mode == m}) < 2):
                 continue
-            a = _agg(rs)
+            a = aggregate(rs)
             lines.append(
                 f"{m:>6} {label:>9}: {a['runs']} runs, goals {a['reached']}/{a['reachable']} reachable "
                 f"({a['unreachable']} unreachable, {a['no_goal']} without goal apart), {a['collisions']} collisions, "
-                f"min clearance {_f(a['min_clearance_m'], '%.3f')} m, max stall {_f(a['max_stall_s'], '%.1f')} s, "
-                f"reversals {_f(a['reversals_per_min_mean'], '%.1f')}/min (max {_f(a['reversals_per_min_max'], '%.1f')}), "
+                f"min clearance {_f(a['min_clearance_m'], '%.3f')} m, max stall {_f(a['max_stall_s'], '%.1f')} s "
+                f"({a['stall_runs']} runs > {T.max_stall_s:g} s), reversals {_f(a['reversals_per_min_mean'], '%.1f')}/min "
+                f"(max {_f(a['reversals_per_min_max'], '%.1f')}; {a['reversal_runs']} runs > {T.reversals_per_min:g}/min), "
                 f"mean SPL {_f(a['mean_spl'], '%.3f')}")
     lines.append("goals = reached/reachable runs; max stall = longest stretch without 0.1 m of shortest-path "
                  "progress; rev/min = omega sign reversals per minute, mean/max; SPL over reachable runs")

@@ -41,14 +41,14 @@ from typing import Any, Callable, Iterable, Sequence
 from cpsnav.errors import ConfigError
 
 __all__ = ["SPEC_KEYS", "load_spec", "expand", "execute", "run_sweep", "map_local", "read_journal", "write_tables",
-           "summary_rows", "format_summary", "preset_path", "SweepResult"]
+           "summary_rows", "summary_totals", "format_summary", "preset_path", "SweepResult"]
 
 SPEC_KEYS = ("worlds", "modes", "laws", "losses", "seeds", "seconds", "camera", "params", "expand", "runs",
-             "config", "description")
+             "config", "description", "tuning")
 RUN_KEYS = ("world", "mode", "law", "loss", "seed", "seconds", "camera", "params")
 #: summary columns in table order after the run keys (the ``sim --json`` fields); wall time is
 #: not in the table (it differs between runs of the same spec)
-NOT_IN_TABLE = ("wall_time_s",)
+NOT_IN_TABLE = ("wall_time_s", "cpu_time_s")
 _DEFAULTS = {"mode": ["robust"], "law": [None], "loss": ["none"], "seed": [0], "seconds": [None], "camera": [None]}
 _PLURAL = {"world": "worlds", "mode": "modes", "law": "laws", "loss": "losses", "seed": "seeds"}
 
@@ -200,6 +200,17 @@ def _canon(obj: Any) -> str:
     return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=True)
 
 
+def world_set(label: str, generated: bool, tuning: Sequence[str] | None) -> str:
+    """The set a world belongs to in the summary: "tuning" if its label matches one of the spec's
+    ``tuning:`` names or globs, else "generated" for a generated world, else "held out" (with a
+    ``tuning:`` list) or "shipped" (without one)."""
+    if tuning and any(fnmatch.fnmatchcase(label, t) for t in tuning):
+        return "tuning"
+    if generated:
+        return "generated"
+    return "held out" if tuning else "shipped"
+
+
 def expand(spec: dict, base_dir: Path, base_config: Any = None) -> list[dict]:
     """The runs of a spec, each a JSON-able mapping with ``key`` (content hash), the run keys
     (world label, mode, law, loss, seed, seconds, camera, params) and what a worker needs
@@ -217,6 +228,9 @@ def expand(spec: dict, base_dir: Path, base_config: Any = None) -> list[dict]:
         cfg_file = spec.get("config")
         base_config = load_config(None if cfg_file is None else (Path(base_dir) / str(cfg_file)))
     base = base_config.to_dict() if isinstance(base_config, CpsnavConfig) else dict(base_config)
+    tuning = spec.get("tuning")
+    if tuning is not None and (not isinstance(tuning, list) or not all(isinstance(t, str) and t for t in tuning)):
+        raise ConfigError(f"tuning: a list of world names or globs (the worlds tuned on), got {tuning!r}")
     mode = spec.get("expand", "product")
     if mode not in ("product", "list"):
         raise ConfigError(f"expand: 'product' or 'list', got {mode!r}")
@@ -310,7 +324,8 @@ def expand(spec: dict, base_dir: Path, base_config: Any = None) -> list[dict]:
         seen.add(key)
         out.append({"key": key, "world": w["label"], "world_ref": w["ref"], "mode": d["mode"], "law": d["law"],
                     "loss": d["loss"], "seed": d["seed"], "seconds": d["seconds"],
-                    "camera": list(cam) if cam else None, "params": d["params"], "config": base})
+                    "camera": list(cam) if cam else None, "params": d["params"], "config": base,
+                    "set": world_set(w["label"], "gen" in w["ref"], tuning)})
     # every override must be a valid config: check each distinct combination once, up front
     for p in {_canon(r["params"]) for r in out}:
         _run_config({"config": base, "params": json.loads(p), "law": None, "camera": None})
@@ -351,6 +366,7 @@ def execute(run: dict) -> dict:
 
     row = _row_keys(run)
     t0 = time.perf_counter()
+    c0 = time.process_time()
     try:
         cfg = _run_config(run)
         world = _world(run["world_ref"])
@@ -364,13 +380,14 @@ def execute(run: dict) -> dict:
         text = str(exc).strip().splitlines()
         row["error"] = f"{type(exc).__name__}: {text[0] if text else ''}".strip()
     row["wall_time_s"] = round(time.perf_counter() - t0, 3)
+    row["cpu_time_s"] = round(time.process_time() - c0, 3)
     return row
 
 
 def _row_keys(run: dict) -> dict:
     row = {"key": run["key"], "world": run["world"], "mode": run["mode"], "law": run["law"] or "",
            "loss": run["loss"], "seed": run["seed"], "seconds": run["seconds"],
-           "camera": "x".join(map(str, run["camera"])) if run.get("camera") else ""}
+           "camera": "x".join(map(str, run["camera"])) if run.get("camera") else "", "set": run.get("set") or ""}
     for k, v in sorted((run.get("params") or {}).items()):
         row[f"params.{k}"] = json.dumps(v) if isinstance(v, (list, dict)) else v
     return row
@@ -393,7 +410,7 @@ def read_journal(path: Path) -> dict[str, dict]:
 
 
 def _columns(rows: Iterable[dict]) -> list[str]:
-    head = ["key", "world", "mode", "law", "loss", "seed", "seconds", "camera"]
+    head = ["key", "world", "mode", "law", "loss", "seed", "seconds", "camera", "set"]
     params, rest = set(), set()
     for r in rows:
         for k in r:
@@ -455,31 +472,93 @@ def _atomic_write(path: Path, data: bytes) -> None:
     os.replace(tmp, path)
 
 
+def _group_key(r: dict) -> tuple:
+    return (r.get("set") or ("generated" if str(r["world"]).startswith("gen_") else "shipped"), r["world"],
+            r["loss"], r["mode"], r.get("camera") or "")
+
+
 def summary_rows(rows: Sequence[dict]) -> list[dict]:
-    """Per world x loss x mode: runs, failed, success rate (goal reached), collisions, mean SPL."""
+    """Per set x world x loss x mode x camera (over seeds): runs, failed, success rate (goal
+    reached of the runs that worked) and issue 10's metrics (:func:`hil.suite.aggregate`: goals
+    reached of reachable, collisions, min clearance, longest stall and runs with one above the
+    target, ω reversals per minute, mean SPL)."""
+    from hil.suite import aggregate
+
     groups: dict[tuple, list] = {}
     for r in sorted(rows, key=lambda r: r["key"]):
-        groups.setdefault((r["world"], r["loss"], r["mode"]), []).append(r)
+        groups.setdefault(_group_key(r), []).append(r)
     out = []
-    for (w, l, m), rs in sorted(groups.items()):
+    for (st, w, l, m, cam), rs in sorted(groups.items()):
         ok = [r for r in rs if not r.get("error")]
-        spls = [r["spl"] for r in ok if isinstance(r.get("spl"), (int, float))]
-        out.append({"world": w, "loss": l, "mode": m, "runs": len(rs), "failed": len(rs) - len(ok),
+        out.append({"set": st, "world": w, "loss": l, "mode": m, "camera": cam, "runs": len(rs),
+                    "failed": len(rs) - len(ok),
                     "success_rate": (sum(bool(r.get("reached_goal")) for r in ok) / len(ok)) if ok else None,
-                    "collisions": sum(bool(r.get("collided")) for r in ok),
-                    "mean_spl": (sum(spls) / len(spls)) if spls else None})
+                    **{k: v for k, v in aggregate(ok).items() if k != "runs"}})
     return out
 
 
-def format_summary(srows: Sequence[dict]) -> str:
+def summary_totals(rows: Sequence[dict]) -> list[dict]:
+    """Per set x loss x mode x camera, then per loss x mode x camera over all sets (``set`` =
+    "all", only with more than one set): :func:`hil.suite.aggregate` over the runs that worked."""
+    from hil.suite import aggregate
+
+    ok = [r for r in rows if not r.get("error")]
+    groups: dict[tuple, list] = {}
+    sets = {_group_key(r)[0] for r in ok}
+    for r in ok:
+        st, _, l, m, cam = _group_key(r)
+        groups.setdefault((st, l, m, cam), []).append(r)
+        if len(sets) > 1:
+            groups.setdefault(("~all", l, m, cam), []).append(r)
+    return [{"set": st.lstrip("~"), "loss": l, "mode": m, "camera": cam, **aggregate(rs)}
+            for (st, l, m, cam), rs in sorted(groups.items())]
+
+
+def _fv(v: Any, fmt: str) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float) and math.isinf(v):
+        return "inf" if v > 0 else "-inf"
+    return fmt % v
+
+
+def format_summary(srows: Sequence[dict], totals: Sequence[dict] = ()) -> str:
+    """The per-world table of :func:`summary_rows`, then the totals (:func:`summary_totals`)
+    against issue 10's targets."""
+    from hil.metrics import TARGETS as T
+
     w0 = max([8] + [len(r["world"]) for r in srows])
-    head = f"{'world':<{w0}} {'loss':>8} {'mode':>6} {'runs':>5} {'failed':>6} {'success':>7} {'coll':>5} {'SPL':>5}"
+    s0 = max([3] + [len(r["set"]) for r in srows])
+    head = (f"{'set':<{s0}} {'world':<{w0}} {'loss':>8} {'mode':>6} {'camera':>7} {'runs':>4} {'fail':>4} "
+            f"{'goals':>7} {'coll':>4} {'min clr':>7} {'max stall':>9} {'>5s':>3} {'rev/min':>9} {'SPL':>5}")
     lines = [head, "-" * len(head)]
     for r in srows:
-        sr = "-" if r["success_rate"] is None else f"{100 * r['success_rate']:.0f}%"
-        spl = "-" if r["mean_spl"] is None else f"{r['mean_spl']:.2f}"
-        lines.append(f"{r['world']:<{w0}} {r['loss']:>8} {r['mode']:>6} {r['runs']:>5} {r['failed']:>6} {sr:>7} "
-                     f"{r['collisions']:>5} {spl:>5}")
+        goals = (f"{r['reached']}/{r['reachable']}" if r["reachable"] else
+                 ("unreach" if r["unreachable"] else ("no goal" if r["no_goal"] else "-")))
+        rev = f"{_fv(r['reversals_per_min_mean'], '%.1f')}/{_fv(r['reversals_per_min_max'], '%.0f')}"
+        lines.append(f"{r['set']:<{s0}} {r['world']:<{w0}} {r['loss']:>8} {r['mode']:>6} {r['camera'] or '-':>7} "
+                     f"{r['runs']:>4} {r['failed']:>4} {goals:>7} {r['collisions']:>4} "
+                     f"{_fv(r['min_clearance_m'], '%.3f'):>7} {_fv(r['max_stall_s'], '%.1f s'):>9} "
+                     f"{r['stall_runs']:>3} {rev:>9} {_fv(r['mean_spl'], '%.2f'):>5}")
+    if totals:
+        lines.append("")
+        lines.append(f"totals against the targets (goals >= {100 * T.goals_fraction:g} % of reachable, no stall > "
+                     f"{T.max_stall_s:g} s, reversals <= {T.reversals_per_min:g}/min, mean SPL >= {T.mean_spl:g}, "
+                     f"0 collisions, min clearance >= {T.min_clearance_m:g} m):")
+    for a in totals:
+        pct = f"{100 * a['reached'] / a['reachable']:.0f} %" if a["reachable"] else "-"
+        lines.append(
+            f"  {a['set']} {a['loss']} {a['mode']} {a['camera'] or ''}: {a['runs']} runs; goals {a['reached']}/"
+            f"{a['reachable']} reachable ({pct}; {a['unreachable']} unreachable, {a['no_goal']} without goal apart); "
+            f"collisions {a['collisions']}; min clearance {_fv(a['min_clearance_m'], '%.3f')} m "
+            f"({a['low_clearance_runs']} runs < {T.min_clearance_m:g} m); stall > {T.max_stall_s:g} s in "
+            f"{a['stall_runs']}/{a['reachable']} runs (max {_fv(a['max_stall_s'], '%.1f')} s); reversals > "
+            f"{T.reversals_per_min:g}/min in {a['reversal_runs']}/{a['runs']} runs (mean "
+            f"{_fv(a['reversals_per_min_mean'], '%.1f')}, max {_fv(a['reversals_per_min_max'], '%.1f')}); "
+            f"mean SPL {_fv(a['mean_spl'], '%.2f')}")
+    lines.append("goals = reached/reachable runs; max stall = longest stretch without 0.1 m of shortest-path progress "
+                 f"(>5s: runs with one longer than {T.max_stall_s:g} s); rev/min = omega sign reversals per minute, "
+                 "mean/max; SPL over the reachable runs")
     return "\n".join(lines)
 
 
@@ -495,14 +574,15 @@ def plot_heatmap(srows: Sequence[dict], path: Path) -> bool:
     import numpy as np
 
     worlds = sorted({r["world"] for r in srows})
-    cols = sorted({(r["mode"], r["loss"]) for r in srows})
+    cols = sorted({(r["mode"], r["loss"], r.get("camera") or "") for r in srows})
     m = np.full((len(worlds), len(cols)), np.nan)
     for r in srows:
         if r["success_rate"] is not None:
-            m[worlds.index(r["world"]), cols.index((r["mode"], r["loss"]))] = r["success_rate"]
+            m[worlds.index(r["world"]), cols.index((r["mode"], r["loss"], r.get("camera") or ""))] = r["success_rate"]
     fig, ax = plt.subplots(figsize=(1.2 + 0.9 * len(cols), 0.9 + 0.32 * len(worlds)))
     im = ax.imshow(m, vmin=0, vmax=1, cmap="RdYlGn", aspect="auto")
-    ax.set_xticks(range(len(cols)), [f"{a}\n{b}" for a, b in cols], fontsize=7)
+    multi_cam = len({c for _, _, c in cols}) > 1
+    ax.set_xticks(range(len(cols)), [f"{a}\n{b}" + (f"\n{c}" if multi_cam else "") for a, b, c in cols], fontsize=7)
     ax.set_yticks(range(len(worlds)), worlds, fontsize=7)
     for i in range(len(worlds)):
         for j in range(len(cols)):
@@ -519,9 +599,10 @@ def plot_heatmap(srows: Sequence[dict], path: Path) -> bool:
 # ------------------------------------------------------------------------------------ running
 class SweepResult:
     def __init__(self, rows: list[dict], ran: int, skipped: int, failed: int, files: list[Path],
-                 summary: list[dict], interrupted: bool = False):
+                 summary: list[dict], interrupted: bool = False, totals: list[dict] | None = None):
         self.rows, self.ran, self.skipped, self.failed = rows, ran, skipped, failed
         self.files, self.summary, self.interrupted = files, summary, interrupted
+        self.totals = totals or []
 
 
 def run_sweep(runs: Sequence[dict], out_dir: Path, *, workers: int | None = None, scheduler: str | None = None,
@@ -566,17 +647,20 @@ def run_sweep(runs: Sequence[dict], out_dir: Path, *, workers: int | None = None
         finally:
             if bar is not None:
                 bar.close()
-    rows = [done[k] for k in sorted(wanted) if k in done]
+    sets = {r["key"]: r.get("set") or "" for r in runs}
+    # the set is the spec's (its tuning: list), not the journal's: a run done before keeps its result
+    rows = [{**done[k], "set": sets[k]} for k in sorted(wanted) if k in done]
     if interrupted:
         return SweepResult(rows, len(rows) - skipped, skipped, failed, [], [], interrupted=True)
     files = write_tables(rows, out_dir)
     srows = summary_rows(rows)
-    text = format_summary(srows)
+    totals = summary_totals(rows)
+    text = format_summary(srows, totals)
     _atomic_write(out_dir / "summary.txt", (text + "\n").encode())
     files.append(out_dir / "summary.txt")
     if plot and srows and plot_heatmap(srows, out_dir / "heatmap.png"):
         files.append(out_dir / "heatmap.png")
-    return SweepResult(rows, len(todo), skipped, failed, files, srows)
+    return SweepResult(rows, len(todo), skipped, failed, files, srows, totals=totals)
 
 
 def _bar(total: int, progress: bool, skipped: int):

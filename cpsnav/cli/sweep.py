@@ -61,7 +61,7 @@ def run(args) -> int:
         return 130
     from hil.sweep import format_summary
 
-    print(format_summary(res.summary))
+    print(format_summary(res.summary, res.totals))
     print(f"\n{len(runs)} runs: {res.ran} ran, {res.skipped} already done, "
           f"{sum(bool(r.get('error')) for r in res.rows)} failed")
     for f in res.files:

@@ -108,7 +108,8 @@ def test_serial_sweep_tables_summary_and_failed_row(serial, tmp_path):
     assert keys == sorted(r["key"] for r in runs)
     assert res.failed == 0 and not any(r["error"] for r in res.rows)
     assert sum(s["runs"] for s in res.summary) == len(runs)
-    assert (Path(res.files[0]).parent / "summary.txt").read_text().startswith("world")
+    text = (Path(res.files[0]).parent / "summary.txt").read_text()
+    assert text.split()[:2] == ["set", "world"] and "totals against the targets" in text
     # a run that raises is a row with its one-line error, and the sweep goes on
     bad = dict(runs[0], key="f" * 16, world_ref={"file": str(tmp_path / "gone.yaml")})
     out = run_sweep([bad, runs[1]], tmp_path / "o", workers=0, progress=False, plot=False)
