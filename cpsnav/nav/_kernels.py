@@ -19,10 +19,10 @@ import numpy as np
 
 from cpsnav import _kernels as _core
 
-__all__ = ["ENABLED", "sweep_rounds", "column_ranges", "free_polygon", "sq_dist", "col_dist", "row_dist", "block_centre_dist", "dist_at", "rasterise", "rasterise_fine", "rays", "warm"]
+__all__ = ["ENABLED", "sweep_rounds", "column_ranges", "free_polygon", "sq_dist", "col_dist", "row_dist", "block_centre_dist", "dist_at", "rasterise", "rasterise_fine", "rays", "staircase", "or_centres", "descend", "warm"]
 
 ENABLED = False
-sweep_rounds = column_ranges = free_polygon = sq_dist = col_dist = row_dist = block_centre_dist = dist_at = rasterise = rasterise_fine = rays = None
+sweep_rounds = column_ranges = free_polygon = sq_dist = col_dist = row_dist = block_centre_dist = dist_at = rasterise = rasterise_fine = rays = staircase = or_centres = descend = None
 _warm = False
 
 
@@ -54,6 +54,10 @@ def warm() -> None:
     g = np.zeros((2, 2))
     rays(0.0, 0.0, one, one, np.ones(2), np.zeros((1, 2)), 0.0, g, g, np.zeros((2, 2), np.bool_), True, True,
          (0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0), one, one, one)
+    staircase(np.zeros((3, 2), np.int32), np.zeros((3, 2), np.int32))
+    or_centres(np.zeros((4, 4), np.uint8), 4, np.zeros((2, 2), np.uint8), 0, 0)
+    gi = np.zeros((2, 2), np.int64)
+    descend(g, gi, gi, 0, 0, 1, 1e-9, np.zeros(2, np.int64), np.zeros(2, np.int64))
 
 
 if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
@@ -437,3 +441,74 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
             sc[h] = best
             free_len[h] = cnt * step_free
             known_len[h] = kcnt * step_known
+
+    @_jit
+    def staircase(q, out):  # noqa: F811
+        """``LocalMap._staircase`` operation for operation on the polygon ``q`` ((k, 2) int32,
+        the camera point first, k >= 3): per wedge j between columns j and j+1 (ranges r from
+        the camera, ``np.hypot``), both ends pulled in to the nearer range, rounded to int32
+        into ``out`` ((2k − 3, 2): the camera point, then two vertices per wedge)."""
+        k = q.shape[0]
+        c0 = np.float64(q[0, 0])
+        c1 = np.float64(q[0, 1])
+        out[0, 0] = q[0, 0]
+        out[0, 1] = q[0, 1]
+        ra = np.hypot(np.float64(q[1, 0]) - c0, np.float64(q[1, 1]) - c1)
+        for j in range(k - 2):
+            ea0 = np.float64(q[j + 1, 0]) - c0
+            ea1 = np.float64(q[j + 1, 1]) - c1
+            eb0 = np.float64(q[j + 2, 0]) - c0
+            eb1 = np.float64(q[j + 2, 1]) - c1
+            rb = np.hypot(eb0, eb1)
+            m = ra if ra < rb else rb
+            fa = m / ra if ra > 0 else 0.0
+            fb = m / rb if rb > 0 else 0.0
+            out[1 + 2 * j, 0] = np.int32(np.rint(c0 + ea0 * fa))
+            out[1 + 2 * j, 1] = np.int32(np.rint(c1 + ea1 * fa))
+            out[2 + 2 * j, 0] = np.int32(np.rint(c0 + eb0 * fb))
+            out[2 + 2 * j, 1] = np.int32(np.rint(c1 + eb1 * fb))
+            ra = rb
+
+    @_jit
+    def or_centres(mask, f, free, y0, x0):  # noqa: F811
+        """``LocalMap._fill_free``'s centre rule: free[y0 + i, x0 + j] |= the OR of the 2x2 fine
+        pixels of ``mask`` at the centre of cell (i, j) (rows and columns f·i + f//2 − 1, f·i + f//2)."""
+        h = f // 2
+        n = mask.shape[0] // f
+        m = mask.shape[1] // f
+        for i in range(n):
+            r0 = mask[f * i + h - 1]
+            r1 = mask[f * i + h]
+            fr = free[y0 + i]
+            for j in range(m):
+                a = f * j + h - 1
+                fr[x0 + j] |= r0[a] | r0[a + 1] | r1[a] | r1[a + 1]
+
+    @_jit
+    def descend(field, fy, fx, cx, cy, steps, tol, ix, iy):  # noqa: F811
+        """``planner.descend`` into ``ix``, ``iy`` (length steps + 1); returns the cells visited."""
+        nb, mb = field.shape
+        ix[0] = fx[cy, cx]
+        iy[0] = fy[cy, cx]
+        k = 1
+        for _ in range(steps):
+            bv = field[cy, cx]
+            bx = -1
+            by = -1
+            for dy in range(-1, 2):
+                for dx in range(-1, 2):
+                    if dy == 0 and dx == 0:
+                        continue
+                    ny = cy + dy
+                    nx = cx + dx
+                    if 0 <= ny < nb and 0 <= nx < mb:
+                        v = field[ny, nx]
+                        if v < bv - tol:
+                            bx, by, bv = nx, ny, v
+            if bx < 0:
+                break
+            cx, cy = bx, by
+            ix[k] = fx[cy, cx]
+            iy[k] = fy[cy, cx]
+            k += 1
+        return k

@@ -34,6 +34,7 @@ _SHIFT = 4   # fixed-point bits for cv2.fillPoly
 _FINE = 4    # clearance is computed on cells this many times finer than the map's
 _FINE_BITS = _FINE.bit_length() - 1   # _FINE = 2**_FINE_BITS: the polygon's fixed point on the fine grid
 _SQRT2 = math.sqrt(2.0)
+_FLOOR_MAX = 2.0 ** 62  # cell_of's scalar path: below this, math.floor is numpy's floor and int64 cast
 
 
 class LocalMap:
@@ -85,6 +86,10 @@ class LocalMap:
 
     def cell_of(self, x, y):
         """(ix, iy) integer cell indices of odometry-frame points (may be outside the window)."""
+        if isinstance(x, float) and isinstance(y, float):   # one point (the per-tick callers): no numpy
+            fx, fy = (x - self.x0) / self.cell, (y - self.y0) / self.cell
+            if -_FLOOR_MAX < fx < _FLOOR_MAX and -_FLOOR_MAX < fy < _FLOOR_MAX:   # NaN and huge: numpy's cast
+                return math.floor(fx), math.floor(fy)
         ix = np.floor((np.asarray(x) - self.x0) / self.cell).astype(np.int64)
         iy = np.floor((np.asarray(y) - self.y0) / self.cell).astype(np.int64)
         return ix, iy
@@ -123,6 +128,13 @@ class LocalMap:
         a far one's cuts through the space behind the near one's obstacle (behind a wall's end,
         which the next column passes); a lone column seeing far between two near ones is a
         spike whose grazed cells were freed."""
+        if _kernels.ENABLED:
+            q = np.ascontiguousarray(poly.reshape(-1, 2), dtype=np.int32)
+            if q.shape[0] < 3:
+                return poly
+            out = np.empty((2 * q.shape[0] - 3, 2), np.int32)
+            _kernels.staircase(q, out)
+            return out.reshape(-1, 1, 2)
         q = poly.reshape(-1, 2).astype(np.float64)
         c, e = q[0], q[1:] - q[0]
         if e.shape[0] < 2:
@@ -162,6 +174,9 @@ class LocalMap:
         f = _FINE
         mask = np.zeros(((cy1 - cy0) * f, (cx1 - cx0) * f), np.uint8)
         cv2.fillPoly(mask, [(q - off).reshape(-1, 1, 2)], 1, lineType=cv2.LINE_8, shift=fbits)
+        if _kernels.ENABLED:
+            _kernels.or_centres(mask, f, self.free, cy0, cx0)
+            return
         h = f // 2
         centre = mask[h - 1::f, h - 1::f] | mask[h - 1::f, h::f] | mask[h::f, h - 1::f] | mask[h::f, h::f]
         self.free[cy0:cy1, cx0:cx1] |= centre
@@ -231,7 +246,10 @@ class LocalMap:
         distance transform of :meth:`clearance_m`, less a fine cell's diagonal (the point and the
         obstacle lie anywhere in theirs): never above the true distance, at most ~2 fine cells
         below it. -1 outside the window, large where nothing is occupied."""
-        self.clearance_m()
+        if self._clear is None:
+            self.clearance_m()
+        if isinstance(x, float) and isinstance(y, float) and self._fine is not None:
+            return self._fine.at_point(float(x), float(y), self.x0, self.y0, self.cell / _FINE, _SQRT2 * (self.cell / _FINE))
         x = np.asarray(x, dtype=np.float64)
         y = np.asarray(y, dtype=np.float64)
         if self._fine is None:
@@ -380,6 +398,19 @@ class _LazyDistance:
             return out
         d = self.dist
         return np.minimum(np.minimum(d[h - 1::f, h - 1::f], d[h - 1::f, h::f]), np.minimum(d[h::f, h - 1::f], d[h::f, h::f]))
+
+    def at_point(self, x: float, y: float, x0: float, y0: float, cell: float, off: float) -> float:
+        """:meth:`at` of one point, as a float (the same value)."""
+        n, m = self.dist.shape
+        fx, fy = (x - x0) / cell, (y - y0) / cell
+        if not (-_FLOOR_MAX < fx < _FLOOR_MAX and -_FLOOR_MAX < fy < _FLOOR_MAX):
+            return float(self.at(np.float64(x), np.float64(y), x0, y0, cell, off))
+        jx, jy = math.floor(fx), math.floor(fy)
+        if not (0 <= jx < m and 0 <= jy < n):
+            return -1.0
+        if not self.done[jy]:
+            self.rows(np.array([jy], dtype=np.int64))
+        return float(self.dist[jy, jx]) * cell - off
 
     def at(self, x, y, x0: float, y0: float, cell: float, off: float) -> np.ndarray:
         """``dist[iy, ix]·cell − off`` at the cells (floor((x − x0)/cell), floor((y − y0)/cell)) of

@@ -50,7 +50,7 @@ import numpy as np
 from cpsnav.config import CameraParams, NavParams, SafetyParams
 from cpsnav.nav import _kernels
 from cpsnav.nav.grid import LocalMap
-from cpsnav.nav.planner import block_reduce, cost_to_go
+from cpsnav.nav.planner import block_reduce, cost_to_go, descend
 
 __all__ = ["Navigator", "NavCommand", "NAV_STATES"]
 
@@ -466,21 +466,7 @@ class Navigator:
             dist = np.hypot(jx - bx, jy - by) * (k * m.cell)
             j = int(np.argmin(np.where(np.isfinite(sub), sub + 2.0 * dist, np.inf)))
             cy, cx = int(jy.flat[j]), int(jx.flat[j])
-        pts = [(cx, cy)]
-        for _ in range(int(_PATH_M / (k * m.cell))):
-            best, bv = None, dc[cy, cx]
-            for dy, dx, _w in _NBRS:
-                ny, nx = cy + dy, cx + dx
-                if 0 <= ny < nb and 0 <= nx < mb:
-                    v = dc[ny, nx]
-                    if v < bv - 1e-9:
-                        best, bv = (nx, ny), v
-            if best is None:
-                break
-            cx, cy = best
-            pts.append(best)
-        ix = np.array([fx[q[1], q[0]] for q in pts])
-        iy = np.array([fy[q[1], q[0]] for q in pts])
+        ix, iy = descend(dc, fy, fx, cx, cy, int(_PATH_M / (k * m.cell)))
         xs, ys = m.centre_of(ix, iy)
         return self._centred(np.column_stack([xs, ys]))
 

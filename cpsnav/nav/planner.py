@@ -29,12 +29,13 @@ from numpy.lib.stride_tricks import as_strided
 
 from cpsnav.nav import _kernels
 
-__all__ = ["cost_to_go", "block_reduce"]
+__all__ = ["cost_to_go", "block_reduce", "descend"]
 
 _BIG = 1.0e7          # entry cost of a lethal cell: far above any path cost (cells)
 _LIM = 0.5 * _BIG     # a swept value at or above this crossed a lethal cell: unreachable
 _SQRT2 = math.sqrt(2.0)
 _TOL = 1e-6          # a round that improves no cell by more than this ends the sweeps
+_NBR8 = tuple((dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dy or dx)   # descend's neighbour order
 
 
 class _Sweep:
@@ -135,3 +136,34 @@ def block_reduce(a: np.ndarray, k: int, op=np.minimum) -> np.ndarray:
             if dy or dx:
                 op(out, a[dy::k, dx::k], out=out)
     return out
+
+
+def descend(field: np.ndarray, fy: np.ndarray, fx: np.ndarray, cx: int, cy: int, steps: int,
+            tol: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
+    """Steepest descent of ``field`` over 8-connected cells from cell (cx, cy): up to ``steps``
+    moves, each to the lowest neighbour that is lower than the current cell by more than ``tol``
+    (neighbours in row-major order, dy then dx from −1 to 1; a later one replaces the best only
+    if lower than it by more than ``tol``); stops where no neighbour is. Returns ``fx`` and ``fy``
+    (int64 arrays of the field's shape) at the cells visited, the start first. In a compiled
+    kernel when numba is there (:mod:`cpsnav.nav._kernels`), the same cells either way."""
+    if _kernels.ENABLED:
+        ix = np.empty(steps + 1, np.int64)
+        iy = np.empty(steps + 1, np.int64)
+        k = _kernels.descend(field, fy, fx, int(cx), int(cy), int(steps), float(tol), ix, iy)
+        return ix[:k], iy[:k]
+    nb, mb = field.shape
+    pts = [(cx, cy)]
+    for _ in range(steps):
+        best, bv = None, field[cy, cx]
+        for dy, dx in _NBR8:
+            ny, nx = cy + dy, cx + dx
+            if 0 <= ny < nb and 0 <= nx < mb:
+                v = field[ny, nx]
+                if v < bv - tol:
+                    best, bv = (nx, ny), v
+        if best is None:
+            break
+        cx, cy = best
+        pts.append(best)
+    return (np.array([fx[q[1], q[0]] for q in pts], dtype=np.int64),
+            np.array([fy[q[1], q[0]] for q in pts], dtype=np.int64))

@@ -230,3 +230,32 @@ def test_block_centre_distance_equals_the_whole_transform(monkeypatch, f):
     for enabled in ((True, False) if _kernels.ENABLED else (False,)):
         monkeypatch.setattr(_kernels, "ENABLED", enabled)
         assert _LazyDistance(feat).block_centre(f).tobytes() == ref.tobytes()
+
+
+@needs_numba
+def test_descent_kernel_visits_the_cells_of_the_numpy_descent(monkeypatch):
+    """planner.descend on both paths: random fields with plateaus, near-ties (within the 1e-9
+    tolerance), unreachable cells and starts on edges and corners."""
+    from cpsnav.nav.planner import descend
+
+    rng = np.random.default_rng(21)
+    walks = 0
+    for trial in range(40):
+        nb, mb = int(rng.integers(1, 30)), int(rng.integers(1, 30))
+        if trial % 2:       # a cone down to a random cell: long walks, many ties between neighbours
+            jy, jx = np.mgrid[0:nb, 0:mb]
+            field = np.round(np.hypot(jx - rng.uniform(0, mb), jy - rng.uniform(0, nb)), int(rng.integers(0, 3)))
+        else:
+            field = np.round(rng.uniform(0.0, 10.0, (nb, mb)), int(rng.integers(0, 3)))
+        field[rng.random((nb, mb)) < 0.1] = np.inf
+        if trial % 3 == 0:
+            field += rng.choice([0.0, 5e-10, 2e-9], (nb, mb))
+        fx = rng.integers(0, 500, (nb, mb))
+        fy = rng.integers(0, 500, (nb, mb))
+        cx, cy = int(rng.integers(0, mb)), int(rng.integers(0, nb))
+        steps = int(rng.integers(0, 20))
+        (ax, ay), (bx, by) = _both(monkeypatch, lambda: descend(field, fy, fx, cx, cy, steps))
+        assert ax.tobytes() == bx.tobytes() and ay.tobytes() == by.tobytes()
+        assert ax[0] == fx[cy, cx] and ay[0] == fy[cy, cx] and ax.dtype == np.int64
+        walks += int(ax.size > 2)
+    assert walks > 15
