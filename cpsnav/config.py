@@ -260,6 +260,13 @@ class NavParams:
     - ``stall_s`` / ``stall_progress_m``: no progress (neither closer along the plan nor moved)
       by this much for this long starts an escape: turn to the best free heading in the map
       and drive up to ``escape_m`` along it.
+    - ``blind_wait_s`` / ``look_max_deg`` / ``creep_mps``: the blind zone. Stopped for
+      ``blind_wait_s`` with the way ahead clear in the map except for never-seen cells beside the
+      disc's sweep (the camera sees nothing nearer than its minimum range and nothing outside
+      its fan), the robot turns in place by up to ``look_max_deg`` to bring them into the fan
+      (the free-space carve then reaches them), then accepts those still unseen (they are
+      where the camera cannot look from here) and drives on at no more than ``creep_mps``
+      while its sweep ahead passes them; the guard's governor has the last word.
     - ``wander``: without a goal, explore the nearest frontier (unknown next to free space) and
       keep moving; false = stand still without a goal.
     """
@@ -283,6 +290,9 @@ class NavParams:
     stall_s: float = spec(4.0, lo=0.1, hi=600.0)
     stall_progress_m: float = spec(0.2, lo=0.0, hi=10.0)
     escape_m: float = spec(0.8, lo=0.0, hi=10.0)
+    blind_wait_s: float = spec(0.3, lo=0.0, hi=10.0)
+    look_max_deg: float = spec(45.0, lo=0.0, hi=90.0)
+    creep_mps: float = spec(0.12, lo=0.0, hi=1.0)
     wander: bool = spec(True)
 
     @classmethod

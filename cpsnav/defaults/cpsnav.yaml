@@ -88,6 +88,9 @@ nav:                          # robust mode: local map + planner + escape (cpsna
   stall_s: 4.0                # no progress by stall_progress_m for stall_s: escape
   stall_progress_m: 0.2
   escape_m: 0.8
+  blind_wait_s: 0.3           # stopped this long before never-seen cells beside the way ahead: ...
+  look_max_deg: 45.0          # ... turn up to this to look at them, then accept the rest ...
+  creep_mps: 0.12             # ... and drive past them no faster than this
   wander: true                # no goal: explore frontiers, keep moving
 
 sim:

@@ -55,7 +55,7 @@ from cpsnav.nav.planner import block_reduce, cost_to_go, descend
 __all__ = ["Navigator", "NavCommand", "NAV_STATES"]
 
 #: ``NavCommand.state`` values
-NAV_STATES = ("track", "turn", "escape", "arrived", "no_plan", "idle")
+NAV_STATES = ("track", "turn", "look", "escape", "arrived", "no_plan", "idle")
 
 _N_HEADINGS = 72
 _HEADINGS = np.arange(_N_HEADINGS) * (2.0 * math.pi / _N_HEADINGS)
@@ -78,6 +78,12 @@ _CENTRE_OFFSETS = np.array(sorted(np.arange(-4, 5) * (_CENTRE_M / 4), key=abs))
 _PATH_BIAS = 0.15               # cost discount along the previous path (hysteresis of path switching)
 _PATH_M = 3.0                   # the planned path is followed (descended) this far ahead
 _START_SEARCH_M = 0.4           # a lethal robot cell starts the path at the best finite cell this near
+_FLIP_TURN_RAD = math.radians(30.0)    # a held turn reverses (once) if the other way is shorter by more than this
+_LOOK_MARGIN_RAD = math.radians(6.0)   # a look turn brings never-seen cells this far inside the fan's edge
+_LOOK_BEHIND_RAD = math.radians(100.0) # cells further round than this from the camera's axis are not looked for
+_LOOK_MIN_RAD = math.radians(5.0)      # a smaller look turn is not made (the cells are accepted at once)
+_LOOK_DONE_RAD = math.radians(3.0)     # the look turn is done within this of its heading ...
+_LOOK_TIMEOUT_S = 2.5                  # ... or after this long
 _NBRS = tuple((dy, dx, math.hypot(dy, dx)) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dy or dx)
 
 
@@ -107,6 +113,7 @@ class Navigator:
         self.params = nav
         self.safety = safety
         self.guard = guard
+        self.camera_forward_m = float(camera.forward_m)
         self.map = LocalMap(nav, camera, safety)
         self.goal: tuple[float, float] | None = None
         self.d: np.ndarray | None = None          # cost-to-go [m] of the last plan
@@ -117,6 +124,7 @@ class Navigator:
         self._dirty = True
         self._heading: float | None = None        # previous chosen heading
         self._turn_dir = 0                        # held in-place turn direction
+        self._turn_flipped = False                # the held turn was reversed once already
         self._hist: deque = deque()               # (t, x, y, score) for the stall test
         self._escape: tuple[float, float, float, float] | None = None  # heading, x0, y0, t0
         self._r_lethal = safety.radius_m + nav.lethal_margin_m
@@ -134,6 +142,14 @@ class Navigator:
         self._hv: tuple[float, float] | None = None   # low-passed heading (unit vector)
         self._w_last: tuple[float, float | None] = (0.0, None)  # last ω_d and its time (rate limit)
         self._w_sign = 0                              # sign of the last real turn (hysteresis)
+        # the blind zone (a stop beside never-seen cells must end): look, then accept and creep
+        K = camera.intrinsics()
+        self._half_fov = math.atan2(0.5 * K.width, K.fx)
+        self._accepted: np.ndarray | None = None      # never-seen cells accepted after a look (map cells)
+        self._acc_origin: tuple[float, float] | None = None  # the map origin ``_accepted`` is aligned with
+        self._look: tuple[float, float, np.ndarray] | None = None  # target heading, start, the cells looked for
+        self._blocked_since: float | None = None
+        self._last_look: tuple[float, float, float] | None = None  # t, x, y of the last look
 
     # ------------------------------------------------------------------ inputs
     def set_goal(self, goal: tuple[float, float] | None) -> None:
@@ -213,7 +229,7 @@ class Navigator:
         m.set_obstacles(self.guard.points)
         clear = m.clearance_m()
         self._known = m.known_free()
-        self._unk = m.unknown_m()
+        self._unk = self._unknown()
         win = self._window(pose)
         sy, sx = win
         lethal = clear[win] < self._r_lethal
@@ -386,6 +402,7 @@ class Navigator:
                 k = int(np.argmax(cand))
                 self._escape = (float(_HEADINGS[k]), x, y, now)
                 self._turn_dir = 0
+                self._turn_flipped = False
                 self.stats["escapes"] += 1
                 self._hist.clear()
 
@@ -405,6 +422,10 @@ class Navigator:
             gd = math.hypot(self.goal[0] - x, self.goal[1] - y)
             if gd < 0.5 * _GOAL_CELLS_M:
                 return NavCommand(0.0, 0.0, "arrived", None, cur, 0.0)
+        if self._look is not None:
+            nc = self._look_step(pose, now, cur)
+            if nc is not None:
+                return nc
         if best_score is None:
             # no plan through the map: keep moving along the longest clear ray (wander), or turn
             k = int(np.argmax(free_len - 0.05 * np.abs(rel)))
@@ -415,7 +436,7 @@ class Navigator:
         if hc is not None:
             self._heading = hc
             hs = self._lowpass(hc, _CARROT_ALPHA)
-            return self._steer(hs, pose, free_len, v_cap, "track", cur)
+            return self._blind(self._steer(hs, pose, free_len, v_cap, "track", cur), pose, now, cur)
         pen = _TURN_COST_M_PER_RAD * np.abs(rel)
         if self._heading is not None:
             pen = pen + _SWITCH_COST_M * (np.abs(_wrap(_HEADINGS - self._heading)) > math.radians(20))
@@ -430,7 +451,183 @@ class Navigator:
         self._heading = h
         # low-pass the chosen heading: the choice moves in whole rays
         hs = self._lowpass(h, _HEADING_ALPHA)
-        return self._steer(hs, pose, free_len, v_cap, "track", cur)
+        return self._blind(self._steer(hs, pose, free_len, v_cap, "track", cur), pose, now, cur)
+
+    # ------------------------------------------------------------------ the blind zone
+    def _accepted_mask(self) -> np.ndarray | None:
+        """The accepted never-seen cells, aligned with the map's current window (None: none)."""
+        m = self.map
+        a = self._accepted
+        if a is None:
+            return None
+        if self._acc_origin != (m.x0, m.y0):
+            ox, oy = self._acc_origin
+            sx, sy = int(round((m.x0 - ox) / m.cell)), int(round((m.y0 - oy) / m.cell))
+            b = np.zeros_like(a)
+            n = a.shape[0]
+            if abs(sx) < n and abs(sy) < n:
+                b[max(0, -sy):n - max(0, sy), max(0, -sx):n - max(0, sx)] = \
+                    a[max(0, sy):n - max(0, -sy), max(0, sx):n - max(0, -sx)]
+            self._accepted, self._acc_origin = b, (m.x0, m.y0)
+            a = b
+        return a
+
+    def _unknown(self) -> np.ndarray:
+        """Distance [m] to the nearest never-seen cell (the map's), with accepted cells counted
+        as seen."""
+        m = self.map
+        a = self._accepted_mask()
+        if a is None or not a.any():
+            return m.unknown_m()
+        seen = (m.seen() | a).astype(np.uint8)
+        dist = cv2.distanceTransform(seen, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+        return dist.astype(np.float64) * m.cell - 0.5 * m.cell
+
+    def _sweep_cells(self, pose, reach: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Map cells (ix, iy) and their distance [m] to the segment the robot's centre drives
+        straight ahead over ``_LOOK_AHEAD_M``, within ``reach`` of it."""
+        m = self.map
+        x, y, th = pose
+        c, sn = math.cos(th), math.sin(th)
+        span = _LOOK_AHEAD_M + reach
+        ix0, iy0 = m.cell_of(x - span, y - span)
+        ix1, iy1 = m.cell_of(x + span, y + span)
+        ix0, iy0 = max(0, int(ix0)), max(0, int(iy0))
+        ix1, iy1 = min(m.n - 1, int(ix1)), min(m.n - 1, int(iy1))
+        if ix1 < ix0 or iy1 < iy0:
+            e = np.zeros(0, dtype=np.int64)
+            return e, e, np.zeros(0)
+        iy, ix = np.mgrid[iy0:iy1 + 1, ix0:ix1 + 1]
+        cx, cy = m.centre_of(ix, iy)
+        along = np.clip((cx - x) * c + (cy - y) * sn, 0.0, _LOOK_AHEAD_M)
+        dist = np.hypot(cx - (x + along * c), cy - (y + along * sn))
+        sel = dist <= reach
+        return ix[sel], iy[sel], dist[sel]
+
+    def _clear_run(self, pose) -> float:
+        """Length [m] of the straight drive ahead that keeps the planner's clearance (the ray
+        rule of :meth:`_rays` without the never-seen cells)."""
+        m = self.map
+        x, y, th = pose
+        px, py = x + math.cos(th) * self._s, y + math.sin(th) * self._s
+        c = m.clearance_at(px, py)
+        c0 = float(m.clearance_at(x, y))
+        ix, iy = m.cell_of(px, py)
+        ok = ((c >= self._r_ray) | ((c >= c0 - 1e-9) & (self._s <= 0.5))) & m.inside(ix, iy)
+        ok = np.logical_and.accumulate(ok)
+        return float(ok.sum()) * float(self._s[1] - self._s[0] if self._s.size > 1 else self._s[0])
+
+    def _blind(self, nc: NavCommand, pose, now: float, cur) -> NavCommand:
+        """A tracking stop before never-seen cells that the camera cannot show from here (its
+        minimum range and narrow fan): after ``blind_wait_s`` turn to look at them (at most
+        once per stop), then accept those still unseen; drive past accepted cells at no more
+        than ``creep_mps``."""
+        p = self.params
+        x, y, th = pose
+        m = self.map
+        if self._unk is None:
+            return nc
+        reach = self.safety.radius_m + 2.0 * self.params.lethal_margin_m
+        if nc.v_mps > 0.03 or self._turn_dir:
+            self._blocked_since = None
+            return self._creep(nc, pose, reach)
+        # the way the robot is about to drive: along the heading when aligned with it
+        h = nc.heading_rad if nc.heading_rad is not None and abs(nc.heading_error_rad) <= math.radians(p.aligned_deg) else th
+        way = (x, y, h)
+        if self._clear_run(way) < _LOOK_AHEAD_M:
+            self._blocked_since = None
+            return nc
+        ix, iy, _ = self._sweep_cells(way, reach)
+        a = self._accepted_mask()
+        unseen = ~m.seen()[iy, ix]
+        if a is not None:
+            unseen &= ~a[iy, ix]
+        if not unseen.any():
+            self._blocked_since = None
+            return nc
+        if self._blocked_since is None:
+            self._blocked_since = now
+        if now - self._blocked_since < p.blind_wait_s:
+            return nc
+        self._blocked_since = None
+        ix, iy = ix[unseen], iy[unseen]
+        delta = self._look_turn(pose, ix, iy)
+        last = self._last_look
+        recent = last is not None and now - last[0] < 2.0 * p.stall_s and math.hypot(x - last[1], y - last[2]) < 0.1
+        if delta is not None and nc.heading_rad is not None:
+            # no further from the path's heading than the robot drives off with (no turn back in place)
+            lim = math.radians(p.turn_in_place_deg) - _LOOK_MARGIN_RAD
+            off = float(_wrap(th - nc.heading_rad))
+            delta = max(-lim - off, min(lim - off, delta))
+            if abs(delta) < _LOOK_MIN_RAD:
+                delta = None
+        if delta is None or recent:
+            self._accept(ix, iy)
+            return nc
+        self._look = (th + delta, now, np.column_stack([ix, iy]))
+        self._last_look = (now, x, y)
+        out = self._look_step(pose, now, cur)
+        return out if out is not None else nc
+
+    def _look_turn(self, pose, ix, iy) -> float | None:
+        """The turn in place [rad] that brings the never-seen cells (ix, iy) into the camera's
+        fan (the side with more of them; at most ``look_max_deg``), None if not worth one."""
+        m = self.map
+        x, y, th = pose
+        f = self.camera_forward_m
+        camx, camy = x + f * math.cos(th), y + f * math.sin(th)
+        cx, cy = m.centre_of(ix, iy)
+        b = _wrap(np.arctan2(cy - camy, cx - camx) - th)
+        edge = max(0.0, self._half_fov - _LOOK_MARGIN_RAD)
+        need = np.where(np.abs(b) > edge, b - np.sign(b) * edge, 0.0)
+        need = need[np.abs(b) < _LOOK_BEHIND_RAD]
+        if need.size == 0:
+            return None
+        left, right = need[need > 0], need[need < 0]
+        side = left if left.size >= right.size else right
+        if side.size == 0:
+            return None
+        lim = math.radians(self.params.look_max_deg)
+        delta = float(np.clip(side.max() if side is left else side.min(), -lim, lim))
+        return delta if abs(delta) >= _LOOK_MIN_RAD else None
+
+    def _accept(self, ix, iy) -> None:
+        m = self.map
+        a = self._accepted_mask()
+        if a is None:
+            a = np.zeros((m.n, m.n), dtype=bool)
+            self._acc_origin = (m.x0, m.y0)
+        a[iy, ix] = True
+        self._accepted = a
+        self._unk = self._unknown()
+
+    def _look_step(self, pose, now: float, cur) -> NavCommand | None:
+        """One tick of the look turn; None (and the cells looked for that are still unseen
+        accepted) when it is done."""
+        h, t0, cells = self._look
+        e = float(_wrap(h - pose[2]))
+        p = self.params
+        if abs(e) > _LOOK_DONE_RAD and now - t0 < _LOOK_TIMEOUT_S:
+            wt = min(p.omega_max_radps, math.sqrt(2.0 * p.omega_accel_radps2 * abs(e)))
+            self._w_sign = 1 if e > 0 else -1
+            return NavCommand(0.0, math.copysign(wt, e), "look", h, cur, e)
+        self._look = None
+        ix, iy = cells[:, 0], cells[:, 1]
+        still = ~self.map.seen()[iy, ix]
+        self._accept(ix[still], iy[still])
+        self._hv = None
+        return None
+
+    def _creep(self, nc: NavCommand, pose, reach: float) -> NavCommand:
+        """``creep_mps`` at most while the sweep ahead passes accepted, never-seen cells."""
+        a = self._accepted_mask()
+        if a is None or nc.v_mps <= self.params.creep_mps:
+            return nc
+        ix, iy, _ = self._sweep_cells(pose, reach)
+        if not (a[iy, ix] & ~self.map.seen()[iy, ix]).any():
+            return nc
+        return NavCommand(self.params.creep_mps, nc.omega_radps, nc.state, nc.heading_rad, nc.cost_to_go_m,
+                          nc.heading_error_rad)
 
     def _lowpass(self, h: float, alpha: float) -> float:
         """The chosen heading low-passed per tick (a unit-vector average, weight ``alpha``)."""
@@ -566,8 +763,15 @@ class Navigator:
         if self._turn_dir and (abs(e) < math.radians(p.aligned_deg)
                                or (e * self._turn_dir < 0 and abs(e) < math.radians(p.turn_in_place_deg))):
             # aligned, or the target moved behind the turn (new free space seen): stop turning
-            # in place; a larger overshoot keeps the held direction (no rocking)
+            # in place; a larger overshoot keeps the held direction (no rocking) ...
             self._turn_dir = 0
+            self._turn_flipped = False
+        elif (self._turn_dir and e * self._turn_dir < 0 and not self._turn_flipped
+              and (2.0 * math.pi - abs(e)) - abs(e) > _FLIP_TURN_RAD):
+            # ... unless the heading jumped so far behind (new walls seen) that the other way is
+            # much shorter: the direction of a turn is reversed at most once
+            self._turn_dir = -self._turn_dir
+            self._turn_flipped = True
         if not self._turn_dir and abs(e) > math.radians(p.turn_in_place_deg):
             self._turn_dir = 1 if e > 0 else -1
         if self._turn_dir:

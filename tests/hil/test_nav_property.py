@@ -28,12 +28,9 @@ CASES = [
 
 #: cases that do not meet the stall target yet (measured; docs/scenarios.md). Strict: when the
 #: navigator gets better and the case passes, this list must shrink.
-STALL_KNOWN_FAIL = {("maze", 100): "19.8 s without progress and no goal in 40 s with pure pursuit (22.4 s at "
-                                    "4aea52d); docs/scenarios.md explains it from the trace",
-                    ("clutter", 101): "15.7 s without progress (goal reached): since the map frees only cells the "
-                                      "camera saw (no longer every cell the free polygon's outline grazed), the "
-                                      "robot stands aligned at (3.93, 1.05) from 21 s before two never-seen cells "
-                                      "0.4-0.5 m ahead (look before you go); docs/scenarios.md"}
+STALL_KNOWN_FAIL = {("maze", 100): "6.2 s without progress at the start (the plan leads east through the unseen start "
+                                    "cell's walls; the robot turns to face it, sees the east and south walls and "
+                                    "turns back north); no goal in 40 s; docs/scenarios.md"}
 
 
 @functools.lru_cache(maxsize=None)
