@@ -4,9 +4,11 @@ backends, in real time through the threaded p2os.Robot."""
 from __future__ import annotations
 
 import math
+import threading
 import time
 
 import pytest
+from _poll import poll
 
 hil = pytest.importorskip("hil")
 try:
@@ -32,6 +34,8 @@ class Backend:
         self.kind = kind
         self.server = None
         self._robot: p2os.Robot | None = None
+        self._sips: list = []             # the robot's truth at every SIP cycle (pty, tcp)
+        self._sips_lock = threading.Lock()
         if watchdog_ms is not None:
             emu_kw["watchdog_ms"] = watchdog_ms
         if kind == "emu":
@@ -40,11 +44,12 @@ class Backend:
         elif kind == "tcp":
             # one robot instance for the server's lifetime: it outlives client connections
             self.server = TcpEmulatorServer(port=0, emulator=ArcosEmulator(model, watchdog_ms=watchdog_ms),
-                                            eof_is_close=emu_kw.pop("eof_is_close", True))
+                                            eof_is_close=emu_kw.pop("eof_is_close", True), on_truth=self._on_truth)
             host, port = self.server.address
             self.url = f"socket://{host}:{port}"
         elif kind == "pty":
-            self.server = PtyEmulator(emulator=lambda: ArcosEmulator(model, watchdog_ms=watchdog_ms))
+            self.server = PtyEmulator(emulator=lambda: ArcosEmulator(model, watchdog_ms=watchdog_ms),
+                                      on_truth=self._on_truth)
             self.url = self.server.device_path
         else:
             raise ValueError(kind)
@@ -63,6 +68,24 @@ class Backend:
 
     def truth(self):
         return self.call(lambda e: e.truth)
+
+    def _on_truth(self, t) -> None:
+        with self._sips_lock:
+            self._sips.append(t)
+
+    def sip_truths(self) -> list:
+        """The robot's truth snapshot at every SIP cycle so far (each SIP carries that cycle's
+        odometry). pty/tcp: collected from the server thread; emu://: the in-process emulator's log."""
+        if self.server is None:
+            self._sips += self.call(lambda e: e.pop_truth_log())
+        with self._sips_lock:
+            return list(self._sips)
+
+    def settled(self, pred, what: str):
+        """Wait for the emulated robot to have processed what the client sent. pty and TCP
+        emulators read the client's bytes on their own thread: a close written just before is
+        in the robot only once that thread has run (on a loaded host, a while later)."""
+        return poll(lambda: pred(self.truth()), 5.0, what)
 
     def close(self) -> None:
         if self.server is not None:
@@ -109,7 +132,8 @@ def test_connect_identity_limits_and_origin(backend):
         sent = [(n, a) for _, n, a in _tx(r)]
         assert ("SETA", -round(r.limits.decel_mps2 * 1000)) in sent      # decel too (§9 #10)
         assert any(n == "SETRA" and a < 0 for n, a in sent)
-    assert backend.truth().client_state.lower() in ("noconn", "closed", "ready", "sync0")
+    backend.settled(lambda tr: tr.client_state.lower() in ("noconn", "closed", "ready", "sync0"),
+                    "the robot to see the client's CLOSE")
 
 
 def test_drive_odometry_matches_truth_and_exit_stops(backend):
@@ -124,12 +148,14 @@ def test_drive_odometry_matches_truth_and_exit_stops(backend):
     # exit path: zero velocity, ENABLE 0, CLOSE 1
     tail = [(n, a) for _, n, a in _tx(r)][-4:]
     assert tail == [("VEL", 0), ("RVEL", 0), ("ENABLE", 0), ("CLOSE", 1)]
-    tr = backend.truth()
-    assert not tr.motors
+    backend.settled(lambda tr: not tr.motors and tr.v_mps == 0, "the robot stopped, motors off")
     od = r.odometry
-    # the last SIP predates the stop by < 1 SIP cycle; compare with the truth at that SIP
-    assert math.hypot(od.x_m - tr.odo_x_m, od.y_m - tr.odo_y_m) < 0.3 * 0.1 + 0.01
-    assert abs(od.theta_rad - tr.odo_theta_rad) < 0.3 * 0.1 + 0.01
+    # the driver's odometry is the robot's at one SIP cycle (the last the driver decoded, which
+    # on a loaded host may be several cycles before the stop): SIP units are 1 mm and 2π/4096
+    assert od.x_m > 0.02
+    best = min(backend.sip_truths(), key=lambda tr: math.hypot(od.x_m - tr.odo_x_m, od.y_m - tr.odo_y_m))
+    assert math.hypot(od.x_m - best.odo_x_m, od.y_m - best.odo_y_m) < 0.002, (od, best)
+    assert abs(od.theta_rad - best.odo_theta_rad) < 0.002, (od, best)
 
 
 def test_lease_expiry_zero_within_0_6_s_and_no_motion_after(backend):
