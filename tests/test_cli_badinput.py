@@ -216,7 +216,8 @@ def test_non_finite_config_values_are_rejected(tmp_path, yaml_text, key):
 @pytest.mark.parametrize("argv, words", [
     (["sim", "--lost-link-timeout", "2"], "is for --realtime"),
     (["sim", "--realtime", "--lost-link-timeout", "0.1"], "0.2..10 s"),
+    (["run", "--port", "emu://", "--depth", "sim:", "--lost-link-timeout", "11"], "0.2..10 s"),
 ])
-def test_sim_lost_link_timeout_is_realtime_only_and_bounded(capsys, argv, words):
+def test_lost_link_timeout_is_bounded_and_for_a_real_link_only(capsys, argv, words):
     rc, err = _run(capsys, argv)
     assert rc == 2 and words in _one_line(err), err

@@ -114,19 +114,17 @@ def test_error_connection_refused(capsys):
 
 
 def test_error_no_answer_within_timeout(capsys):
-    master, slave = os.openpty()        # a serial line nobody answers on
-    try:
-        import tty
-        tty.setraw(slave)
-        t0 = time.monotonic()
-        rc, out, err = _run(["status", "--port", os.ttyname(slave), "--timeout", "1.0"], capsys)
-        elapsed = time.monotonic() - t0
-    finally:
-        os.close(master)
-        os.close(slave)
+    from _lines import SilentLine
+
+    with SilentLine() as line:          # a serial line nobody answers on
+        rc, out, err = _run(["status", "--port", line.device, "--timeout", "1.0"], capsys)
+        t_done = time.monotonic()
     _one_line_error(rc, err)
     assert "1 s" in err or "within" in err
-    assert elapsed < 1.0 + 1.0
+    # from the first handshake byte on the line: gave up after the 1 s asked for, not the 5 s default
+    # (a lower bound would be load-dependent: the line's reader may note that byte late)
+    assert line.first_byte_s is not None
+    assert t_done - line.first_byte_s < 1.0 + 1.0
 
 
 def test_error_unknown_subtype(capsys):

@@ -18,6 +18,23 @@ def test_run_cli_for_a_few_ticks(capsys):
     assert "ticks" in err and "track" in err
 
 
+@pytest.mark.parametrize("flag, want", [([], 0.5), (["--lost-link-timeout", "3"], 3.0)])
+def test_run_lost_link_timeout_reaches_the_driver(capsys, monkeypatch, flag, want):
+    import p2os.robot as pr
+
+    robots = []
+    real_connect = pr.connect
+
+    def connect(*a, **kw):
+        robots.append(real_connect(*a, **kw))
+        return robots[-1]
+
+    monkeypatch.setattr(pr, "connect", connect)
+    assert main(["run", "--port", "emu://", "--depth", "sim:builtin:empty", "--seconds", "0.2", "--quiet",
+                 *flag]) == 0, capsys.readouterr().err
+    assert [r.connection.cfg.lost_link_s for r in robots] == [want]
+
+
 def test_run_bad_depth_url_is_one_line_error(capsys):
     assert main(["run", "--port", "emu://", "--depth", "nosuch://x", "--seconds", "1"]) == 1
     err = capsys.readouterr().err

@@ -31,6 +31,10 @@ STOP_S = 3.0        # signal -> emulated robot at rest, motors off, link closed:
                     # (benchmarks/bench_stop); 2.2 s seen with the whole suite running beside it on
                     # 2 cores. The old bug (process dead at once) never gets there: link left OPEN.
 EXIT_S = 8.0        # signal -> process exit
+#: the robot's lost-link limit in `run` (the driver's default 0.5 s: four runs, four emulators and
+#: the suite on 2 loaded cores went that long without processing a SIP, and the run ended on the
+#: lost link instead of the signal). The stop on a signal does not depend on it.
+LOST_LINK_S = "5"
 
 pytestmark = pytest.mark.skipif(sys.platform != "linux", reason="ptys, /proc and POSIX signals")
 
@@ -160,7 +164,7 @@ def test_run_every_signal_stops_the_robot_and_closes_the_recording(tmp_path):
             out = tmp_path / sig.name / bags[sig]
             out.parent.mkdir()
             run = Proc(tmp_path, f"run-{sig.name}", "run", "--port", pty, "--depth", "sim:builtin:empty?realtime=1&fps=10&noise=0",
-                       "--seconds", "60", "--record", str(out), "--quiet")
+                       "--seconds", "60", "--record", str(out), "--quiet", "--lost-link-timeout", LOST_LINK_S)
             procs += [emu, run]
             cells.append((sig, run, truth, out))
         for sig, run, truth, out in cells:

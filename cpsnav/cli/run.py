@@ -24,7 +24,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from cpsnav.cli._args import seconds
+from cpsnav.cli._args import add_lost_link_arg, lost_link_kw, seconds
 
 __all__ = ["register", "run", "parse_goal"]
 
@@ -54,6 +54,7 @@ def register(sub) -> None:
     p.add_argument("--seconds", type=seconds, default=None, metavar="S", help="stop after S seconds")
     p.add_argument("--baud", type=int, default=9600, help="serial baud (default 9600)")
     p.add_argument("--quiet", action="store_true", help="no live status line")
+    add_lost_link_arg(p)
     from cpsnav.cli._live import add_live_args
 
     add_live_args(p)
@@ -138,6 +139,7 @@ def run(args) -> int:
     from cpsnav.depth import open_source
 
     cfg = load_config(args.config)
+    link_kw = lost_link_kw(args)
     goal = None
     if args.goal is not None:
         try:
@@ -171,7 +173,7 @@ def run(args) -> int:
             print("cpsnav run: note: the goal bias needs guidance.mode robust; the goal only ends the run",
                   file=sys.stderr)
         _warm(cfg)   # before the port: a compiling kernel must not starve the driver's reader
-        robot = pr.connect(args.port, baud=args.baud, lease_s=cfg.loop.lease_s)
+        robot = pr.connect(args.port, baud=args.baud, lease_s=cfg.loop.lease_s, **link_kw)
         if args.record is not None:
             from cpsnav.record import Recorder
 

@@ -13,7 +13,7 @@ import json
 import sys
 from pathlib import Path
 
-from cpsnav.cli._args import seconds
+from cpsnav.cli._args import add_lost_link_arg, lost_link_kw, seconds
 
 __all__ = ["register", "run", "parse_loss"]
 
@@ -62,9 +62,7 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--realtime", action="store_true",
                    help="run in real time over a pty to a `cpsnav emulate` process")
-    p.add_argument("--lost-link-timeout", type=seconds, default=None, metavar="S",
-                   help="with --realtime: no SIP for this long = link lost (default: the driver's 0.5 s; "
-                        "more on an overloaded host, as `cpsnav ros _lost_link_timeout:=`)")
+    add_lost_link_arg(p, "with --realtime: ")
     p.add_argument("--suite", type=Path, default=None, metavar="DIR",
                    help="run every world in DIR x guidance modes x loss settings")
     p.add_argument("--quick", action="store_true", help="with --suite: fewer loss settings, shorter runs")
@@ -142,8 +140,7 @@ def run(args) -> int:
             raise CliError("--plot is not available with --realtime (no per-tick trace); use lockstep")
         if args.live_rate is not None:
             raise CliError("--live-rate is for lockstep; --realtime runs in real time")
-        if args.lost_link_timeout is not None and not 0.2 <= args.lost_link_timeout <= 10.0:
-            raise CliError(f"--lost-link-timeout must be 0.2..10 s, got {args.lost_link_timeout:g}")
+        lost_link_kw(args)   # checks its range
         from cpsnav.cli._live import make_live_sinks, report, world_scene
         from hil.lockstep import resolve_world
 

@@ -20,6 +20,10 @@ REPO = Path(__file__).resolve().parents[2]
 ENV = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""),
        "PYTHONUNBUFFERED": "1"}
 LOCKSTEP_KEYS = set(SimSummary.__dataclass_fields__)
+#: hang guard for a `cpsnav sim --realtime` process to get the robot moving: it imports, loads
+#: (on a cold cache compiles) the numba kernels and runs its warm-up simulations (hil.warm) before
+#: it connects; 10 s was not enough beside the suite at a load average of 4-6 on 2 cores
+START_S = 120.0
 
 
 def _gone(pid: int) -> bool:
@@ -150,7 +154,7 @@ def test_cli_realtime_ctrl_c_stops_the_robot_and_leaves_no_process(tmp_path):
                              "--json"], cwd=tmp_path, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     try:
-        deadline = time.monotonic() + 10.0
+        deadline = time.monotonic() + START_S
         child = None
         while time.monotonic() < deadline and proc.poll() is None:
             child = child or _emulator_child(proc.pid)
@@ -160,7 +164,10 @@ def test_cli_realtime_ctrl_c_stops_the_robot_and_leaves_no_process(tmp_path):
                 proc.wait(timeout=0.05)
             except subprocess.TimeoutExpired:
                 pass
-        assert child is not None and _moving(child[1]), "the emulated robot never started moving"
+        if not (child is not None and _moving(child[1])):
+            why = f"exited {proc.returncode}: {proc.stderr.read()[-1500:]}" if proc.poll() is not None else \
+                f"still running after {START_S:g} s, emulator child {child}"
+            raise AssertionError(f"the emulated robot never started moving ({why})")
         t0 = time.monotonic()
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=10.0)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import sys
 import threading
 import time
@@ -71,18 +70,14 @@ def test_connect_errors():
         p2os.connect("/dev/ttyDOES_NOT_EXIST")
     with pytest.raises(TypeError):
         p2os.connect("loop://", no_such_option=1)
-    # a line that never answers: ConnectTimeout within the timeout
-    master, slave = os.openpty()
-    try:
-        import tty
-        tty.setraw(slave)
-        t0 = time.monotonic()
+    # a line that never answers: ConnectTimeout within the timeout (from the first handshake byte)
+    from _lines import SilentLine
+
+    with SilentLine() as line:
         with pytest.raises(ConnectTimeout):
-            p2os.connect(os.ttyname(slave), timeout_s=0.8)
-        assert time.monotonic() - t0 < 0.8 + 0.7
-    finally:
-        os.close(master)
-        os.close(slave)
+            p2os.connect(line.device, timeout_s=0.8)
+        t_done = time.monotonic()
+    assert line.first_byte_s is not None and t_done - line.first_byte_s < 0.8 + 0.7
     srv = FakeArcosServer(FakeArcos(subtype="foo-bar"))
     try:
         with pytest.raises(UnknownRobot):
