@@ -19,10 +19,10 @@ import numpy as np
 
 from cpsnav import _kernels as _core
 
-__all__ = ["ENABLED", "sweep_rounds", "column_ranges", "free_polygon", "sq_dist", "col_dist", "row_dist", "block_centre_dist", "dist_at", "rasterise", "rasterise_fine", "rays", "staircase", "or_centres", "descend", "warm"]
+__all__ = ["ENABLED", "sweep_rounds", "column_ranges", "free_polygon", "sq_dist", "feature_cols", "col_dist", "row_dist", "block_centre_dist", "dist_at", "rasterise", "rasterise_fine", "rays", "staircase", "or_centres", "descend", "warm"]
 
 ENABLED = False
-sweep_rounds = column_ranges = free_polygon = sq_dist = col_dist = row_dist = block_centre_dist = dist_at = rasterise = rasterise_fine = rays = staircase = or_centres = descend = None
+sweep_rounds = column_ranges = free_polygon = sq_dist = feature_cols = col_dist = row_dist = block_centre_dist = dist_at = rasterise = rasterise_fine = rays = staircase = or_centres = descend = None
 _warm = False
 
 
@@ -45,10 +45,12 @@ def warm() -> None:
                      (0.0, 0.0, 0.0, 1.0, 0.0), 0.0, 0.0, 1.0, k, r, k, r, pts)
     sq_dist(np.ones((2, 2), np.bool_), np.zeros((2, 2), np.float32))
     g2 = np.zeros((2, 2), np.int64)
-    col_dist(np.ones((2, 2), np.bool_), g2)
-    row_dist(g2, np.zeros(1, np.int64), np.zeros((2, 2), np.float32))
-    block_centre_dist(g2, 2, np.zeros((1, 1), np.float32))
-    dist_at(one, one, 0.0, 0.0, 1.0, 0.0, g2, np.zeros(2, np.bool_), np.zeros((2, 2), np.float32), one)
+    cols = np.zeros(2, np.int64)
+    feature_cols(np.ones((2, 2), np.bool_), cols)
+    col_dist(np.ones((2, 2), np.bool_), cols, g2)
+    row_dist(g2, cols, np.zeros(1, np.int64), np.zeros((2, 2), np.float32))
+    block_centre_dist(g2, cols, 2, 2, np.zeros((1, 1), np.float32))
+    dist_at(one, one, 0.0, 0.0, 1.0, 0.0, g2, cols, np.zeros(2, np.bool_), np.zeros((2, 2), np.float32), one)
     rasterise(np.zeros((1, 3)), 0.0, 0.0, 1.0, np.zeros((2, 2), np.bool_), np.zeros((2, 2), np.bool_))
     rasterise_fine(np.zeros((1, 3)), 0.0, 0.0, 1.0, np.zeros((2, 2), np.bool_))
     g = np.zeros((2, 2))
@@ -225,71 +227,90 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
         return anyfree
 
     @_jit
-    def col_dist(feat, g2):
-        """First pass of the exact distance transform (Meijster, Roerdink and Hesselink): per
-        cell, the squared distance along its column to the nearest True cell of ``feat``
-        (``(n + m)²`` or more if the column has none), into ``g2`` (int64)."""
+    def feature_cols(feat, cols):
+        """The columns of ``feat`` with at least one True cell, ascending, into ``cols``; returns
+        how many. Only they take part in the row pass: a column without one gives every cell a
+        squared distance of at least (n + m)², above any distance to a real feature."""
         n, m = feat.shape
-        inf = n + m
-        g = g2                                   # distances first, squared at the end
-        for x in range(m):
-            g[0, x] = 0 if feat[0, x] else inf
-        for y in range(1, n):
-            for x in range(m):
-                g[y, x] = 0 if feat[y, x] else g[y - 1, x] + 1
-        for y in range(n - 2, -1, -1):
-            for x in range(m):
-                if g[y + 1, x] < g[y, x]:
-                    g[y, x] = g[y + 1, x] + 1
+        has = np.zeros(m, np.bool_)
         for y in range(n):
             for x in range(m):
-                g[y, x] = g[y, x] * g[y, x]
+                has[x] |= feat[y, x]
+        k = 0
+        for x in range(m):
+            if has[x]:
+                cols[k] = x
+                k += 1
+        return k
 
     @_jit
-    def _envelope(gy, s, t):
-        """Forward part of the second pass on one row of squared column distances ``gy``: the
-        lower envelope of the parabolas (x − i)² + gy[i] as the parabolas s[0..q] and the x where
-        each starts, t[0..q]; returns q."""
-        m = gy.shape[0]
+    def col_dist(feat, cols, g2):
+        """First pass of the exact distance transform (Meijster, Roerdink and Hesselink): per
+        cell of the feature columns ``cols`` (:func:`feature_cols`), the squared distance along
+        its column to the nearest True cell of ``feat``, into ``g2`` (int64, n × len(cols))."""
+        n = feat.shape[0]
+        k = cols.shape[0]
+        inf = n + feat.shape[1]
+        g = g2                                   # distances first, squared at the end
+        for c in range(k):
+            g[0, c] = 0 if feat[0, cols[c]] else inf
+        for y in range(1, n):
+            for c in range(k):
+                g[y, c] = 0 if feat[y, cols[c]] else g[y - 1, c] + 1
+        for y in range(n - 2, -1, -1):
+            for c in range(k):
+                if g[y + 1, c] < g[y, c]:
+                    g[y, c] = g[y + 1, c] + 1
+        for y in range(n):
+            for c in range(k):
+                g[y, c] = g[y, c] * g[y, c]
+
+    @_jit
+    def _envelope(gy, cols, m, s, t):
+        """Forward part of the second pass on one row of squared column distances ``gy`` (at the
+        columns ``cols``): the lower envelope of the parabolas (x − cols[c])² + gy[c] as the
+        parabolas s[0..q] (indices into ``cols``) and the x where each starts, t[0..q]; returns q."""
+        k = gy.shape[0]
         q = 0
         s[0] = 0
         t[0] = 0
-        for u in range(1, m):
-            gu = gy[u]
+        for c in range(1, k):
+            u = cols[c]
+            gu = gy[c]
             while q >= 0:
                 sq = s[q]
-                a = t[q] - sq
+                a = t[q] - cols[sq]
                 b = t[q] - u
                 if a * a + gy[sq] <= b * b + gu:
                     break
                 q -= 1
             if q < 0:
                 q = 0
-                s[0] = u
+                s[0] = c
             else:
-                i = s[q]
-                w = 1 + (u * u - i * i + gu - gy[i]) // (2 * (u - i))
+                i = cols[s[q]]
+                w = 1 + (u * u - i * i + gu - gy[s[q]]) // (2 * (u - i))
                 if w < m:
                     q += 1
-                    s[q] = u
+                    s[q] = c
                     t[q] = w
         return q
 
     @_jit
-    def _row(g2, y, out, s, t):
+    def _row(g2, cols, y, out, s, t):
         """The second pass on row ``y``: the exact squared distance (an integer) along it from
         the envelope (:func:`_envelope`), written as its float32 square root into ``out[y]``."""
-        m = g2.shape[1]
+        m = out.shape[1]
         gy = g2[y]
-        q = _envelope(gy, s, t)
+        q = _envelope(gy, cols, m, s, t)
         for u in range(m - 1, -1, -1):
-            a = u - s[q]
+            a = u - cols[s[q]]
             out[y, u] = np.sqrt(np.float32(a * a + gy[s[q]]))
             if u == t[q]:
                 q -= 1
 
     @_jit
-    def block_centre_dist(g2, f, out):
+    def block_centre_dist(g2, cols, m, f, out):
         """Per block of f×f cells (``out`` is n/f × m/f): the smallest distance of :func:`_row`
         over the 2×2 cells at the block's centre (rows and columns f·i + f//2 − 1 and f·i + f//2),
         without the other rows: the two rows' column distances are merged first (the squared
@@ -297,21 +318,21 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
         pass; the float32 square root of the smallest squared distance (the same value as the
         smallest of the square roots)."""
         nb, mb = out.shape
-        m = g2.shape[1]
+        k = cols.shape[0]
         h = f // 2
-        s = np.empty(m, np.int64)
-        t = np.empty(m, np.int64)
-        gy = np.empty(m, np.int64)
+        s = np.empty(k, np.int64)
+        t = np.empty(k, np.int64)
+        gy = np.empty(k, np.int64)
         d2 = np.empty(m, np.int64)
         for i in range(nb):
             r0 = f * i + h - 1
-            for x in range(m):
-                a = g2[r0, x]
-                b = g2[r0 + 1, x]
-                gy[x] = a if a < b else b
-            q = _envelope(gy, s, t)
+            for c in range(k):
+                a = g2[r0, c]
+                b = g2[r0 + 1, c]
+                gy[c] = a if a < b else b
+            q = _envelope(gy, cols, m, s, t)
             for u in range(m - 1, -1, -1):
-                a = u - s[q]
+                a = u - cols[s[q]]
                 d2[u] = a * a + gy[s[q]]
                 if u == t[q]:
                     q -= 1
@@ -321,42 +342,45 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
                 out[i, j] = np.sqrt(np.float32(a if a < b else b))
 
     @_jit
-    def row_dist(g2, rows, out):
+    def row_dist(g2, cols, rows, out):
         """:func:`_row` on the listed rows (the others of ``out`` are left alone)."""
-        m = g2.shape[1]
-        s = np.empty(m, np.int64)
-        t = np.empty(m, np.int64)
+        k = cols.shape[0]
+        s = np.empty(k, np.int64)
+        t = np.empty(k, np.int64)
         for r in range(rows.shape[0]):
-            _row(g2, rows[r], out, s, t)
+            _row(g2, cols, rows[r], out, s, t)
 
     @_jit
-    def dist_at(x, y, x0, y0, cell, off, g2, done, dist, out):
+    def dist_at(x, y, x0, y0, cell, off, g2, cols, done, dist, out):
         """Distances at odometry-frame points (1-D ``x``, ``y``) from a lazily computed
         distance transform ``dist`` (rows marked in ``done``; the others are computed here from
         ``g2`` when first read): ``dist[iy, ix]·cell − off`` at the point's cell
         floor((x − x0)/cell), floor((y − y0)/cell), −1 outside the grid."""
         n, m = dist.shape
-        s = np.empty(m, np.int64)
-        t = np.empty(m, np.int64)
-        for k in range(x.shape[0]):
-            ix = int(np.floor((x[k] - x0) / cell))
-            iy = int(np.floor((y[k] - y0) / cell))
+        k = cols.shape[0]
+        s = np.empty(k, np.int64)
+        t = np.empty(k, np.int64)
+        for j in range(x.shape[0]):
+            ix = int(np.floor((x[j] - x0) / cell))
+            iy = int(np.floor((y[j] - y0) / cell))
             if ix >= 0 and ix < m and iy >= 0 and iy < n:
                 if not done[iy]:
-                    _row(g2, iy, dist, s, t)
+                    _row(g2, cols, iy, dist, s, t)
                     done[iy] = True
-                out[k] = np.float64(dist[iy, ix]) * cell - off
+                out[j] = np.float64(dist[iy, ix]) * cell - off
             else:
-                out[k] = -1.0
+                out[j] = -1.0
 
     @_jit
     def sq_dist(feat, out):  # noqa: F811
         """Euclidean distance (float32 ``out``, in cells) from every cell to the nearest True
         cell of ``feat`` (at least one): the exact squared distance in integers (:func:`col_dist`
         then :func:`row_dist` on every row), then one float32 square root."""
-        g2 = np.empty(feat.shape, np.int64)
-        col_dist(feat, g2)
-        row_dist(g2, np.arange(feat.shape[0]), out)
+        cols = np.empty(feat.shape[1], np.int64)
+        cols = cols[:feature_cols(feat, cols)]
+        g2 = np.empty((feat.shape[0], cols.shape[0]), np.int64)
+        col_dist(feat, cols, g2)
+        row_dist(g2, cols, np.arange(feat.shape[0]), out)
 
     @_jit
     def rasterise(points, x0, y0, cell, old, occ):  # noqa: F811

@@ -363,14 +363,18 @@ def _distance(features: np.ndarray) -> np.ndarray:
 class _LazyDistance:
     """The distance transform of :func:`_distance` for a large grid of which only some rows are
     read: with the kernels, the column pass is done at once and each row's pass when the row is
-    first read (:meth:`rows`, :meth:`at`); on the numpy path every row at once. The same values
-    either way."""
+    first read (:meth:`rows`, :meth:`at`), both over the columns that hold a feature only (a
+    column without one is never a cell's nearest: the guard's points fill a few of the fine grid's
+    columns); on the numpy path every row at once. The same values either way."""
 
     def __init__(self, features: np.ndarray):
         n = features.shape[0]
         if _kernels.ENABLED:
-            self.g2 = np.empty(features.shape, np.int64)
-            _kernels.col_dist(np.ascontiguousarray(features), self.g2)
+            feat = np.ascontiguousarray(features)
+            cols = np.empty(feat.shape[1], np.int64)
+            self.cols = cols[:_kernels.feature_cols(feat, cols)]     # only these take part
+            self.g2 = np.empty((feat.shape[0], self.cols.size), np.int64)
+            _kernels.col_dist(feat, self.cols, self.g2)
             self.dist = np.empty(features.shape, np.float32)
             self.done = np.zeros(n, dtype=bool)
         else:
@@ -383,7 +387,7 @@ class _LazyDistance:
         if self.g2 is not None:
             todo = rows[~self.done[rows]]
             if todo.size:
-                _kernels.row_dist(self.g2, np.ascontiguousarray(todo, dtype=np.int64), self.dist)
+                _kernels.row_dist(self.g2, self.cols, np.ascontiguousarray(todo, dtype=np.int64), self.dist)
                 self.done[todo] = True
         return self.dist
 
@@ -392,9 +396,9 @@ class _LazyDistance:
         and columns f·i + f//2 − 1, f·i + f//2), float32; the kernel needs no row of ``dist``."""
         h = f // 2
         if self.g2 is not None:
-            n, m = self.g2.shape
+            n, m = self.dist.shape
             out = np.empty((n // f, m // f), np.float32)
-            _kernels.block_centre_dist(self.g2, f, out)
+            _kernels.block_centre_dist(self.g2, self.cols, m, f, out)
             return out
         d = self.dist
         return np.minimum(np.minimum(d[h - 1::f, h - 1::f], d[h - 1::f, h::f]), np.minimum(d[h::f, h - 1::f], d[h::f, h::f]))
@@ -420,7 +424,7 @@ class _LazyDistance:
         if self.g2 is not None:
             out = np.empty(x.size)
             _kernels.dist_at(np.ascontiguousarray(x).ravel(), np.ascontiguousarray(y).ravel(), float(x0),
-                             float(y0), float(cell), float(off), self.g2, self.done, self.dist, out)
+                             float(y0), float(cell), float(off), self.g2, self.cols, self.done, self.dist, out)
             return out.reshape(x.shape)
         n, m = self.dist.shape
         jx = np.floor((x - x0) / cell).astype(np.int64)
