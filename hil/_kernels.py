@@ -234,13 +234,28 @@ if os.environ.get("CPSNAV_NUMBA", "1").strip() not in ("0", "false", "no", "off"
                     rw[j] = cur
 
         @_jit
+        def _shadow_row(w, out, fb, thr, max_px):
+            """Projector shadows of one row: left of every foreground edge (the inverse depth
+            ``w`` jumps up going right by ΔW with f·b·ΔW >= ``thr``) the rint(f·b·ΔW) pixels
+            ending at the edge (at most ``max_px``, clipped at the row start) get no data."""
+            nan = np.float32(np.nan)
+            for u in range(w.shape[0] - 1):
+                d = (w[u + 1] - w[u]) * fb
+                if d >= thr:     # rare (edge pixels): a branch, not a select
+                    n = min(np.int32(np.rint(d)), max_px)
+                    k = max(u + 1 - n, 0)
+                    while k <= u:
+                        out[k] = nan
+                        k += 1
+
+        @_jit
         def noisy_depth(w, noise, use_noise, quantise, inv_a, a, b, shadows, fb, thr, max_px,
-                        zmin, zmax, out, nbuf):  # noqa: F811
+                        zmin, zmax, out):  # noqa: F811
             """The Kinect model of ``SimDepthCamera._apply_noise`` in one pass per row: raw
             disparity (w - b)/a, plus noise (flat, row-major), rounded, back to 1/Z; no hit stays
-            no data; range limits; then projector shadows left of foreground edges (the shadow
-            widths of a row go to ``nbuf`` in the same pass, and only rows with an edge are
-            scanned again). The inner loops are branch-free so that they vectorise."""
+            no data; range limits; then projector shadows left of foreground edges
+            (:func:`_shadow_row`, only on rows that have an edge: a branch-free test first). The
+            inner loops are branch-free so that they vectorise."""
             H, W = w.shape
             nan = np.float32(np.nan)
             one = np.float32(1.0)
@@ -272,24 +287,13 @@ if os.environ.get("CPSNAV_NUMBA", "1").strip() not in ("0", "false", "no", "off"
                         out[v, u] = nan if (z < zmin or z > zmax) else z
                 if not shadows:
                     continue
-                first = W     # the leftmost and rightmost edge of the row
-                last = -1
-                w0 = w[v, :W - 1]
-                w1 = w[v, 1:]
+                wr = w[v]
+                w1 = wr[1:]
+                edge = False
                 for u in range(W - 1):
-                    d = (w1[u] - w0[u]) * fb
-                    n = min(np.int32(np.rint(d)), max_px) if d >= thr else np.int32(0)
-                    nbuf[u] = n
-                    first = min(first, u if n > 0 else W)
-                    last = max(last, u if n > 0 else -1)
-                orow = out[v]
-                for u in range(first, last + 1):
-                    n = nbuf[u]
-                    if n > 0:   # blank the n pixels ending at u (while: no scatter vectorisation)
-                        k = max(u + 1 - n, 0)
-                        while k <= u:
-                            orow[k] = nan
-                            k += 1
+                    edge |= (w1[u] - wr[u]) * fb >= thr
+                if edge:
+                    _shadow_row(wr, out[v], fb, thr, max_px)
 
         @_jit
         def exact_depth(w, zmin, zmax, out):  # noqa: F811

@@ -192,7 +192,6 @@ class SimDepthCamera:
         self._m2 = np.empty((H, W), bool)
         self._bank: np.ndarray | None = None
         self._no_noise = np.zeros((0, 0), f32)
-        self._nbuf = np.empty(W, np.int32)      # shadow widths of one row (numba kernel)
         # world geometry in a form cheap to transform per frame
         boxes = world.solid_boxes()
         self._nb = len(boxes)
@@ -567,7 +566,7 @@ class SimDepthCamera:
             _kernels.noisy_depth(w, noise, use_noise, bool(nm.quantise), np.float32(1.0 / KINECT_RAW_A), a, b,
                                  bool(nm.shadows), np.float32(self.intrinsics.fx * KINECT_BASELINE_M),
                                  np.float32(max(nm.shadow_min_px, 0.5)), np.int32(nm.shadow_max_px),
-                                 np.float32(self.min_range_m), np.float32(self.max_range_m), z, self._nbuf)
+                                 np.float32(self.min_range_m), np.float32(self.max_range_m), z)
             return z
         raw = np.subtract(w, b)
         raw *= np.float32(1.0 / KINECT_RAW_A)            # raw disparity units
