@@ -71,13 +71,15 @@ _PROGRESS_WEIGHT = 0.5          # ray score: min over its points of cost-to-go +
 _HEADING_ALPHA = 0.3            # per-tick weight of a new heading choice in the low-pass
 _DEADBAND_RAD = math.radians(2.0)  # heading errors below this do not turn the robot
 _CARROT_ALPHA = 0.15            # per-tick weight of a new carrot heading (the carrot moves in cell steps)
-_FLIP_OMEGA_RADPS = 0.15        # a tracking correction against the last turn direction smaller than this is not made
+_FLIP_OMEGA_RADPS = 0.3         # a tracking correction against the last turn direction smaller than this is not made
 _SIGN_OMEGA_RADPS = 0.05        # |ω| above this sets the last turn direction (the metrics' dead band)
 _CENTRE_M = 0.1                 # path points are moved across the path by up to this towards the clearest place
 _CENTRE_OFFSETS = np.array(sorted(np.arange(-4, 5) * (_CENTRE_M / 4), key=abs))
 _PATH_BIAS = 0.15               # cost discount along the previous path (hysteresis of path switching)
 _PATH_M = 3.0                   # the planned path is followed (descended) this far ahead
 _START_SEARCH_M = 0.4           # a lethal robot cell starts the path at the best finite cell this near
+_CARROT_BISECT = 3              # bisection steps for the reachable part of the carrot's next segment
+_STILL_STALLS = 2.5             # not moved for this many stall_s, turning or not: escape
 _FLIP_TURN_RAD = math.radians(30.0)    # a held turn reverses (once) if the other way is shorter by more than this
 _LOOK_MARGIN_RAD = math.radians(6.0)   # a look turn brings never-seen cells this far inside the fan's edge
 _LOOK_BEHIND_RAD = math.radians(100.0) # cells further round than this from the camera's axis are not looked for
@@ -126,6 +128,7 @@ class Navigator:
         self._turn_dir = 0                        # held in-place turn direction
         self._turn_flipped = False                # the held turn was reversed once already
         self._hist: deque = deque()               # (t, x, y, score) for the stall test
+        self._anchor: tuple[float, float, float] | None = None  # (t, x, y) where the robot last moved from
         self._escape: tuple[float, float, float, float] | None = None  # heading, x0, y0, t0
         self._r_lethal = safety.radius_m + nav.lethal_margin_m
         # straight drives keep the planner's clearance, measured on the fine distance transform
@@ -156,6 +159,7 @@ class Navigator:
         self.goal = None if goal is None else (float(goal[0]), float(goal[1]))
         self._dirty = True
         self._hist.clear()
+        self._anchor = None
         self._last_path = None
 
     @property
@@ -386,12 +390,22 @@ class Navigator:
         while self._hist and now - self._hist[0][0] > p.stall_s:
             self._hist.popleft()
         self._tick += 1
+        if self._anchor is None or math.hypot(x - self._anchor[1], y - self._anchor[2]) >= p.stall_progress_m:
+            self._anchor = (now, x, y)
+        turning = bool(self._turn_dir) or self._look is not None
+        if turning:
+            # a turn in place is not a stall (it shows the robot what is round it): the test's
+            # window starts when it ends; only a robot that has not moved for
+            # _STILL_STALLS x stall_s (turning or not) escapes regardless
+            self._hist.clear()
         if (self._escape is None and self._tick % 5 == 0 and self._hist
-                and now - self._hist[0][0] >= p.stall_s - 1e-9):
-            t0, x0, y0, s0 = self._hist[0]
-            moved = max(math.hypot(h[1] - x0, h[2] - y0) for h in self._hist)
-            gained = s0 - min(h[3] for h in self._hist)
+                and now - self._hist[0][0] >= p.stall_s - 1e-9) or (
+                self._escape is None and now - self._anchor[0] >= _STILL_STALLS * p.stall_s):
+            t0, x0, y0, s0 = self._hist[0] if self._hist else (now, x, y, math.inf)
+            moved = max((math.hypot(h[1] - x0, h[2] - y0) for h in self._hist), default=0.0)
+            gained = s0 - min((h[3] for h in self._hist), default=math.inf)
             if moved < p.stall_progress_m and not gained > p.stall_progress_m:
+                self._anchor = (now, x, y)
                 # best known-free heading, preferring lower plan scores, not the one we're stuck on
                 cand = known_len + 0.2 * free_len
                 if finite.any():
@@ -749,7 +763,27 @@ class Navigator:
             if math.hypot(path[k, 0] - x, path[k, 1] - y) < 0.15:
                 return None
             return math.atan2(path[k, 1] - y, path[k, 0] - x)
-        return math.atan2(path[best, 1] - y, path[best, 0] - x)
+        # on along the next segment, as far as it is reachable and within the lookahead: the
+        # carrot moves continuously as the robot moves (a vertex-to-vertex carrot jumps by a few
+        # degrees at each vertex of the blocky path, and each jump is a correction of ω)
+        tx, ty = path[best, 0], path[best, 1]
+        if best + 1 < path.shape[0] and seg[best] > 1e-9:
+            f_hi = min(1.0, (self.params.lookahead_m - arc[best]) / seg[best])
+            if f_hi > 0.0:
+                ax, ay = path[best]
+                bx, by = path[best + 1]
+                lo, hi = 0.0, f_hi
+                if self._segment_ok(pose, ax + f_hi * (bx - ax), ay + f_hi * (by - ay)):
+                    lo = f_hi
+                else:
+                    for _ in range(_CARROT_BISECT):
+                        mid = 0.5 * (lo + hi)
+                        if self._segment_ok(pose, ax + mid * (bx - ax), ay + mid * (by - ay)):
+                            lo = mid
+                        else:
+                            hi = mid
+                tx, ty = ax + lo * (bx - ax), ay + lo * (by - ay)
+        return math.atan2(ty - y, tx - x)
 
     def _turn_only(self, pose, state, cur) -> NavCommand:
         if not self._turn_dir:

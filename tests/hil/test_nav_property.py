@@ -28,7 +28,7 @@ CASES = [
 
 #: cases that do not meet the stall target yet (measured; docs/scenarios.md). Strict: when the
 #: navigator gets better and the case passes, this list must shrink.
-STALL_KNOWN_FAIL = {("maze", 100): "6.2 s without progress at the start (the plan leads east through the unseen start "
+STALL_KNOWN_FAIL = {("maze", 100): "6.7 s without progress at the start (the plan leads east through the unseen start "
                                     "cell's walls; the robot turns to face it, sees the east and south walls and "
                                     "turns back north); no goal in 40 s; docs/scenarios.md"}
 
