@@ -155,3 +155,44 @@ def kill_node(node: str, timeout_s: float = 10.0) -> None:
             return True
         return False
     poll(gone, timeout_s, f"{node} to shut down")
+
+
+#: nodes the master keeps across tests: its own logger and the test process's probe (``ros_node``)
+_KEEP = ("/rosout", "/cpsnav_test_probe")
+
+
+def forget_dead_nodes() -> list[str]:
+    """Unregister from the master every node but :data:`_KEEP` (what ``rosnode cleanup`` does,
+    without its prompt); called between tests, when every process a test started is stopped.
+
+    A node killed before it unregistered stays on the master with its XML-RPC address. Once a
+    later node binds that (ephemeral) port and another one registers the dead node's name, the
+    master sends its "new node registered with same name" shutdown to that address: to the wrong
+    node. Seen in a cold-cache run: the loss test's RosAria node was shut down at start-up by the
+    new /cpsnav_sensor, the split fixture's sensor having held the same port before it was killed.
+    Returns the node names it unregistered."""
+    import rosgraph
+
+    master = rosgraph.Master("/cpsnav_test")
+    pubs, subs, srvs = master.getSystemState()
+    names = {n for _, nodes in (*pubs, *subs, *srvs) for n in nodes}
+    stale = sorted(n for n in names if not n.startswith(_KEEP))
+    for n in stale:
+        try:
+            api = master.lookupNode(n)
+        except rosgraph.MasterError:   # unregistered meanwhile
+            continue
+        as_node = rosgraph.Master(n)
+        for topic, nodes in pubs:
+            if n in nodes:
+                as_node.unregisterPublisher(topic, api)
+        for topic, nodes in subs:
+            if n in nodes:
+                as_node.unregisterSubscriber(topic, api)
+        for service, nodes in srvs:
+            if n in nodes:
+                try:
+                    as_node.unregisterService(service, master.lookupService(service))
+                except rosgraph.MasterError:
+                    pass
+    return stale

@@ -16,6 +16,19 @@ def roscore(tmp_path_factory):
     yield from _rosutil._roscore(tmp_path_factory)
 
 
+@pytest.fixture(autouse=True)
+def _no_dead_nodes_on_the_master(request):
+    """Every test on the shared master starts and ends without the registrations of nodes that
+    are gone (see :func:`_rosutil.forget_dead_nodes`)."""
+    if "roscore" not in request.fixturenames:
+        yield
+        return
+    request.getfixturevalue("roscore")
+    _rosutil.forget_dead_nodes()
+    yield
+    _rosutil.forget_dead_nodes()
+
+
 @pytest.fixture
 def emulator(tmp_path):
     yield from _rosutil._emulator(tmp_path)

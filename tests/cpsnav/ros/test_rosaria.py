@@ -19,6 +19,10 @@ from _rosutil import ROOT, call_empty, poll, start_node, stop_process  # noqa: E
 
 TIMEOUT_S = 0.6      # ~cmd_vel_timeout (RosAria's default)
 SIP_S = 0.1          # one emulator SIP cycle: the truth log's time resolution
+#: how long before the test's SIGSTOP the frozen node may have sent its last packet: it ticks at
+#: 20 Hz, but on a loaded host it can miss ticks (the watchdog then braked 1.78 s after the SIGSTOP,
+#: i.e. 2 s after a last packet sent >= 0.22 s before it, at a load average of 7 on 2 cores)
+NODE_LAG_S = 0.5
 TWIST = "{linear: {x: 0.3}, angular: {z: 0.2}}"
 
 
@@ -172,7 +176,9 @@ def test_hung_or_killed_node_leaves_the_robot_to_the_arcos_watchdog(roscore, emu
     after = [t for t in emulator.truth() if t["t"] >= t_hang - 0.15]
     v_plateau = max(t["v_mps"] for t in after[:3])
     first_decel = next(t["t"] for t in after if t["v_mps"] < v_plateau - 1e-3)
-    assert 2.0 - 2 * SIP_S <= first_decel - t_hang <= 2.0 + 2 * SIP_S, first_decel - t_hang   # watchdog 2 s
+    # watchdog 2 s after the node's last packet: never later (nothing else fed it), and not
+    # earlier than the node's last packet can have been
+    assert 2.0 - 2 * SIP_S - NODE_LAG_S <= first_decel - t_hang <= 2.0 + 2 * SIP_S, first_decel - t_hang
     assert abs(after[-1]["v_mps"]) < 1e-6
 
 

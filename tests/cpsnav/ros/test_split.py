@@ -177,7 +177,9 @@ def test_split_reaches_the_goal_like_sim_realtime(split_run):
     s = json.loads(ref_out.strip().splitlines()[-1])
     rt = (s["collided"], s["reached_goal"], s["goal_time_s"], None)
     print(f"\n{WORLD}: sim --realtime (collided, reached, goal_t, closest) = {rt}; split = {sp}, {ends[0]}")
-    assert rt[1] and not rt[0], ("the reference run itself failed", rt)
+    why = {k: s.get(k) for k in ("end_reason", "sim_time_s", "wall_time_s", "ticks", "stale_ticks", "gap_stops",
+                                 "distance_m", "final_pose", "max_stall_s", "min_clearance_m")}
+    assert rt[1] and not rt[0], ("the reference run itself failed", rt, why, ref_err[-1500:])
     assert sp[1] and not sp[0], ("the split did not reach the goal", sp, rt)
     assert abs(sp[2] - rt[2]) <= TIME_SLACK_S, (sp, rt)
     assert ends[0] == END + "goal reached"
