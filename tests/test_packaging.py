@@ -93,7 +93,10 @@ def test_wheel_installs_and_runs_from_another_directory(tmp_path):
              cwd=elsewhere, env=env)
     assert r.returncode == 0 and str(ROOT) not in r.stdout and "site-packages" in r.stdout, r.stdout + r.stderr
 
-    r = _run([cpsnav, "sim", "--seconds", "3", "--json"], cwd=elsewhere, env=env)
+    # the lockstep on the kernels' numpy twins (bit-identical, CPSNAV_NUMBA=0): the wheel's kernels
+    # have no numba cache yet, and compiling all of them took 36 s of CPU (90 s wall at a load of
+    # 5-7) against 2 s; `guide` below still compiles and runs the guidance kernels from the wheel
+    r = _run([cpsnav, "sim", "--seconds", "3", "--json"], cwd=elsewhere, env={**env, "CPSNAV_NUMBA": "0"})
     assert r.returncode == 0, r.stderr
     summary = json.loads(r.stdout)
     assert summary["world"] == "two_boxes" and summary["ticks"] == 90 and not summary["collided"]
