@@ -2,7 +2,8 @@ description: >-
   Issue 10, eval (session 4), the part of the issue's grid the CPU allowed beside
   judgement_final.yaml: the suite's four lossy command-link settings, seeds 1-2 and 640x480 on
   a subset of held-out worlds (robust, law R). Chosen for short runs with obstacles near the
-  path: chair_cluster, thin_partitions, slalom, single_box (+ low_obstacles for seeds).
+  path: chair_cluster, thin_partitions, slalom, single_box (+ low_obstacles for seeds), plus
+  cylinder_forest (thin posts) and the fresh generated gen_clutter_5009 for all three.
   Run: cpsnav sweep config/sweeps/judgement_grid.yaml --out DIR --workers 1 (a new DIR per commit)
 expand: list
 modes: [robust]
@@ -41,3 +42,17 @@ runs:
   - {world: thin_partitions, loss: none, seed: 0, camera: [640, 480]}
   - {world: slalom, loss: none, seed: 0, camera: [640, 480]}
   - {world: single_box, loss: none, seed: 0, camera: [640, 480]}
+  - {world: cylinder_forest, loss: 10%/b5, seed: 0, camera: [320, 240]}
+  - {world: cylinder_forest, loss: 10%/b20, seed: 0, camera: [320, 240]}
+  - {world: cylinder_forest, loss: 30%/b5, seed: 0, camera: [320, 240]}
+  - {world: cylinder_forest, loss: 30%/b20, seed: 0, camera: [320, 240]}
+  - {world: cylinder_forest, loss: none, seed: 1, camera: [320, 240]}
+  - {world: cylinder_forest, loss: none, seed: 2, camera: [320, 240]}
+  - {world: cylinder_forest, loss: none, seed: 0, camera: [640, 480]}
+  - {world: {generate: {kind: clutter, seeds: [5009]}}, loss: 10%/b5, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: clutter, seeds: [5009]}}, loss: 10%/b20, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: clutter, seeds: [5009]}}, loss: 30%/b5, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: clutter, seeds: [5009]}}, loss: 30%/b20, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: clutter, seeds: [5009]}}, loss: none, seed: 1, camera: [320, 240]}
+  - {world: {generate: {kind: clutter, seeds: [5009]}}, loss: none, seed: 2, camera: [320, 240]}
+  - {world: {generate: {kind: clutter, seeds: [5009]}}, loss: none, seed: 0, camera: [640, 480]}
