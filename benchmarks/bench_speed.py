@@ -6,7 +6,9 @@ The machine may be shared: every figure is given both as wall-clock and as this 
 time (``time.process_time``; the CPU time is what one free core would take), with the load
 average, and the numba kernels (the camera's ``hil._kernels``, the guidance's and guard's
 ``cpsnav._kernels``, the navigator's ``cpsnav.nav._kernels``) are compared with their numpy
-fallback in the same run.
+fallback in the same run. ``python -m benchmarks speed --against DIR [--rounds N]`` compares this
+tree with another checkout instead
+(alternating processes, CPU time: a before/after on a loaded machine).
 
 The per-stage table comes from a real lockstep run of the default world: each stage's method on
 that run's own objects is wrapped with a thread-CPU timer (``time.thread_time``), so the stages
@@ -134,7 +136,61 @@ def _print_table(w: int, h: int, stages: dict[str, float], tick: float, ref: dic
         print(f"tick_{key}_{w}x{h}: {v:.3f} ms CPU (ratio {v / TICK_MS:.3f} of reference {TICK_MS:.1f} ms tick budget)")
 
 
+_ONE_RUN = """
+import sys, time
+from dataclasses import replace
+from cpsnav.config import load_config
+from hil.lockstep import Lockstep
+cfg = load_config()
+w, h, secs, reps = int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3]), int(sys.argv[5])
+cfg = cfg.replace(camera=replace(cfg.camera, width=w, height=h))
+Lockstep(cfg, sys.argv[4], seconds=secs, keep_trace=False).run()    # imports, every kernel compiled or loaded
+best = 0.0
+for _ in range(reps):
+    ls = Lockstep(cfg, sys.argv[4], seconds=secs, keep_trace=False)
+    c0 = time.process_time()
+    r = ls.run()
+    best = max(best, r.summary.sim_time_s / (time.process_time() - c0))
+print(best)
+"""
+
+
+def compare(other: str, rounds: int = 4, seconds: float = 10.0, reps: int = 3) -> None:
+    """x real time (CPU time) of this tree and of the tree ``other`` (a checkout's root), each
+    in its own process (a warm-up run, then the best of ``reps`` runs: load only adds CPU time),
+    alternating ``rounds`` times: the medians and the median of the per-round ratios (the
+    machine's load drifts between rounds)."""
+    import statistics
+    import subprocess
+    import sys
+
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    for w, h in ((640, 480), (320, 240)):
+        got: dict[str, list[float]] = {here: [], other: []}
+        for _ in range(rounds):
+            for tree in (other, here):
+                env = dict(os.environ, PYTHONPATH=tree)
+                out = subprocess.run([sys.executable, "-c", _ONE_RUN, str(w), str(h), str(seconds), WORLD, str(reps)],
+                                     env=env, cwd=tree, capture_output=True, text=True, check=True)
+                got[tree].append(float(out.stdout.strip().splitlines()[-1]))
+        ratios = [a / b for a, b in zip(got[here], got[other])]
+        print(f"lockstep_{WORLD}_{w}x{h}_vs_other: {statistics.median(got[here]):.1f} x real time (CPU time; ratio "
+              f"{statistics.median(ratios):.2f}x vs reference {other} {statistics.median(got[other]):.1f} x; median of "
+              f"{rounds} alternating rounds, each the best of {reps} runs; ratios {min(ratios):.2f}..{max(ratios):.2f}; "
+              f"best {max(got[here]):.1f} x vs {max(got[other]):.1f} x; load {os.getloadavg()[0]:.1f})", flush=True)
+
+
 def main() -> None:
+    import sys
+
+    if "--against" in sys.argv:
+        # python -m benchmarks speed --against /path/to/other/checkout [--rounds N]: before/after
+        i = sys.argv.index("--against")
+        if i + 1 >= len(sys.argv) or not os.path.isdir(sys.argv[i + 1]):
+            raise SystemExit("bench_speed: --against needs the root directory of another checkout")
+        rounds = int(sys.argv[sys.argv.index("--rounds") + 1]) if "--rounds" in sys.argv else 4
+        compare(os.path.abspath(sys.argv[i + 1]), rounds=rounds)
+        return
     from hil import _kernels
 
     load0 = os.getloadavg()[0]
