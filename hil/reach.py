@@ -86,8 +86,31 @@ class GoalField:
         return best
 
     def distances_along(self, xs: Any, ys: Any) -> np.ndarray:
-        """:meth:`distance_at` for every point of a trace."""
-        return np.array([self.distance_at(float(x), float(y)) for x, y in zip(xs, ys)], dtype=float)
+        """:meth:`distance_at` for every point of a trace (the same operations on the grid's
+        rows as Python lists: a whole run's trace in a few ms instead of ~35 µs a point)."""
+        xs = np.asarray(xs, dtype=float).reshape(-1).tolist()
+        ys = np.asarray(ys, dtype=float).reshape(-1).tolist()
+        rows: dict[int, tuple[list, list]] = {}     # the grid rows the trace visits, as lists
+        n_i, n_j = self.free.shape
+        x0, y0, cm = self.x0, self.y0, self.cell_m
+        hypot, inf = math.hypot, math.inf
+        out = []
+        for x, y in zip(xs, ys):
+            i0, j0 = int(round((y - y0) / cm)), int(round((x - x0) / cm))   # _cell
+            best = inf
+            for i in range(max(i0 - 2, 0), min(i0 + 3, n_i)):
+                r = rows.get(i)
+                if r is None:
+                    r = rows[i] = (self.free[i].tolist(), self.dist[i].tolist())
+                frow, drow = r
+                cy = y0 + i * cm
+                for j in range(max(j0 - 2, 0), min(j0 + 3, n_j)):
+                    if frow[j]:
+                        d = drow[j] + hypot(x - (x0 + j * cm), y - cy)
+                        if d < best:
+                            best = d
+            out.append(best)
+        return np.array(out, dtype=float)
 
     def reachable_from(self, x: float, y: float) -> bool:
         return math.isfinite(self.distance_at(x, y))

@@ -109,3 +109,33 @@ def test_fast_reachability_agrees_with_the_field():
         for x, y in ((0.0, 0.0), (0.0, 1.5), (4.5, -1.5)):
             assert goal_reachable(w, x, y) == f.reachable_from(x, y)
     assert goal_reachable(World.from_mapping({"robot": {"x_m": 0, "y_m": 0}})) is None
+
+
+def test_distances_along_equals_distance_at_point_by_point():
+    """The trace form gives exactly (bit for bit) the per-point values on random traces: inside
+    free space, touching obstacles, in enclosed (unreachable) pockets and off the grid."""
+    rng = np.random.default_rng(7)
+    box_room = [{"wall": {"x1_m": 3.2, "y1_m": -0.8, "x2_m": 3.9, "y2_m": -0.8}},
+                {"wall": {"x1_m": 3.2, "y1_m": 0.8, "x2_m": 3.2, "y2_m": -0.8}},
+                {"cylinder": {"x_m": 1.5, "y_m": 0.4, "radius_m": 0.3}},
+                {"box": {"x_m": 2.2, "y_m": -1.2, "length_m": 0.4, "width_m": 0.6}},
+                {"wall": {"x1_m": 0.5, "y1_m": 1.2, "x2_m": 0.5, "y2_m": 2.0}},
+                {"wall": {"x1_m": 0.5, "y1_m": 1.2, "x2_m": -1.0, "y2_m": 1.2}}]  # an enclosed corner
+    f = goal_field(_world(box_room, goal=(4.3, 0.0, 0.3)))
+    kinds = set()
+    for k in range(6):
+        n = 400
+        # a random walk, partly leaving the grid (bounds -1..5 x -2..2, margin beyond)
+        steps = rng.normal(0.0, 0.08, size=(n, 2))
+        xy = np.cumsum(steps, axis=0) + rng.uniform([-1.6, -2.6], [5.6, 2.6])
+        xs, ys = xy[:, 0], xy[:, 1]
+        if k % 2:          # float32 input and Python lists take the same path as float64
+            xs = xs.astype(np.float32)
+            ys = list(ys)
+        d = f.distances_along(xs, ys)
+        ref = np.array([f.distance_at(float(x), float(y)) for x, y in zip(xs, ys)], dtype=float)
+        assert d.dtype == ref.dtype and d.shape == ref.shape
+        assert np.array_equal(d.view(np.int64), ref.view(np.int64))    # bit-identical, inf included
+        kinds |= {"finite" if np.isfinite(v) else "inf" for v in ref}
+    assert kinds == {"finite", "inf"}
+    assert f.distances_along([], []).shape == (0,)
