@@ -196,7 +196,13 @@ def main() -> None:
     load0 = os.getloadavg()[0]
     print(f"machine: load average {load0:.1f} on {os.cpu_count()} cores at start; numba kernels "
           f"{'on' if _kernels.ENABLED else 'OFF (numpy fallback)'}")
-    lockstep_speed(160, 120, seconds=1.0)   # warm up: imports, kernel cache
+    from hil.warm import warm_kernels
+
+    # every kernel loaded (or compiled) before anything is timed: a kernel that first runs in a
+    # measured run (the guard's nearest/admissible ones only once an obstacle is near) would put
+    # its load (~0.1 s) or its compile (seconds, on a cold cache) into that run's figure
+    warm_kernels(_cfg(640, 480))
+    lockstep_speed(160, 120, seconds=1.0)   # imports, noise banks
     for (w, h), target in TARGETS.items():
         xw, xc, ticks = lockstep_speed(w, h)
         tgt = f"; ratio {xc / target:.2f}x vs reference {target:.0f}x target (CPU time)" if target else ""

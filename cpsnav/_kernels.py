@@ -22,7 +22,7 @@ import os
 
 import numpy as np
 
-__all__ = ["ENABLED", "path_steps", "segment_roi", "guard_points", "guard_cells", "guard_merge", "guard_keep",
+__all__ = ["ENABLED", "path_steps", "segment_roi", "regime_stats", "guard_points", "guard_cells", "guard_merge", "guard_keep",
            "guard_local", "guard_nearest", "guard_path", "guard_admissible"]
 
 
@@ -67,7 +67,7 @@ def path_steps(v, w, v0, decel, t_hold, xs, ys):
 
 
 ENABLED = False
-segment_roi = guard_points = guard_cells = guard_merge = guard_keep = guard_local = guard_nearest = guard_path = guard_admissible = None
+segment_roi = regime_stats = guard_points = guard_cells = guard_merge = guard_keep = guard_local = guard_nearest = guard_path = guard_admissible = None
 
 if os.environ.get("CPSNAV_NUMBA", "1").strip() not in ("0", "false", "no", "off"):
     try:
@@ -118,6 +118,92 @@ if os.environ.get("CPSNAV_NUMBA", "1").strip() not in ("0", "false", "no", "off"
             for j in range(nc):
                 n_obst += counts[j]
             return n_valid, n_obst, (np.int64(minb) + 1) if n_obst else np.int64(0)
+
+        @_jit
+        def _median(buf, n):
+            """``guidance._median`` of buf[:n] (float32): the middle value, or the float64 mean of
+            the two middle ones (the order statistics do not depend on how they are found)."""
+            s = np.sort(buf[:n])
+            k = n // 2
+            if n % 2:
+                return np.float64(s[k])
+            return 0.5 * (np.float64(s[k - 1]) + np.float64(s[k]))
+
+        @_jit
+        def _column_median(depth, bits, r0, r1, col, lim, j, near, rb1, buf):
+            """The median of ROI column j's obstacle depths in row order (within the reaction
+            range if ``near``): ``Guidance._column_depths`` then ``_median``."""
+            one = np.uint32(1)
+            m = 0
+            for r in range(r0, r1):
+                b1 = bits[r, col] - one
+                if b1 < lim[r - r0, j] and (not near or b1 <= rb1):
+                    buf[m] = depth[r, col]
+                    m += 1
+            return _median(buf, m) if m else np.nan
+
+        @_jit
+        def regime_stats(depth, bits, ground, has_ground, pr0, pr1, pc0, pc1, maxr, thr, limit_react, react,
+                         counts, min_block, jc, r0, r1, c0, lim, near, rb1, buf):  # noqa: F811
+            """``Guidance._regime``'s inputs from the frame in one call: the centre patch test
+            (``_patch_mask``: 0 < d <= maxr, ground − d > thr, d <= react if ``limit_react``;
+            float32 comparisons, as numpy's with a Python float) and its median depth (of the
+            obstacle pixels if facing, else of every positive finite pixel; NaN if none); if not
+            facing, the passage's bounding columns (the nearest ROI columns left and right of
+            ``jc`` with counts >= min_block, -1 if none; ``jc`` itself blocked: 1 in the third
+            field) and their median obstacle depths (NaN for none). ``buf``: float32 scratch of
+            at least max(patch size, r1 - r0)."""
+            zero = np.float32(0.0)
+            npm = 0
+            for r in range(pr0, pr1):
+                for c in range(pc0, pc1):
+                    d = depth[r, c]
+                    ok = (d > zero) and (d <= maxr)
+                    if has_ground:
+                        ok = ok and (ground[r, c] - d) > thr
+                    if limit_react:
+                        ok = ok and d <= react
+                    npm += ok
+            size = (pr1 - pr0) * (pc1 - pc0)
+            facing = size > 0 and npm * 2 >= size
+            m = 0
+            for r in range(pr0, pr1):
+                for c in range(pc0, pc1):
+                    d = depth[r, c]
+                    if facing:
+                        ok = (d > zero) and (d <= maxr)
+                        if has_ground:
+                            ok = ok and (ground[r, c] - d) > thr
+                        if limit_react:
+                            ok = ok and d <= react
+                    else:
+                        ok = (d > zero) and np.isfinite(d)
+                    if ok:
+                        buf[m] = d
+                        m += 1
+            center = _median(buf, m) if m else np.nan
+            left = -1
+            right = -1
+            zl = np.nan
+            zr = np.nan
+            blocked = 0
+            if not facing:
+                if counts[jc] >= min_block:
+                    blocked = 1
+                else:
+                    for j in range(jc - 1, -1, -1):
+                        if counts[j] >= min_block:
+                            left = j
+                            break
+                    for j in range(jc + 1, counts.shape[0]):
+                        if counts[j] >= min_block:
+                            right = j
+                            break
+                    if left >= 0:
+                        zl = _column_median(depth, bits, r0, r1, c0 + left, lim, left, near, rb1, buf)
+                    if right >= 0:
+                        zr = _column_median(depth, bits, r0, r1, c0 + right, lim, right, near, rb1, buf)
+            return facing, center, blocked, left, right, zl, zr
 
         @_jit
         def guard_points(d, stride, arow, brow, ncol, hc, minh, noise, maxh, fwd_m, x, y, c, s, r2lo, r2hi,

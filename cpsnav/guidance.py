@@ -25,8 +25,9 @@ in the ROI is nearer than ``stop_depth_m``; only obstacles within :attr:`Guidanc
 make it "facing" or a passage "narrow").
 
 Speed: with numba (a dependency) steps 1-4's per-pixel work (segmentation, per-column counts and
-weights) is one fused pass (:func:`cpsnav._kernels.segment_roi`); the numpy code here is its
-documented fallback (no numba, or ``CPSNAV_NUMBA=0``) with bit-identical outputs.
+weights) is one fused pass (:func:`cpsnav._kernels.segment_roi`), and the regime's centre patch
+and passage columns one more call (:func:`cpsnav._kernels.regime_stats`); the numpy code here is
+their documented fallback (no numba, or ``CPSNAV_NUMBA=0``) with bit-identical outputs.
 
 Guarantees: ``Guidance.step`` never returns NaN or inf; a frame with too few valid ROI pixels
 (``min_valid_frac``) yields the safe output v_d = ω_d = 0 with ``regime == "invalid"``.
@@ -415,6 +416,15 @@ class Guidance:
         self._patch = (max(0, cr - hp), min(h, cr + hp + 1), max(0, cc - hp), min(w, cc + hp + 1))
         self._center_col_roi = min(max(cc - c0, 0), n - 1)
         self._min_block = max(1, int(math.ceil(p.column_blocked_frac * (r1 - r0))))
+        # the regime kernel's float32 thresholds: numpy compares a float32 image with a Python
+        # number in float32 (NEP 50); any other scalar type keeps the numpy code
+        th = (_weak32(p.max_range_m), _weak32(p.threshold_m), _weak32(self._react))
+        self._regime_k = None
+        if all(t is not None for t in th):
+            pr0, pr1, pc0, pc1 = self._patch
+            g = self.ground.depth_m if self.ground is not None else np.zeros((1, 1), np.float32)
+            self._regime_k = (np.ascontiguousarray(g, dtype=np.float32), self.ground is not None, *th,
+                              np.empty(max(1, (pr1 - pr0) * (pc1 - pc0), r1 - r0), np.float32))
         self._geom_key = key
 
     def _patch_mask(self, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -534,6 +544,8 @@ class Guidance:
         """Centre test (facing), passage width (narrow/open) and the fuzzy input: only obstacles
         within the strategy's reaction range count for facing and narrow."""
         p = self.params
+        if seg.D is None and self._regime_k is not None and _kernels.ENABLED:
+            return self._regime_kernel(seg, depth, frame)
         pd, pm = self._patch_mask(depth)
         react = self._react
         counts, near = seg.counts, False
@@ -553,17 +565,45 @@ class Guidance:
         else:
             vals = pd[(pd > 0) & np.isfinite(pd)]
             center = _median(vals) if vals.size else p.fuzzy.open_space_depth_m
+        width = None if facing else self._passage_width(
+            lambda j: _median(self._column_depths(seg, depth, j, near)), counts, frame)
+        return self._decide(facing, center, width)
+
+    def _decide(self, facing: bool, center: float, width: float | None) -> "_Regime":
+        """The regime from the centre test, the patch's median depth (the fuzzy input, clamped;
+        not finite: open space) and the passage width (None: unbounded or not measured)."""
+        p = self.params
         if not math.isfinite(center):
             center = p.fuzzy.open_space_depth_m
         center = min(max(center, 0.0), p.fuzzy.max_input_m)
-        width = None
         if facing:
-            regime = "facing"
-        else:
-            width = self._passage_width(lambda j: _median(self._column_depths(seg, depth, j, near)), counts, frame)
-            wide = width is None or width >= p.robot_width_m + p.passage_margin_m
-            regime = "open" if wide else "narrow"
-        return _Regime(regime, facing, center, width)
+            return _Regime("facing", True, center, None)
+        wide = width is None or width >= p.robot_width_m + p.passage_margin_m
+        return _Regime("open" if wide else "narrow", False, center, width)
+
+    def _regime_kernel(self, seg: "_Segmentation", depth: np.ndarray, frame: DepthFrame) -> "_Regime":
+        """:meth:`_regime` after the segmentation kernel: the centre patch, its median and the
+        passage's bounding columns with their median depths in one call
+        (:func:`cpsnav._kernels.regime_stats`), the same numbers as the numpy code."""
+        p = self.params
+        ground, has_ground, maxr, thr, react, buf = self._regime_k
+        near = self._react < p.max_range_m
+        limit = near or self.strategy.limits_patch
+        counts = seg.counts_near if near else seg.counts
+        pr0, pr1, pc0, pc1 = self._patch
+        r0, r1, c0, _ = self._roi
+        if not depth.flags.c_contiguous:
+            depth = np.ascontiguousarray(depth)
+        facing, center, blocked, left, right, zl, zr = _kernels.regime_stats(
+            depth, depth.view(np.uint32), ground, has_ground, pr0, pr1, pc0, pc1, maxr, thr, limit, react,
+            counts, self._min_block, self._center_col_roi, r0, r1, c0, self._limit2d, near, self._rb1, buf)
+        width = None
+        if blocked:
+            width = 0.0
+        elif left >= 0 or right >= 0:
+            width = self._width_between(left if left >= 0 else None, right if right >= 0 else None, zl, zr,
+                                        counts.shape[0], frame)
+        return self._decide(facing, center, width)
 
     # ---------------------------------------------------------------- 3. steering (shared)
     def _steer(self, regime: str, xc_n: float, sign_mode: float) -> float:
@@ -618,12 +658,20 @@ class Guidance:
         k = int(np.searchsorted(idx, jc))
         left = int(idx[k - 1]) if k > 0 else None      # left in the array = image left (x > 0)
         right = int(idx[k]) if k < idx.size else None
+        return self._width_between(left, right, zcol(left) if left is not None else None,
+                                   zcol(right) if right is not None else None, counts.shape[0], frame)
+
+    def _width_between(self, left: int | None, right: int | None, zl: float | None, zr: float | None, n: int,
+                       frame: DepthFrame) -> float:
+        """The gap between the bounding ROI columns ``left``/``right`` (None: that side is
+        unbounded) at their median depths ``zl``/``zr`` (of :meth:`_passage_width`)."""
         intr = self.intrinsics or frame.intrinsics
         fx, cx = float(intr.fx), float(intr.cx)
         c0 = self._roi[2]
-        n = counts.shape[0]
-        zl = zcol(left) if left is not None else None
-        zr = zcol(right) if right is not None else None
+        if left is None:
+            zl = None
+        if right is None:
+            zr = None
         if zl is None:
             zl = zr
         if zr is None:
@@ -633,6 +681,18 @@ class Guidance:
         ur = c0 + (right if right is not None else n) - 0.5
         w = ((ur - cx) * zr - (ul - cx) * zl) / fx
         return max(0.0, w)
+
+
+def _weak32(x) -> np.float32 | None:
+    """A Python number as numpy compares it with a float32 array (in float32, NEP 50), or None
+    for any other scalar type or a number float32 cannot hold."""
+    if type(x) not in (float, int):
+        return None
+    v = np.float32(x) if abs(x) <= _F32_MAX else None
+    return v
+
+
+_F32_MAX = float(np.finfo(np.float32).max)
 
 
 def _median(a: np.ndarray) -> float:

@@ -107,6 +107,18 @@ def test_numpy_fallback_switch(monkeypatch):
 
 
 # ------------------------------------------------------------------ guidance
+def _spy(monkeypatch, cls, name) -> list:
+    """A list that gets one entry per call of the method ``cls.name``."""
+    calls, real = [], getattr(cls, name)
+
+    def spy(self, *a):
+        calls.append(1)
+        return real(self, *a)
+
+    monkeypatch.setattr(cls, name, spy)
+    return calls
+
+
 def _guidance_pair(params, ground):
     from cpsnav.guidance import Guidance
 
@@ -117,8 +129,9 @@ def _guidance_pair(params, ground):
     ("paper", "inverse", False, 0.0), ("paper", "inverse", True, 0.0), ("robust", "inverse", True, 0.0),
     ("robust", "linear", True, 0.0), ("robust", "inverse", False, 1.2), ("robust", "linear", False, 0.0)])
 def test_guidance_segmentation_kernel_matches_numpy(monkeypatch, mode, weight, use_ground, react):
-    """Guidance outputs frame by frame, kernel vs numpy, on floor-with-boxes frames (stop,
-    facing, narrow, open, and invalid frames), with and without a ground model."""
+    """Guidance outputs frame by frame, kernels (segmentation, regime) vs numpy, on
+    floor-with-boxes frames (stop, facing, narrow, open, and invalid frames), with and without a
+    ground model."""
     from cpsnav.guidance import GroundModel, GuidanceParams
 
     cam = CameraParams(width=160, height=120, noise=False)
@@ -131,19 +144,18 @@ def test_guidance_segmentation_kernel_matches_numpy(monkeypatch, mode, weight, u
         ground = GroundModel(g)
     p = GuidanceParams(mode=mode, robust_weight=weight, react_range_m=react, latch=False)
     gk, gn = _guidance_pair(p, ground)
-    used = []
-    real = type(gk)._segment_kernel
-
-    def spy(self, *a):
-        used.append(1)
-        return real(self, *a)
-
-    monkeypatch.setattr(type(gk), "_segment_kernel", spy)
+    used, used_regime = _spy(monkeypatch, type(gk), "_segment_kernel"), _spy(monkeypatch, type(gk), "_regime_kernel")
     regimes = set()
+    n_valid = 0
     for k in range(30):
         f = _frame(rng, K)
         if react:         # an obstacle exactly at the reaction range (it counts as near)
             f.depth_m[K.height // 2:, K.width // 4 + 2:K.width // 4 + 6] = np.float32(react)
+            if k % 3 == 1:    # ... in the passage's left bounding column, among nearer pixels
+                c = K.width // 2
+                f.depth_m[:, c - 14:c + 40] = 10.0      # beyond R_max: free, valid
+                f.depth_m[K.height // 2::2, c - 14:c - 10] = np.float32(react)
+                f.depth_m[K.height // 2 + 1::4, c - 14:c - 10] = np.float32(0.7 * react)
         if k % 10 == 9:   # too few valid pixels: the safe output
             f = DepthFrame(0.0, np.full((K.height, K.width), np.nan, np.float32), K, k)
         if k % 7 == 3:    # a non-contiguous frame
@@ -156,7 +168,9 @@ def test_guidance_segmentation_kernel_matches_numpy(monkeypatch, mode, weight, u
         monkeypatch.setattr(_kernels, "ENABLED", True)
         assert a == b
         regimes.add(a.regime)
+        n_valid += a.regime != "invalid"
     assert len(used) == 30 and {"invalid", "facing"} <= regimes
+    assert len(used_regime) == n_valid > 0       # the regime kernel decided every valid frame
     assert "narrow" in regimes or not (use_ground or react)   # the passage width was measured
 
 
