@@ -209,51 +209,78 @@ if os.environ.get("CPSNAV_NUMBA", "1").strip() not in ("0", "false", "no", "off"
         def guard_points(d, stride, arow, brow, ncol, hc, minh, noise, maxh, fwd_m, x, y, c, s, r2lo, r2hi,
                          cell, owx, owy, ohz, okx, oky):  # noqa: F811
             """``safety._points_robot`` and the memory-range/cell part of ``Guard.observe`` in one
-            pass over the subsampled pixels (row-major): the obstacle pixels within the memory
+            call over the subsampled pixels (row-major): the obstacle pixels within the memory
             range, as odometry-frame x, y, the height, and the grid cell. float32 as numpy for
             the height test, float64 after. Returns (n, ambiguous, the cells' bounding box kx0, kx1,
             ky0, ky1): ``ambiguous`` > 0 if some point lies within the hypot band of the range
-            (the caller then uses numpy)."""
+            (the caller then uses numpy). Per subsampled row: its pixels copied contiguous, the
+            height test, and (if any pixel passes) the odometry-frame position and cell of every
+            pixel, each a branch-free loop (they vectorise); then the passing pixels in order."""
             H, W = d.shape
+            ws = ncol.shape[0]
             n = 0
             amb = 0
             zero = np.float32(0.0)
             kx0 = ky0 = np.iinfo(np.int64).max
             kx1 = ky1 = np.iinfo(np.int64).min
+            tz = np.empty(ws, np.float32)     # the row's subsampled depths
+            tok = np.empty(ws, np.bool_)      # ... that pass the height test
+            th = np.empty(ws, np.float32)     # their height
+            tx = np.empty(ws)                 # odometry-frame x, y, squared range, floor(x|y / cell)
+            ty = np.empty(ws)
+            tq = np.empty(ws)
+            fx = np.empty(ws)
+            fy = np.empty(ws)
+            nc = np.empty(ws)
+            for j in range(ws):
+                nc[j] = np.float64(ncol[j])
             i = 0
             for r in range(0, H, stride):
                 a = arow[i]
                 b = np.float64(brow[i])
-                j = 0
-                for col in range(0, W, stride):
-                    z32 = d[r, col]
+                row = d[r]
+                for j in range(ws):
+                    tz[j] = row[j * stride]
+                anyok = False
+                for j in range(ws):
+                    z32 = tz[j]
                     h = hc - z32 * a
                     ok = (h >= minh + noise * z32 * z32) & (h <= maxh) & (z32 > zero)
-                    if ok:
-                        z = np.float64(z32)
+                    tok[j] = ok
+                    th[j] = h
+                    anyok |= ok
+                if anyok:
+                    for j in range(ws):
+                        z = np.float64(tz[j])
                         f = fwd_m + z * b
-                        le = z * np.float64(ncol[j])
+                        le = z * nc[j]
                         wx = x + c * f - s * le
                         wy = y + s * f + c * le
                         dx = wx - x
                         dy = wy - y
-                        q = dx * dx + dy * dy
-                        if q <= r2lo:
-                            owx[n] = wx
-                            owy[n] = wy
-                            ohz[n] = np.float64(h)
-                            kx = np.int64(np.floor(wx / cell))
-                            ky = np.int64(np.floor(wy / cell))
-                            okx[n] = kx
-                            oky[n] = ky
-                            kx0 = min(kx0, kx)
-                            kx1 = max(kx1, kx)
-                            ky0 = min(ky0, ky)
-                            ky1 = max(ky1, ky)
-                            n += 1
-                        elif not q >= r2hi:
-                            amb += 1
-                    j += 1
+                        tq[j] = dx * dx + dy * dy
+                        tx[j] = wx
+                        ty[j] = wy
+                        fx[j] = np.floor(wx / cell)
+                        fy[j] = np.floor(wy / cell)
+                    for j in range(ws):
+                        if tok[j]:
+                            q = tq[j]
+                            if q <= r2lo:
+                                owx[n] = tx[j]
+                                owy[n] = ty[j]
+                                ohz[n] = np.float64(th[j])
+                                kx = np.int64(fx[j])
+                                ky = np.int64(fy[j])
+                                okx[n] = kx
+                                oky[n] = ky
+                                kx0 = min(kx0, kx)
+                                kx1 = max(kx1, kx)
+                                ky0 = min(ky0, ky)
+                                ky1 = max(ky1, ky)
+                                n += 1
+                            elif not q >= r2hi:
+                                amb += 1
                 i += 1
             return n, amb, kx0, kx1, ky0, ky1
 
