@@ -358,33 +358,44 @@ if os.environ.get("CPSNAV_NUMBA", "1").strip() not in ("0", "false", "no", "off"
                        zlo, zhi, keep):  # noqa: F811
             """``Guard._keep`` per remembered point: age, memory range and seen-through. Returns
             the number of points within the hypot band of the range (then the caller uses
-            numpy)."""
+            numpy). A branch-free pass computes every point's age and range test and its
+            projection into the image (it vectorises); a second one reads the depth image at
+            the points in view."""
             H, W = depth.shape
             ulim = W - 1.5
             vlim = H - 1.5
             amb = 0
-            for k in range(pts.shape[0]):
+            n = pts.shape[0]
+            vis = np.empty(n, np.bool_)     # kept so far and in view: read the image there
+            tz = np.empty(n)                # camera-frame depth and image position
+            tu = np.empty(n)
+            tv = np.empty(n)
+            for k in range(n):
                 kp = (now - seen[k]) <= memory_s
                 dx = pts[k, 0] - x
                 dy = pts[k, 1] - y
                 q = dx * dx + dy * dy
-                if not q <= r2lo:
-                    if not q >= r2hi:
-                        amb += 1
-                    kp = False
-                if kp:
-                    fr = c * dx + s * dy - fwd_m
-                    lr = -s * dx + c * dy
-                    dz = pts[k, 2] - hc
-                    zc = fr * ct - dz * st
-                    uu = cx + fx * (-lr) / zc
-                    vv = cy + fy * (-fr * st - dz * ct) / zc
-                    if (zc >= zlo) & (zc <= zhi) & (uu >= 0.5) & (uu <= ulim) & (vv >= 0.5) & (vv <= vlim):
-                        dobs = np.float64(depth[np.intp(np.rint(vv)), np.intp(np.rint(uu))])
-                        tol = 0.08 + 0.03 * (zc * zc)
-                        if np.isfinite(dobs) and dobs > zc + tol:
-                            kp = False
+                inr = q <= r2lo
+                amb += (not inr) & (not q >= r2hi)
+                kp = kp & inr
+                fr = c * dx + s * dy - fwd_m
+                lr = -s * dx + c * dy
+                dz = pts[k, 2] - hc
+                zc = fr * ct - dz * st
+                uu = cx + fx * (-lr) / zc
+                vv = cy + fy * (-fr * st - dz * ct) / zc
                 keep[k] = kp
+                vis[k] = kp & (zc >= zlo) & (zc <= zhi) & (uu >= 0.5) & (uu <= ulim) & (vv >= 0.5) & (vv <= vlim)
+                tz[k] = zc
+                tu[k] = uu
+                tv[k] = vv
+            for k in range(n):
+                if vis[k]:
+                    zc = tz[k]
+                    dobs = np.float64(depth[np.intp(np.rint(tv[k])), np.intp(np.rint(tu[k]))])
+                    tol = 0.08 + 0.03 * (zc * zc)
+                    if np.isfinite(dobs) and dobs > zc + tol:
+                        keep[k] = False
             return amb
 
         guard_path = _jit(path_steps)  # noqa: F811

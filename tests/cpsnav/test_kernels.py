@@ -92,6 +92,60 @@ def test_guard_kernels_defer_to_numpy_in_the_hypot_band(monkeypatch):
     _same(_state(g), _state(g2))
 
 
+def test_guard_keep_kernel_matches_numpy():
+    """``guard_keep`` against ``Guard._keep`` point by point on random memories: points too old
+    (and exactly ``memory_s`` old), beyond the memory range, behind the camera, outside the
+    image, seen through (the pixel there is farther), hidden (nearer) or without data; every
+    reason occurs."""
+    cam = CameraParams(width=160, height=120, noise=False)
+    K = cam.intrinsics()
+    rng = np.random.default_rng(11)
+    g = safety.Guard(P, cam, lease_s=0.5)
+    r = P.memory_range_m
+    t = np.radians(cam.tilt_deg)
+    dropped = kept = 0
+    for trial in range(40):
+        x, y, th = rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(-np.pi, np.pi)
+        c, s = np.cos(th), np.sin(th)
+        n = 400
+        # robot-frame points: most ahead within the view, some beside/behind, some beyond the range
+        fwd = rng.uniform(-2.0, 1.3 * r, n)
+        left = rng.uniform(-0.8, 0.8, n) * np.abs(fwd) + rng.uniform(-0.5, 0.5, n)
+        pts = np.column_stack([x + c * fwd - s * left, y + s * fwd + c * left, rng.uniform(0.0, 1.2, n)])
+        now = 1000.0
+        seen = now - rng.uniform(0.0, 1.3 * P.memory_s, n)
+        seen[:20] = now - P.memory_s                  # exactly as old as the memory keeps
+        # the image: far (sees through most points; beyond the range limit too), near (hides
+        # them), no data, or anything (some points near the tolerance)
+        depth = rng.choice(np.array([4.4, 0.6, np.nan, 2.0, 9.0], np.float32), size=(K.height, K.width))
+        anyd = rng.random(depth.shape) < 0.4
+        depth[anyd] = rng.uniform(0.5, 9.0, int(anyd.sum())).astype(np.float32)
+        g._pts, g._seen = pts, seen
+        keep_np = g._keep(depth, K, x, y, c, s, now)
+        keep_k = np.empty(n, dtype=bool)
+        amb = _kernels.guard_keep(pts, seen, depth, now, float(P.memory_s), x, y, r * r * (1 - safety._HYPOT_BAND),
+                                  r * r * (1 + safety._HYPOT_BAND), c, s, float(cam.forward_m), float(cam.height_m),
+                                  np.sin(t), np.cos(t), float(K.fx), float(K.fy), float(K.cx), float(K.cy),
+                                  cam.min_range_m + 0.05, cam.max_range_m - 0.1, keep_k)
+        if amb:
+            continue
+        assert np.array_equal(keep_k, keep_np)
+        dropped += int((~keep_np).sum())
+        kept += int(keep_np.sum())
+        # each reason happened on some point of this memory (the kernel agreed on all of them)
+        age_ok = (now - seen) <= P.memory_s
+        in_range = np.hypot(pts[:, 0] - x, pts[:, 1] - y) <= r
+        assert (~age_ok).any() and (~in_range).any() and (age_ok[:20]).all()
+        assert (keep_np[:20] == in_range[:20] & keep_np[:20]).all()
+    assert dropped > 0 and kept > 0
+    # seen-through points (age and range fine, still dropped) occur
+    g._pts, g._seen = pts, seen
+    k2 = g._keep(depth, K, x, y, c, s, now)
+    age_ok = (now - seen) <= P.memory_s
+    in_range = np.hypot(pts[:, 0] - x, pts[:, 1] - y) <= r
+    assert (age_ok & in_range & ~k2).any() and (age_ok & in_range & k2).any()
+
+
 def test_numpy_fallback_switch(monkeypatch):
     """CPSNAV_NUMBA=0 at import leaves only the numpy path."""
     import importlib
