@@ -188,7 +188,15 @@ def main() -> None:
         i = sys.argv.index("--against")
         if i + 1 >= len(sys.argv) or not os.path.isdir(sys.argv[i + 1]):
             raise SystemExit("bench_speed: --against needs the root directory of another checkout")
-        rounds = int(sys.argv[sys.argv.index("--rounds") + 1]) if "--rounds" in sys.argv else 4
+        rounds = 4
+        if "--rounds" in sys.argv:
+            j = sys.argv.index("--rounds") + 1
+            try:
+                rounds = int(sys.argv[j])
+            except (IndexError, ValueError):
+                rounds = 0
+            if rounds < 1:
+                raise SystemExit("bench_speed: --rounds needs a whole number >= 1")
         compare(os.path.abspath(sys.argv[i + 1]), rounds=rounds)
         return
     from hil import _kernels
