@@ -245,6 +245,9 @@ class NavParams:
       clearance keeps paths in the middle of passages (``soft_cost`` at the lethal edge).
     - ``unknown_cost``: cost per metre of cells never seen (free space is 1): optimistic, so the
       plan explores, but prefers known free space (so a trap, once seen, is left through it).
+    - ``unseen_extent_m``: never-seen cells this near an obstacle cell are planned as occupied:
+      an obstacle seen in part goes on into what the camera has not shown (the far corner of a
+      box passed on its seen side, inside the 0.5 m minimum range; 0 = off).
     - ``free_range_m``: free space is carved from the camera along each image column up to the
       first obstacle or the farthest floor pixel, at most this far.
     - ``replan_s``: cost-to-go recomputed at most this often (and at every new goal).
@@ -278,6 +281,7 @@ class NavParams:
     soft_range_m: float = spec(0.75, lo=0.0, hi=5.0)
     soft_cost: float = spec(4.0, lo=0.0, hi=100.0)
     unknown_cost: float = spec(1.3, lo=1.0, hi=100.0)
+    unseen_extent_m: float = spec(0.25, lo=0.0, hi=2.0)
     free_range_m: float = spec(3.5, lo=0.0, hi=20.0)
     replan_s: float = spec(0.3, lo=0.0, hi=10.0)
     lookahead_m: float = spec(1.0, lo=0.1, open_lo=False, hi=5.0)

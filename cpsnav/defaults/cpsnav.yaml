@@ -76,6 +76,7 @@ nav:                          # robust mode: local map + planner + escape (cpsna
   soft_range_m: 0.75          # extra cost below this clearance: paths keep to mid-passage
   soft_cost: 4.0
   unknown_cost: 1.3           # unexplored cells cost more than known free ones (1)
+  unseen_extent_m: 0.25       # never-seen cells this near an obstacle are planned as occupied (0 = off)
   free_range_m: 3.5           # free space carved along each image column up to here
   replan_s: 0.3
   lookahead_m: 1.0            # heading rays scored against the cost-to-go

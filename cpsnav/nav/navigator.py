@@ -66,6 +66,8 @@ _GOAL_CELLS_M = 0.25            # goal cells: within this of the goal (grown if 
 _LOOK_AHEAD_M = 0.6             # within this the disc keeps its radius from never-seen cells ...
 _UNKNOWN_TOL_M = 0.03           # ... or gets no nearer to them than this (driving along an unseen strip beside it; the
                                 # distance is on 0.1 m cells: neighbours differ by ~0.02 m along a straight edge)
+_EXTENT_NEAR_M = 1.0           # nav.unseen_extent_m applies within this of the robot (the blind zone and a
+                                # little more: farther cells are seen before the robot gets there)
 _COARSE = 2                     # the cost-to-go is solved on blocks of _COARSE x _COARSE cells
 _PROGRESS_WEIGHT = 0.5          # ray score: min over its points of cost-to-go + this × distance
 _HEADING_ALPHA = 0.3            # per-tick weight of a new heading choice in the low-pass
@@ -227,10 +229,51 @@ class Navigator:
             lo_y, hi_y = min(lo_y, int(rows[0]) - k), max(hi_y, int(rows[-1]) + k)
         return (slice(max(0, lo_y), min(n, hi_y + 1)), slice(max(0, lo_x), min(n, hi_x + 1)))
 
+    def _with_unseen_extent(self, points: np.ndarray, pose) -> np.ndarray:
+        """The obstacle points plus the centre of every never-seen cell within
+        ``unseen_extent_m`` of an obstacle point's cell: what the camera showed of an obstacle
+        goes on into the cells it has not shown. Without this the robot drove round a box it had
+        seen only on one side and, inside the camera's 0.5 m minimum range, into its unseen far
+        corner (the guard remembers only what was seen). Only cells within ``_EXTENT_NEAR_M`` of
+        the robot (the camera shows farther ones before the robot is there; applied everywhere,
+        it closed doors seen from afar). Seen cells (free or occupied) and the robot's own disc
+        (free) never get one; a cell seen free later loses it."""
+        r = float(self.params.unseen_extent_m)
+        m = self.map
+        if r <= 0.0 or m.x0 is None or not points.shape[0]:
+            return points
+        # the window within _EXTENT_NEAR_M of the robot, and r round it for the distances
+        span = _EXTENT_NEAR_M + r + m.cell
+        ax0, ay0 = m.cell_of(float(pose[0]) - span, float(pose[1]) - span)
+        ax1, ay1 = m.cell_of(float(pose[0]) + span, float(pose[1]) + span)
+        ax0, ay0, ax1, ay1 = max(0, int(ax0)), max(0, int(ay0)), min(m.n - 1, int(ax1)), min(m.n - 1, int(ay1))
+        if ax1 < ax0 or ay1 < ay0:
+            return points
+        ix, iy = m.cell_of(points[:, 0], points[:, 1])
+        ok = (ix >= ax0) & (ix <= ax1) & (iy >= ay0) & (iy <= ay1)
+        if not ok.any():
+            return points
+        occ = np.zeros((ay1 - ay0 + 1, ax1 - ax0 + 1), dtype=np.uint8)
+        occ[iy[ok] - ay0, ix[ok] - ax0] = 1
+        # distance [m] from each cell centre to the nearest occupied cell centre
+        dist = cv2.distanceTransform(1 - occ, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * m.cell
+        ext = (dist <= r + 1e-9) & (occ == 0) & (m.free[ay0:ay1 + 1, ax0:ax1 + 1] == 0)
+        if not ext.any():
+            return points
+        jy, jx = np.nonzero(ext)
+        cx, cy = m.centre_of(jx + ax0, jy + ay0)
+        near = np.hypot(cx - pose[0], cy - pose[1]) <= _EXTENT_NEAR_M
+        if not near.any():
+            return points
+        cx, cy = cx[near], cy[near]
+        extra = np.zeros((cx.size, points.shape[1]))
+        extra[:, 0], extra[:, 1] = cx, cy
+        return np.ascontiguousarray(np.concatenate([points, extra]), dtype=np.float64)
+
     def plan(self, pose) -> None:
         p = self.params
         m = self.map
-        m.set_obstacles(self.guard.points)
+        m.set_obstacles(self._with_unseen_extent(self.guard.points, pose))
         clear = m.clearance_m()
         self._known = m.known_free()
         self._unk = self._unknown()

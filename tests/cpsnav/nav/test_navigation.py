@@ -143,3 +143,66 @@ def test_nav_disabled_is_the_reactive_robust_mode_and_paper_has_no_navigator():
     assert build_loop(_config().with_guidance_mode("paper")).nav is None
     with pytest.raises(Exception, match="nav.cell_m"):
         CpsnavConfig.from_mapping({"nav": {"cell_m": 0}})
+
+
+# the west part of a generated clutter room (gen_clutter_5018): the robot comes down the west
+# side of a long box seen only on that side, then turns east under it, past its never-seen
+# south corner inside the camera's 0.5 m minimum range
+_UNSEEN_CORNER = [
+    {"box": {"x_m": 1.768, "y_m": 1.303, "length_m": 0.276, "width_m": 0.666, "yaw_deg": -60.982, "height_m": 0.6}},
+    {"box": {"x_m": 1.599, "y_m": 2.602, "length_m": 0.434, "width_m": 0.253, "yaw_deg": -22.394, "height_m": 0.9}},
+    {"cylinder": {"x_m": 2.251, "y_m": 2.453, "radius_m": 0.15, "height_m": 1.2}},
+    {"cylinder": {"x_m": 2.364, "y_m": 4.917, "radius_m": 0.02, "height_m": 0.12}},
+    {"box": {"x_m": 2.024, "y_m": 2.366, "length_m": 0.503, "width_m": 0.35, "yaw_deg": -83.579, "height_m": 0.9}},
+    {"box": {"x_m": 2.113, "y_m": 4.041, "length_m": 0.428, "width_m": 0.451, "yaw_deg": -12.892, "height_m": 0.3}},
+    {"cylinder": {"x_m": 1.806, "y_m": 3.306, "radius_m": 0.15, "height_m": 1.2}},
+]
+
+
+def test_the_unseen_corner_of_a_box_seen_on_one_side_is_kept_clear_of():
+    """Planned as occupied: never-seen cells within nav.unseen_extent_m of an obstacle. Without
+    it (0) the robot passed the box's unseen corner at under 1 mm (in the whole generated room:
+    into it, -2 mm at 27.3 s), as neither the map nor the guard had ever been shown that corner."""
+    world = _world("unseen_corner", _UNSEEN_CORNER, (7.412, 2.244),
+                   {"x_min_m": 0.0, "x_max_m": 8.112, "y_min_m": 0.0, "y_max_m": 5.76},
+                   robot=(0.6, 4.318, -16.927), limit=80.0)
+    res, _ = _run(world, _config(320, 240))
+    s = res.summary
+    assert not s.collided and s.min_clearance_m >= 0.05, s
+    assert s.reached_goal, s
+    off, _ = _run(world, _config(320, 240, unseen_extent_m=0.0))
+    assert off.summary.min_clearance_m < 0.05, off.summary    # the case does test the extent
+
+
+def test_unseen_extent_adds_only_never_seen_cells_near_an_obstacle():
+    from cpsnav.nav.navigator import Navigator
+    from cpsnav.safety import Guard
+
+    cfg = _config(160, 120)
+    guard = Guard(cfg.safety, cfg.camera, cfg.loop.lease_s)
+    nav = Navigator(cfg.nav, cfg.safety, cfg.camera, guard)
+    m = nav.map
+    m._place(0.0, 0.0)
+    face = np.array([[1.0, y, 0.3] for y in np.arange(-0.3, 0.31, 0.04)])
+    m.free[:] = 0
+    jx, jy = m.cell_of(np.array([0.95, 1.25]), np.array([0.0, 0.0]))
+    m.free[jy[0], jx[0]] = 1           # in front of the face: seen free
+    out = nav._with_unseen_extent(face, (0.6, 0.0, 0.0))
+    extra = out[face.shape[0]:]
+    assert out[:face.shape[0]].tolist() == face.tolist()
+    d = np.min(np.hypot(extra[:, None, 0] - face[None, :, 0], extra[:, None, 1] - face[None, :, 1]), axis=1)
+    assert extra.shape[0] > 0 and d.max() <= cfg.nav.unseen_extent_m + m.cell   # near the face only
+    ex, ey = m.cell_of(extra[:, 0], extra[:, 1])
+    assert not (m.free[ey, ex] > 0).any()                                     # never a seen cell
+    fx, fy = m.cell_of(face[:, 0], face[:, 1])
+    assert not set(zip(ex.tolist(), ey.tolist())) & set(zip(fx.tolist(), fy.tolist()))
+    # the cell behind the face, 0.2 m on, gets one; the seen-free one before it does not
+    assert (jx[1], jy[1]) in set(zip(ex.tolist(), ey.tolist()))
+    assert (jx[0], jy[0]) not in set(zip(ex.tolist(), ey.tolist()))
+    m.free[:] = 1                       # everything seen: nothing added
+    assert nav._with_unseen_extent(face, (0.6, 0.0, 0.0)).shape == face.shape
+    nav2 = Navigator(replace(cfg.nav, unseen_extent_m=0.0), cfg.safety, cfg.camera, guard)
+    nav2.map._place(0.0, 0.0)
+    assert nav2._with_unseen_extent(face, (0.6, 0.0, 0.0)) is face
+    m.free[:] = 0                       # far from the robot: nothing added
+    assert nav._with_unseen_extent(face, (-2.0, 0.0, 0.0)) is face
