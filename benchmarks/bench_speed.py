@@ -8,7 +8,8 @@ average, and the numba kernels (the camera's ``hil._kernels``, the guidance's an
 ``cpsnav._kernels``, the navigator's ``cpsnav.nav._kernels``) are compared with their numpy
 fallback in the same run. ``python -m benchmarks speed --against DIR [--rounds N]`` compares this
 tree with another checkout instead
-(alternating processes, CPU time: a before/after on a loaded machine).
+(alternating processes, CPU time: a before/after on a loaded machine); with ``--stages`` it
+compares the per-stage tables (the ratio per stage: other / this).
 
 The per-stage table comes from a real lockstep run of the default world: each stage's method on
 that run's own objects is wrapped with a thread-CPU timer (``time.thread_time``), so the stages
@@ -180,6 +181,50 @@ def compare(other: str, rounds: int = 4, seconds: float = 10.0, reps: int = 3) -
               f"best {max(got[here]):.1f} x vs {max(got[other]):.1f} x; load {os.getloadavg()[0]:.1f})", flush=True)
 
 
+_ONE_STAGES = """
+import json, sys
+from benchmarks.bench_speed import _cfg, stage_costs_ms
+from hil.warm import warm_kernels
+warm_kernels(_cfg(640, 480))
+w, h, secs, reps = int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4])
+stage_costs_ms(w, h, seconds=1.0)        # imports, noise banks
+best = None
+for _ in range(reps):
+    st, tick, _n = stage_costs_ms(w, h, seconds=secs)
+    st["whole tick"] = tick
+    if best is None or tick < best["whole tick"]:
+        best = st
+print(json.dumps(best))
+"""
+
+
+def compare_stages(other: str, rounds: int = 4, seconds: float = 10.0, reps: int = 3) -> None:
+    """The per-stage table (:func:`stage_costs_ms`, ms CPU per tick) of this tree and of the
+    tree ``other``, each in its own process (the run with the smallest tick of ``reps``),
+    alternating ``rounds`` times: per stage the medians over the rounds and their ratio."""
+    import json
+    import statistics
+    import subprocess
+    import sys
+
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    for w, h in ((640, 480), (320, 240)):
+        got: dict[str, list[dict]] = {here: [], other: []}
+        for _ in range(rounds):
+            for tree in (other, here):
+                env = dict(os.environ, PYTHONPATH=tree)
+                out = subprocess.run([sys.executable, "-c", _ONE_STAGES, str(w), str(h), str(seconds), str(reps)],
+                                     env=env, cwd=tree, capture_output=True, text=True, check=True)
+                got[tree].append(json.loads(out.stdout.strip().splitlines()[-1]))
+        print(f"-- per-stage CPU ms per {w}x{h} tick ({WORLD}), this tree vs {other}: medians of {rounds} alternating "
+              f"rounds (each the run with the smallest tick of {reps}); load {os.getloadavg()[0]:.1f}")
+        print(f"   {'stage':<40} {'this':>7} {'other':>7} {'ratio':>6} {'of budget':>9}")
+        for k in got[here][0]:
+            a = statistics.median(r.get(k, float("nan")) for r in got[here])
+            b = statistics.median(r.get(k, float("nan")) for r in got[other])
+            print(f"   {k:<40} {a:7.3f} {b:7.3f} {b / a if a > 0 else float('nan'):5.2f}x {a / TICK_MS:9.3f}")
+
+
 def main() -> None:
     import sys
 
@@ -197,7 +242,10 @@ def main() -> None:
                 rounds = 0
             if rounds < 1:
                 raise SystemExit("bench_speed: --rounds needs a whole number >= 1")
-        compare(os.path.abspath(sys.argv[i + 1]), rounds=rounds)
+        if "--stages" in sys.argv:
+            compare_stages(os.path.abspath(sys.argv[i + 1]), rounds=rounds)
+        else:
+            compare(os.path.abspath(sys.argv[i + 1]), rounds=rounds)
         return
     from hil import _kernels
 
