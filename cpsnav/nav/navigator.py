@@ -68,6 +68,8 @@ _UNKNOWN_TOL_M = 0.03           # ... or gets no nearer to them than this (drivi
                                 # distance is on 0.1 m cells: neighbours differ by ~0.02 m along a straight edge)
 _EXTENT_NEAR_M = 1.0           # nav.unseen_extent_m applies within this of the robot (the blind zone and a
                                 # little more: farther cells are seen before the robot gets there)
+_WANDER_FAR_M = 2.0             # no goal: frontier cells nearer than this are not targets ...
+_WANDER_TURN_M = 8.0            # ... and one behind the exploring direction costs this much more
 _COARSE = 2                     # the cost-to-go is solved on blocks of _COARSE x _COARSE cells
 _PROGRESS_WEIGHT = 0.5          # ray score: min over its points of cost-to-go + this × distance
 _HEADING_ALPHA = 0.3            # per-tick weight of a new heading choice in the low-pass
@@ -154,6 +156,7 @@ class Navigator:
         self._acc_origin: tuple[float, float] | None = None  # the map origin ``_accepted`` is aligned with
         self._look: tuple[float, float, np.ndarray] | None = None  # target heading, start, the cells looked for
         self._blocked_since: float | None = None
+        self._wander_dir: float | None = None     # the direction the robot explores in (no goal)
         self._last_look: tuple[float, float, float] | None = None  # t, x, y of the last look
 
     # ------------------------------------------------------------------ inputs
@@ -186,9 +189,28 @@ class Navigator:
                 return None
             known = m.free[win] > 0
             front = cv2_dilate(known) & ~known & ~m.occ[win] & ~lethal
-            far = (xs[None, :] - pose[0]) ** 2 + (ys[:, None] - pose[1]) ** 2 > 1.0
-            front &= far
-            return (front, None) if front.any() else None
+            dx, dy = xs[None, :] - pose[0], ys[:, None] - pose[1]
+            front &= dx * dx + dy * dy > _WANDER_FAR_M ** 2
+            if not front.any():
+                return None
+            # keep exploring the way the robot set off: a frontier off that direction starts
+            # dearer (_WANDER_TURN_M right behind it); once none is left within 90° of it, the
+            # direction becomes that of the cheapest frontier (the nearest ones are all behind
+            # or beside: turn once, then hold the new way). The nearest frontier of all, the
+            # old rule, is always beside the robot's view in open space: it circled.
+            if self._wander_dir is None:
+                self._wander_dir = float(pose[2])
+            off = np.abs(_wrap(np.arctan2(dy, dx) - self._wander_dir))
+            off = np.broadcast_to(off, front.shape)
+            if not (front & (off < 0.5 * math.pi)).any():
+                d2 = np.where(front, dx * dx + dy * dy, np.inf)
+                j = int(np.argmin(d2))
+                jy, jx = divmod(j, front.shape[1])
+                self._wander_dir = float(math.atan2(float(np.broadcast_to(dy, front.shape)[jy, jx]),
+                                                    float(np.broadcast_to(dx, front.shape)[jy, jx])))
+                off = np.abs(_wrap(np.arctan2(dy, dx) - self._wander_dir))
+                off = np.broadcast_to(off, front.shape)
+            return front, np.where(front, off * (_WANDER_TURN_M / (math.pi * cell)), np.inf)
         gx, gy = self.goal
         dist = np.hypot(xs[None, :] - gx, ys[:, None] - gy) / cell
         gix, giy = m.cell_of(gx, gy)
@@ -458,6 +480,7 @@ class Navigator:
                     cand = np.where(stuck, cand - 1.0, cand)
                 k = int(np.argmax(cand))
                 self._escape = (float(_HEADINGS[k]), x, y, now)
+                self._wander_dir = None if self.goal is not None else float(_HEADINGS[k])
                 self._turn_dir = 0
                 self._turn_flipped = False
                 self.stats["escapes"] += 1

@@ -134,6 +134,54 @@ def test_without_a_goal_the_robot_wanders_and_keeps_moving():
     assert ls.loop.nav is not None and ls.loop.nav.goal is None
 
 
+def test_without_a_goal_the_robot_explores_an_open_hall_instead_of_circling():
+    """Wandering holds the direction it set off in (frontiers off it cost more): in an empty
+    12 x 8 m hall the robot gets 7.0 m from its start in 30 s. With the nearest frontier of all
+    as the target (the earlier rule) it circled near the start: 3.7 m, 4.7 s without moving."""
+    hall = _world("hall", [], None, {"x_min_m": -1.0, "x_max_m": 11.0, "y_min_m": -4.0, "y_max_m": 4.0})
+    res, _ = _run(hall, seconds=30.0)
+    s, tr = res.summary, res.trace
+    assert not s.collided and s.min_clearance_m >= 0.05
+    assert float(np.max(np.hypot(tr.x, tr.y))) > 5.0
+    assert _longest_stall_s(res) < 4.0
+
+
+def test_wander_sources_prefer_the_exploring_direction_and_turn_when_it_is_done():
+    from cpsnav.nav.navigator import Navigator
+    from cpsnav.safety import Guard
+
+    cfg = _config(160, 120)
+    nav = Navigator(cfg.nav, cfg.safety, cfg.camera, Guard(cfg.safety, cfg.camera, cfg.loop.lease_s))
+    m = nav.map
+    m._place(0.0, 0.0)
+    m.free[:] = 0
+    # seen free: a disc of 3 m round the robot; the frontier is its rim
+    cx, cy = m.centre_of(np.arange(m.n), np.arange(m.n))
+    m.free[np.hypot(cx[None, :], cy[:, None]) <= 3.0] = 1
+    win = (slice(0, m.n), slice(0, m.n))
+    lethal = np.zeros((m.n, m.n), dtype=bool)
+    src, val = nav._sources(lethal, (0.0, 0.0, 0.0), win)
+    assert src.any() and nav._wander_dir == 0.0
+    ys, xs = np.nonzero(src)
+    ang = np.abs(np.arctan2(cy[ys], cx[xs]))
+    ahead, behind = val[ys, xs][np.argmin(ang)], val[ys, xs][np.argmax(ang)]
+    assert ahead < 0.5 and behind > 0.9 * nav_turn_cells(m.cell)
+    assert np.all(np.diff(val[ys, xs][np.argsort(ang)]) >= -1e-9)     # dearer the farther round
+    # everything ahead seen: the direction turns to the nearest frontier left (behind x = -0.5,
+    # at least 2 m away), and is held
+    m.free[:, cx > -0.5] = 1
+    src, val = nav._sources(lethal, (0.0, 0.0, 0.0), win)
+    assert abs(nav._wander_dir) > 0.5 * np.pi
+    d0 = nav._wander_dir
+    nav._sources(lethal, (0.0, 0.0, 0.5), win)
+    assert nav._wander_dir == d0
+
+
+def nav_turn_cells(cell):
+    from cpsnav.nav import navigator
+    return navigator._WANDER_TURN_M / cell
+
+
 def test_nav_disabled_is_the_reactive_robust_mode_and_paper_has_no_navigator():
     from cpsnav.config import CpsnavConfig
     from hil.lockstep import build_loop
