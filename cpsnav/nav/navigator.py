@@ -90,6 +90,8 @@ _LOOK_BEHIND_RAD = math.radians(100.0) # cells further round than this from the 
 _LOOK_MIN_RAD = math.radians(5.0)      # a smaller look turn is not made (the cells are accepted at once)
 _LOOK_DONE_RAD = math.radians(3.0)     # the look turn is done within this of its heading ...
 _LOOK_TIMEOUT_S = 2.5                  # ... or after this long
+_STOP_ACCEL_FRAC = 0.7         # turns brake at this fraction of omega_accel_radps2 ...
+_STOP_LAG_S = 0.1               # ... after this long at the current rate (the robot's lag behind ω_d)
 _NBRS = tuple((dy, dx, math.hypot(dy, dx)) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dy or dx)
 
 
@@ -688,7 +690,7 @@ class Navigator:
         e = float(_wrap(h - pose[2]))
         p = self.params
         if abs(e) > _LOOK_DONE_RAD and now - t0 < _LOOK_TIMEOUT_S:
-            wt = min(p.omega_max_radps, math.sqrt(2.0 * p.omega_accel_radps2 * abs(e)))
+            wt = self._stop_rate(abs(e))
             self._w_sign = 1 if e > 0 else -1
             return NavCommand(0.0, math.copysign(wt, e), "look", h, cur, e)
         self._look = None
@@ -856,6 +858,18 @@ class Navigator:
             self._turn_dir = 1
         return NavCommand(0.0, self._turn_dir * self.params.omega_max_radps, state, None, cur, 0.0)
 
+    def _stop_rate(self, rest: float) -> float:
+        """The turn rate [rad/s] from which the robot still stops within ``rest`` [rad]: braking at
+        ``_STOP_ACCEL_FRAC`` of ``omega_accel_radps2`` after ``_STOP_LAG_S`` at the current rate,
+        at most ``omega_max_radps``. (Braking at the full rate asked for exactly what the robot
+        can do, so its lag behind ω_d made it overshoot the heading, and law R's correction back
+        was a reversal of ω at the end of every turn: eval M5.)"""
+        p = self.params
+        a = _STOP_ACCEL_FRAC * p.omega_accel_radps2
+        # w·lag + w²/(2a) <= rest
+        w = a * (math.sqrt(_STOP_LAG_S * _STOP_LAG_S + 2.0 * max(0.0, rest) / a) - _STOP_LAG_S)
+        return min(p.omega_max_radps, w)
+
     def _steer(self, h: float, pose, free_len, v_cap, state, cur, escape: bool = False) -> NavCommand:
         p = self.params
         th = pose[2]
@@ -878,11 +892,11 @@ class Navigator:
             # held until aligned: the chosen side does not flip while the robot turns
             # at the top rate, slowing down in time to stop at the heading (no overshoot)
             rest = e * self._turn_dir if e * self._turn_dir > 0 else math.pi
-            wt = min(p.omega_max_radps, math.sqrt(2.0 * p.omega_accel_radps2 * rest))
+            wt = self._stop_rate(rest)
             self._w_sign = self._turn_dir
             return NavCommand(0.0, self._turn_dir * wt, "turn" if not escape else state, h, cur, e)
         ee = 0.0 if abs(e) < _DEADBAND_RAD else e - math.copysign(_DEADBAND_RAD, e)
-        wl = min(p.omega_max_radps, math.sqrt(2.0 * p.omega_accel_radps2 * abs(ee)))
+        wl = self._stop_rate(abs(ee))
         w = max(-wl, min(wl, p.k_heading * ee))
         # direction hysteresis: a small correction against the last turn direction waits until
         # it is worth a reversal (the heading target moves in cell steps; chasing each one is chatter)

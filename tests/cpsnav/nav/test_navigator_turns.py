@@ -88,3 +88,35 @@ def test_accepted_cells_count_as_seen_and_follow_the_window():
     a = nav._accepted_mask()
     jx, jy = m.cell_of(np.array([0.45]), np.array([-0.25]))
     assert a[jy, jx].all() and int(a.sum()) == 1
+
+
+def _turn_in_place(target_deg, lag_ticks=2, accel=math.radians(100.0), dt=1.0 / 30.0, seconds=6.0):
+    """A turn in place to ``target_deg`` by the navigator's own steering and ω_d rate limit, on a
+    robot that follows ω_d ``lag_ticks`` late and accelerates at most ``accel`` (the P3-DX's
+    100°/s²). Returns the robot's headings [deg] and the commands ω_d."""
+    nav = _nav()
+    free = np.zeros(72)
+    h = math.radians(target_deg)
+    nav._command = lambda pose, now, v_cap: nav._steer(h, pose, free, None, "track", None)
+    th, w = 0.0, 0.0
+    late = [0.0] * lag_ticks
+    ths, cmds = [], []
+    for k in range(int(seconds / dt)):
+        nc = nav.command((0.0, 0.0, th), k * dt)
+        late.append(nc.omega_radps)
+        w += max(-accel * dt, min(accel * dt, late.pop(0) - w))
+        th += w * dt
+        ths.append(math.degrees(th))
+        cmds.append(nc.omega_radps)
+    return np.array(ths), np.array(cmds)
+
+
+def test_a_turn_in_place_brakes_in_time_for_a_robot_that_lags():
+    # braking at exactly the robot's rate left it turning past the heading by ~6° (its lag), and
+    # law R's correction back was a reversal of ω at the end of every turn (eval M5)
+    for target in (60.0, 90.0, 150.0):
+        ths, cmds = _turn_in_place(target)
+        assert ths.max() <= target + 0.5                       # no overshoot
+        assert abs(ths[-1] - target) < 3.0                     # and it gets there (within the dead band)
+        s = np.sign(cmds[np.abs(cmds) > 0.05])
+        assert np.count_nonzero(s[1:] != s[:-1]) == 0          # ω_d never reverses
