@@ -90,6 +90,9 @@ _LOOK_BEHIND_RAD = math.radians(100.0) # cells further round than this from the 
 _LOOK_MIN_RAD = math.radians(5.0)      # a smaller look turn is not made (the cells are accepted at once)
 _LOOK_DONE_RAD = math.radians(3.0)     # the look turn is done within this of its heading ...
 _LOOK_TIMEOUT_S = 2.5                  # ... or after this long
+_ARCHIVE_MARGIN_M = 0.5                # guard points this near its memory range are kept by the navigator ...
+_ARCHIVE_VIEW_M = 0.8                  # ... until they are in the camera's fan again, beyond this (then the
+                                       # guard has them again, or they were seen through or are hidden)
 _STOP_ACCEL_FRAC = 0.7         # turns brake at this fraction of omega_accel_radps2 ...
 _STOP_LAG_S = 0.1               # ... after this long at the current rate (the robot's lag behind ω_d)
 _NBRS = tuple((dy, dx, math.hypot(dy, dx)) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dy or dx)
@@ -160,6 +163,9 @@ class Navigator:
         self._blocked_since: float | None = None
         self._wander_dir: float | None = None     # the direction the robot explores in (no goal)
         self._last_look: tuple[float, float, float] | None = None  # t, x, y of the last look
+        # obstacle points the guard forgets for range (safety.memory_range_m): the map keeps them
+        self._archive = np.zeros((0, 3))
+        self._view_m = min(float(camera.max_range_m), float(nav.free_range_m)) - 0.1
 
     # ------------------------------------------------------------------ inputs
     def set_goal(self, goal: tuple[float, float] | None) -> None:
@@ -175,8 +181,44 @@ class Navigator:
         return self.goal is not None or self.params.wander
 
     def observe(self, frame, pose: tuple[float, float, float], now: float) -> None:
-        """Carve one frame's free space into the map."""
+        """Carve one frame's free space into the map; archived obstacle points back in the
+        camera's fan are dropped (the guard's memory holds what the camera sees there)."""
         self.map.observe(frame, pose)
+        self._drop_archived_in_view(pose)
+
+    def _drop_archived_in_view(self, pose) -> None:
+        """Archived points in the camera's fan (``_ARCHIVE_VIEW_M`` to the free-space range) are
+        dropped: the guard remembers what the camera sees there now."""
+        a = self._archive
+        if a.shape[0]:
+            x, y, th = pose
+            cx, cy = x + self.camera_forward_m * math.cos(th), y + self.camera_forward_m * math.sin(th)
+            dx, dy = a[:, 0] - cx, a[:, 1] - cy
+            d = np.hypot(dx, dy)
+            b = np.abs(_wrap(np.arctan2(dy, dx) - th))
+            vis = (b < self._half_fov - _LOOK_MARGIN_RAD) & (d >= _ARCHIVE_VIEW_M) & (d <= self._view_m)
+            if vis.any():
+                self._archive = a[~vis]
+
+    def _obstacle_points(self, pose) -> np.ndarray:
+        """The guard's remembered points plus the archive: the points it had when they came
+        within ``_ARCHIVE_MARGIN_M`` of its memory range (it forgets farther ones, and a wall the
+        map forgot opens the way through it again: in gen_office_105 the robot drove east to a
+        closed way, turned back, forgot it 1.5 m on, and turned east again, every 16 s for 65 s)."""
+        g = self.guard.points
+        x, y = pose[0], pose[1]
+        r = float(self.safety.memory_range_m) - _ARCHIVE_MARGIN_M
+        if g.shape[0]:
+            far = (g[:, 0] - x) ** 2 + (g[:, 1] - y) ** 2 > r * r
+            if far.any():
+                a = np.concatenate([self._archive, g[far, :3]])
+                # one point per guard cell, the first (oldest) kept
+                k = np.floor(a[:, :2] / float(self.safety.cell_m)).astype(np.int64)
+                _, idx = np.unique((k[:, 0] << 32) ^ (k[:, 1] & 0xFFFFFFFF), return_index=True)
+                self._archive = a[np.sort(idx)]
+        if not self._archive.shape[0]:
+            return g
+        return np.ascontiguousarray(np.concatenate([g[:, :3], self._archive]), dtype=np.float64)
 
     # ------------------------------------------------------------------ planning
     def _sources(self, lethal: np.ndarray, pose, win) -> tuple[np.ndarray, np.ndarray | None] | None:
@@ -297,7 +339,7 @@ class Navigator:
     def plan(self, pose) -> None:
         p = self.params
         m = self.map
-        m.set_obstacles(self._with_unseen_extent(self.guard.points, pose))
+        m.set_obstacles(self._with_unseen_extent(self._obstacle_points(pose), pose))
         clear = m.clearance_m()
         self._known = m.known_free()
         self._unk = self._unknown()
