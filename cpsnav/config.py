@@ -245,9 +245,10 @@ class NavParams:
       clearance keeps paths in the middle of passages (``soft_cost`` at the lethal edge).
     - ``unknown_cost``: cost per metre of cells never seen (free space is 1): optimistic, so the
       plan explores, but prefers known free space (so a trap, once seen, is left through it).
-    - ``unseen_extent_m``: never-seen cells this near an obstacle cell are planned as occupied:
-      an obstacle seen in part goes on into what the camera has not shown (the far corner of a
-      box passed on its seen side, inside the 0.5 m minimum range; 0 = off).
+    - ``unseen_extent_m``: never-seen cells this near an obstacle cell, and within 1 m of the
+      robot, are planned as occupied: an obstacle seen in part goes on into what the camera has
+      not shown (the far corner of a box passed on its seen side, inside the 0.5 m minimum range;
+      0 = off).
     - ``free_range_m``: free space is carved from the camera along each image column up to the
       first obstacle or the farthest floor pixel, at most this far.
     - ``replan_s``: cost-to-go recomputed at most this often (and at every new goal).

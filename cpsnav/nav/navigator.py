@@ -216,6 +216,13 @@ class Navigator:
                 k = np.floor(a[:, :2] / float(self.safety.cell_m)).astype(np.int64)
                 _, idx = np.unique((k[:, 0] << 32) ^ (k[:, 1] & 0xFFFFFFFF), return_index=True)
                 self._archive = a[np.sort(idx)]
+        m = self.map
+        if self._archive.shape[0] and m.x0 is not None:
+            # bounded by the map's window, as its free space is (a point outside it is never planned with)
+            ix, iy = m.cell_of(self._archive[:, 0], self._archive[:, 1])
+            inside = m.inside(ix, iy)
+            if not inside.all():
+                self._archive = self._archive[inside]
         if not self._archive.shape[0]:
             return g
         return np.ascontiguousarray(np.concatenate([g[:, :3], self._archive]), dtype=np.float64)
@@ -233,27 +240,24 @@ class Navigator:
                 return None
             known = m.free[win] > 0
             front = cv2_dilate(known) & ~known & ~m.occ[win] & ~lethal
-            dx, dy = xs[None, :] - pose[0], ys[:, None] - pose[1]
-            front &= dx * dx + dy * dy > _WANDER_FAR_M ** 2
+            dx, dy = np.broadcast_arrays(xs[None, :] - pose[0], ys[:, None] - pose[1])
+            d2 = dx * dx + dy * dy
+            front &= d2 > _WANDER_FAR_M ** 2
             if not front.any():
                 return None
             # keep exploring the way the robot set off: a frontier off that direction starts
             # dearer (_WANDER_TURN_M right behind it); once none is left within 90° of it, the
-            # direction becomes that of the cheapest frontier (the nearest ones are all behind
-            # or beside: turn once, then hold the new way). The nearest frontier of all, the
-            # old rule, is always beside the robot's view in open space: it circled.
+            # direction becomes that of the nearest frontier (the nearest ones are all behind
+            # or beside: turn once, then hold the new way). The nearest frontier of all as the
+            # target, the old rule, is always beside the robot's view in open space: it circled.
             if self._wander_dir is None:
                 self._wander_dir = float(pose[2])
-            off = np.abs(_wrap(np.arctan2(dy, dx) - self._wander_dir))
-            off = np.broadcast_to(off, front.shape)
+            bearing = np.arctan2(dy, dx)
+            off = np.abs(_wrap(bearing - self._wander_dir))
             if not (front & (off < 0.5 * math.pi)).any():
-                d2 = np.where(front, dx * dx + dy * dy, np.inf)
-                j = int(np.argmin(d2))
-                jy, jx = divmod(j, front.shape[1])
-                self._wander_dir = float(math.atan2(float(np.broadcast_to(dy, front.shape)[jy, jx]),
-                                                    float(np.broadcast_to(dx, front.shape)[jy, jx])))
-                off = np.abs(_wrap(np.arctan2(dy, dx) - self._wander_dir))
-                off = np.broadcast_to(off, front.shape)
+                j = int(np.argmin(np.where(front, d2, np.inf)))
+                self._wander_dir = float(bearing.flat[j])
+                off = np.abs(_wrap(bearing - self._wander_dir))
             return front, np.where(front, off * (_WANDER_TURN_M / (math.pi * cell)), np.inf)
         gx, gy = self.goal
         dist = np.hypot(xs[None, :] - gx, ys[:, None] - gy) / cell

@@ -40,3 +40,16 @@ def test_points_the_guard_forgets_for_range_stay_in_the_map_until_seen_again():
     nav._drop_archived_in_view((r - 2.5, 0.0, 0.0))
     assert nav._archive.shape[0] == 0
     assert nav._obstacle_points((r - 2.5, 0.0, 0.0)).shape[0] == 1
+
+
+def test_the_archive_keeps_only_points_inside_the_maps_window():
+    # a long run must not grow it without bound: outside the window nothing is planned with it,
+    # and the map's free space is dropped there too
+    nav = _nav()
+    nav.map._place(0.0, 0.0)                                # window 12.8 m square round the start
+    r = SafetyParams().memory_range_m
+    far = np.array([[r - 0.2, 0.0, 0.4], [-(r - 0.2), 1.0, 0.4], [30.0, 0.0, 0.4]])
+    nav.guard.points = far
+    pts = nav._obstacle_points((0.0, 0.0, 0.0))
+    assert pts.shape[0] == 3 + 2                            # the guard's three, the two inside archived
+    assert sorted(nav._archive[:, 0].tolist()) == [-(r - 0.2), r - 0.2]
