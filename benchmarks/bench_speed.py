@@ -156,24 +156,32 @@ print(best)
 """
 
 
+def _alternate(other: str, rounds: int, script: str, args: tuple, parse) -> tuple[str, dict[str, list]]:
+    """Run ``script`` (``python -c``, with ``args``) in the tree ``other`` and in this one, each in
+    its own process, alternating ``rounds`` times; per tree the parsed last line of each run.
+    Returns (this tree's root, {tree: [results]})."""
+    import subprocess
+    import sys
+
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    got: dict[str, list] = {here: [], other: []}
+    for _ in range(rounds):
+        for tree in (other, here):
+            out = subprocess.run([sys.executable, "-c", script, *map(str, args)], env=dict(os.environ, PYTHONPATH=tree),
+                                 cwd=tree, capture_output=True, text=True, check=True)
+            got[tree].append(parse(out.stdout.strip().splitlines()[-1]))
+    return here, got
+
+
 def compare(other: str, rounds: int = 4, seconds: float = 10.0, reps: int = 3) -> None:
     """x real time (CPU time) of this tree and of the tree ``other`` (a checkout's root), each
     in its own process (a warm-up run, then the best of ``reps`` runs: load only adds CPU time),
     alternating ``rounds`` times: the medians and the median of the per-round ratios (the
     machine's load drifts between rounds)."""
     import statistics
-    import subprocess
-    import sys
 
-    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     for w, h in ((640, 480), (320, 240)):
-        got: dict[str, list[float]] = {here: [], other: []}
-        for _ in range(rounds):
-            for tree in (other, here):
-                env = dict(os.environ, PYTHONPATH=tree)
-                out = subprocess.run([sys.executable, "-c", _ONE_RUN, str(w), str(h), str(seconds), WORLD, str(reps)],
-                                     env=env, cwd=tree, capture_output=True, text=True, check=True)
-                got[tree].append(float(out.stdout.strip().splitlines()[-1]))
+        here, got = _alternate(other, rounds, _ONE_RUN, (w, h, seconds, WORLD, reps), float)
         ratios = [a / b for a, b in zip(got[here], got[other])]
         print(f"lockstep_{WORLD}_{w}x{h}_vs_other: {statistics.median(got[here]):.1f} x real time (CPU time; ratio "
               f"{statistics.median(ratios):.2f}x vs reference {other} {statistics.median(got[other]):.1f} x; median of "
@@ -204,18 +212,9 @@ def compare_stages(other: str, rounds: int = 4, seconds: float = 10.0, reps: int
     alternating ``rounds`` times: per stage the medians over the rounds and their ratio."""
     import json
     import statistics
-    import subprocess
-    import sys
 
-    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     for w, h in ((640, 480), (320, 240)):
-        got: dict[str, list[dict]] = {here: [], other: []}
-        for _ in range(rounds):
-            for tree in (other, here):
-                env = dict(os.environ, PYTHONPATH=tree)
-                out = subprocess.run([sys.executable, "-c", _ONE_STAGES, str(w), str(h), str(seconds), str(reps)],
-                                     env=env, cwd=tree, capture_output=True, text=True, check=True)
-                got[tree].append(json.loads(out.stdout.strip().splitlines()[-1]))
+        here, got = _alternate(other, rounds, _ONE_STAGES, (w, h, seconds, reps), json.loads)
         print(f"-- per-stage CPU ms per {w}x{h} tick ({WORLD}), this tree vs {other}: medians of {rounds} alternating "
               f"rounds (each the run with the smallest tick of {reps}); load {os.getloadavg()[0]:.1f}")
         print(f"   {'stage':<40} {'this':>7} {'other':>7} {'ratio':>6} {'of budget':>9}")
