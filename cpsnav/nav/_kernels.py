@@ -15,6 +15,8 @@ pays the compile (~1 s).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from cpsnav import _kernels as _core
@@ -289,7 +291,11 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
                 s[0] = c
             else:
                 i = cols[s[q]]
-                w = 1 + (u * u - i * i + gu - gy[s[q]]) // (2 * (u - i))
+                # floor((u² − i² + gu − gy[s[q]]) / (2(u − i))) by a float64 division: the integers
+                # are far below 2**53 (exact as floats) and a quotient that is not an integer is at
+                # least 1/(2(u − i)) from one, far more than the division's rounding, so its floor is
+                # the integer floor division's (which costs several times more)
+                w = 1 + math.floor(np.float64(u * u - i * i + gu - gy[s[q]]) / np.float64(2 * (u - i)))
                 if w < m:
                     q += 1
                     s[q] = c
@@ -323,7 +329,6 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
         s = np.empty(k, np.int64)
         t = np.empty(k, np.int64)
         gy = np.empty(k, np.int64)
-        d2 = np.empty(m, np.int64)
         for i in range(nb):
             r0 = f * i + h - 1
             for c in range(k):
@@ -331,14 +336,19 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
                 b = g2[r0 + 1, c]
                 gy[c] = a if a < b else b
             q = _envelope(gy, cols, m, s, t)
-            for u in range(m - 1, -1, -1):
-                a = u - cols[s[q]]
-                d2[u] = a * a + gy[s[q]]
-                if u == t[q]:
+            # only the two centre columns of each block, right to left: parabola s[q] holds from
+            # column t[q] on (as :func:`_row` walks every column)
+            for j in range(mb - 1, -1, -1):
+                u = f * j + h
+                while t[q] > u:
                     q -= 1
-            for j in range(mb):
-                a = d2[f * j + h - 1]
-                b = d2[f * j + h]
+                a = u - cols[s[q]]
+                b = a * a + gy[s[q]]
+                u -= 1
+                while t[q] > u:
+                    q -= 1
+                a = u - cols[s[q]]
+                a = a * a + gy[s[q]]
                 out[i, j] = np.sqrt(np.float32(a if a < b else b))
 
     @_jit

@@ -259,3 +259,33 @@ def test_descent_kernel_visits_the_cells_of_the_numpy_descent(monkeypatch):
         assert ax[0] == fx[cy, cx] and ay[0] == fy[cy, cx] and ax.dtype == np.int64
         walks += int(ax.size > 2)
     assert walks > 15
+
+
+@pytest.mark.parametrize("density", [0.0005, 0.02, 0.6])
+def test_distance_is_exact_on_large_grids(monkeypatch, density):
+    """The exact transform on grids of the fine map's size (squared distances up to ~(n + m)², the
+    envelope's intersections by a float division) and its block-centre minima, on both paths,
+    against brute force."""
+    from cpsnav.nav.grid import _LazyDistance
+
+    rng = np.random.default_rng(int(density * 1e4))
+    n, m = 404, 512
+    feat = rng.random((n, m)) < density
+    feat[int(rng.integers(n)), int(rng.integers(m))] = True
+    # brute force, separably: the distance along each column to its nearest feature, then per
+    # cell the smallest (x - c)² + that² over all columns c
+    y = np.arange(n)[:, None]
+    big = 4 * (n + m)
+    above = np.maximum.accumulate(np.where(feat, y, -big), axis=0)
+    below = np.minimum.accumulate(np.where(feat, y, big)[::-1], axis=0)[::-1]
+    g = np.minimum(y - above, below - y).astype(np.int64)
+    c = np.arange(m)
+    d2 = np.empty((n, m), np.int64)
+    for x in range(m):
+        d2[:, x] = ((x - c)[None, :] ** 2 + g * g).min(axis=1)
+    ref = np.sqrt(d2.astype(np.float32))
+    blocks = ref.reshape(n // 4, 4, m // 4, 4)[:, 1:3, :, 1:3].min(axis=(1, 3))
+    for enabled in ((True, False) if _kernels.ENABLED else (False,)):
+        monkeypatch.setattr(_kernels, "ENABLED", enabled)
+        assert np.array_equal(_distance(feat), ref)
+        assert _LazyDistance(feat).block_centre(4).tobytes() == blocks.tobytes()
