@@ -21,10 +21,10 @@ import numpy as np
 
 from cpsnav import _kernels as _core
 
-__all__ = ["ENABLED", "sweep_rounds", "column_ranges", "free_polygon", "sq_dist", "feature_cols", "col_dist", "row_dist", "block_centre_dist", "dist_at", "rasterise", "rasterise_fine", "rays", "staircase", "or_centres", "descend", "warm"]
+__all__ = ["ENABLED", "sweep_rounds", "column_ranges", "free_polygon", "sq_dist", "feature_cols", "col_dist", "row_dist", "block_centre_dist", "dist_at", "rasterise", "rasterise_fine", "rays", "staircase", "or_centres", "descend", "segment_ok", "centred", "warm"]
 
 ENABLED = False
-sweep_rounds = column_ranges = free_polygon = sq_dist = feature_cols = col_dist = row_dist = block_centre_dist = dist_at = rasterise = rasterise_fine = rays = staircase = or_centres = descend = None
+sweep_rounds = column_ranges = free_polygon = sq_dist = feature_cols = col_dist = row_dist = block_centre_dist = dist_at = rasterise = rasterise_fine = rays = staircase = or_centres = descend = segment_ok = centred = None
 _warm = False
 
 
@@ -56,8 +56,14 @@ def warm() -> None:
     rasterise(np.zeros((1, 3)), 0.0, 0.0, 1.0, np.zeros((2, 2), np.bool_), np.zeros((2, 2), np.bool_))
     rasterise_fine(np.zeros((1, 3)), 0.0, 0.0, 1.0, np.zeros((2, 2), np.bool_))
     g = np.zeros((2, 2))
-    rays(0.0, 0.0, one, one, np.ones(2), np.zeros((1, 2)), 0.0, g, g, np.zeros((2, 2), np.bool_), True, True,
-         (0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0), one, one, one)
+    fine = (np.zeros((2, 2), np.float32), np.zeros(2, np.bool_))
+    for f in (True, False):
+        rays(0.0, 0.0, one, one, np.ones(2), g, g, np.zeros((2, 2), np.bool_), True, True,
+             (0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0), f, g2, cols, fine[1], fine[0], one, one, one)
+        segment_ok(0.0, 0.0, 1.0, 0.0, 1.0, (0.0, 0.0, 1.0, 2.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0), g, True, f, g2, cols,
+                   fine[1], fine[0])
+        centred(np.zeros((3, 2)), one, 1.0, (0.0, 0.0, 1.0, 2.0, 1.0, 0.0), f, g2, cols, fine[1], fine[0],
+                np.zeros((3, 2)))
     staircase(np.zeros((3, 2), np.int32), np.zeros((3, 2), np.int32))
     or_centres(np.zeros((4, 4), np.uint8), 4, np.zeros((2, 2), np.uint8), 0, 0)
     gi = np.zeros((2, 2), np.int64)
@@ -382,6 +388,144 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
                 out[j] = -1.0
 
     @_jit
+    def _clear_idx(px, py, fine, x0, y0, cell, n, fc, nn, mm):
+        """``LocalMap.clearance_at`` of one point, its cell: with the fine transform (``fine``,
+        nn × mm cells of ``fc``) as :func:`dist_at`, (jy, jx, 0) of the fine cell to read
+        (``dist[jy, jx]·fc − off``, its row computed first if not done) or (−1, −1, −1.0)
+        outside; else (−1, −1, value): 1e3 in the map's n × n cells of ``cell`` from (x0, y0),
+        −1 outside. (The callers read the row themselves: a helper that takes the arrays costs
+        ~0.1 µs per call.)"""
+        if fine:
+            jx = int(np.floor((px - x0) / fc))
+            jy = int(np.floor((py - y0) / fc))
+            if jx >= 0 and jx < mm and jy >= 0 and jy < nn:
+                return jy, jx, 0.0
+            return -1, -1, -1.0
+        ix = int(np.floor((px - x0) / cell))
+        iy = int(np.floor((py - y0) / cell))
+        return -1, -1, (1e3 if (ix >= 0 and ix < n and iy >= 0 and iy < n) else -1.0)
+
+    @_jit
+    def segment_ok(x, y, px, py, length, par, unk, has_unk, fine, g2, cols, done, dist):  # noqa: F811
+        """``Navigator._segment_ok`` after its length (``length`` = math.hypot(px − x, py − y)
+        > 1e-6, Python's), operation for operation: the points every half cell along the
+        segment are all in the map, keep ``r_ray`` of clearance (or, within 0.5 m, no less than
+        the robot's own) and, with the unknown distances, keep ``thr`` from never-seen cells or
+        get no nearer to them than ``tol`` less than the robot, within ``look_ahead``. The
+        clearance as ``LocalMap.clearance_at`` (:func:`_clear_idx`; ``fine``: the map's fine transform
+        g2, cols, done, dist, its rows computed when first read).
+        ``par`` = (x0, y0, cell, n, fc, off, r_ray, radius, look_ahead, tol)."""
+        x0, y0, cell, nf, fc, off, r_ray, radius, look_ahead, tol = par
+        n = int(nf)
+        k = cols.shape[0]
+        s = np.empty(k, np.int64)
+        t = np.empty(k, np.int64)
+        nn, mm = dist.shape
+        kk = math.ceil(length / (0.5 * cell))
+        step = length / kk
+        dx = px - x
+        dy = py - y
+        for j in range(1, kk + 1):
+            sj = np.float64(j) * step
+            ix = int(np.floor((x + dx * sj / length - x0) / cell))
+            iy = int(np.floor((y + dy * sj / length - y0) / cell))
+            if not (ix >= 0 and ix < n and iy >= 0 and iy < n):
+                return False
+        jy, jx, c0 = _clear_idx(x, y, fine, x0, y0, cell, n, fc, nn, mm)
+        if jy >= 0:
+            if not done[jy]:
+                _row(g2, cols, jy, dist, s, t)
+                done[jy] = True
+            c0 = np.float64(dist[jy, jx]) * fc - off
+        thr = 0.0
+        u0 = 0.0
+        if has_unk:
+            rx = int(np.floor((x - x0) / cell))
+            ry = int(np.floor((y - y0) / cell))
+            u0 = unk[ry, rx] if (rx >= 0 and rx < n and ry >= 0 and ry < n) else 0.0
+            v = u0 - 0.15
+            thr = radius if u0 >= radius else (v if v > 0.0 else 0.0)
+        for j in range(1, kk + 1):
+            sj = np.float64(j) * step
+            qx = x + dx * sj / length
+            qy = y + dy * sj / length
+            jy, jx, c = _clear_idx(qx, qy, fine, x0, y0, cell, n, fc, nn, mm)
+            if jy >= 0:
+                if not done[jy]:
+                    _row(g2, cols, jy, dist, s, t)
+                    done[jy] = True
+                c = np.float64(dist[jy, jx]) * fc - off
+            if not (c >= r_ray or (c >= c0 - 1e-9 and sj <= 0.5)):
+                return False
+            if has_unk:
+                u = unk[int(np.floor((qy - y0) / cell)), int(np.floor((qx - x0) / cell))]
+                if not (u >= thr or u >= u0 - tol or sj > look_ahead):
+                    return False
+        return True
+
+    @_jit
+    def centred(path, offs, soft, par, fine, g2, cols, done, dist, out):  # noqa: F811
+        """``Navigator._centred`` operation for operation on ``path`` ((k, 2), k >= 3) into
+        ``out``: each point's normal from its neighbours' difference (``np.hypot``; 1 where
+        0), the clearance (as :func:`segment_ok`) at the point moved along it by each of ``offs``
+        (sorted by size: ties keep the smaller), and the point moved to the largest where its
+        own is below ``soft`` and the largest is larger. ``par`` = (x0, y0, cell, n, fc, off)."""
+        x0, y0, cell, nf, fc, off = par
+        n = int(nf)
+        k = cols.shape[0]
+        s = np.empty(k, np.int64)
+        t = np.empty(k, np.int64)
+        nn, mm = dist.shape
+        np_ = path.shape[0]
+        no = offs.shape[0]
+        for i in range(np_):
+            if i == 0:
+                d0 = path[1, 0] - path[0, 0]
+                d1 = path[1, 1] - path[0, 1]
+            elif i == np_ - 1:
+                d0 = path[i, 0] - path[i - 1, 0]
+                d1 = path[i, 1] - path[i - 1, 1]
+            else:
+                d0 = path[i + 1, 0] - path[i - 1, 0]
+                d1 = path[i + 1, 1] - path[i - 1, 1]
+            nrm = np.hypot(d0, d1)
+            if nrm == 0:
+                nrm = 1.0
+            nx = -d1 / nrm
+            ny = d0 / nrm
+            px = path[i, 0]
+            py = path[i, 1]
+            out[i, 0] = px
+            out[i, 1] = py
+            qx = px + nx * offs[0]
+            qy = py + ny * offs[0]
+            jy, jx, c_first = _clear_idx(qx, qy, fine, x0, y0, cell, n, fc, nn, mm)
+            if jy >= 0:
+                if not done[jy]:
+                    _row(g2, cols, jy, dist, s, t)
+                    done[jy] = True
+                c_first = np.float64(dist[jy, jx]) * fc - off
+            if not c_first < soft:
+                continue
+            best = c_first
+            bx = qx
+            by = qy
+            for j in range(1, no):
+                qx = px + nx * offs[j]
+                qy = py + ny * offs[j]
+                jy, jx, c = _clear_idx(qx, qy, fine, x0, y0, cell, n, fc, nn, mm)
+                if jy >= 0:
+                    if not done[jy]:
+                        _row(g2, cols, jy, dist, s, t)
+                        done[jy] = True
+                    c = np.float64(dist[jy, jx]) * fc - off
+                if c > best:
+                    best, bx, by = c, qx, qy
+            if best > c_first:
+                out[i, 0] = bx
+                out[i, 1] = by
+
+    @_jit
     def sq_dist(feat, out):  # noqa: F811
         """Euclidean distance (float32 ``out``, in cells) from every cell to the nearest True
         cell of ``feat`` (at least one): the exact squared distance in integers (:func:`col_dist`
@@ -425,19 +569,32 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
         return anyin
 
     @_jit
-    def rays(x, y, cos_h, sin_h, s, c, c0, unk, d, known, has_unk, has_d, par, sc, free_len, known_len):  # noqa: F811
-        """``Navigator._rays`` after its clearance reads, operation for operation: for every
-        heading h the points (x + cos_h[h]·s[j], y + sin_h[h]·s[j]) with clearance ``c[h, j]``
-        (``c0`` at the robot), in their map cells (outside the map: unknown-distance 0,
-        cost-to-go inf, not known free). A point is passable if its clearance is at least
-        ``r_ray`` (or, within 0.5 m, no less than the robot's own) and, with the unknown
-        distances, it keeps ``thr`` from never-seen cells or gets no nearer to them than ``tol``
-        less than the robot, within ``look_ahead``. Per heading: the score (min over the
-        passable run from the robot of cost-to-go + pw·s; inf if none or without a plan), the
-        run's length × ``step_free`` and its known-free start × ``step_known``.
-        ``par`` = (x0, y0, cell, r_ray, radius, look_ahead, tol, pw, step_free, step_known, n)."""
-        x0, y0, cell, r_ray, radius, look_ahead, tol, pw, step_free, step_known, nf = par
+    def rays(x, y, cos_h, sin_h, s, unk, d, known, has_unk, has_d, par, fine, g2, cols, done, dist, sc,  # noqa: F811
+             free_len, known_len):
+        """``Navigator._rays`` operation for operation: for every heading h the points
+        (x + cos_h[h]·s[j], y + sin_h[h]·s[j]) with their clearance (:func:`_clear_idx`, as
+        ``LocalMap.clearance_at``: the fine transform g2, cols, done, dist when ``fine``; only
+        the points up to the first impassable one are read), in their map cells (outside the
+        map: unknown-distance 0, cost-to-go inf, not known free). A point is passable if its
+        clearance is at least ``r_ray`` (or, within 0.5 m, no less than the robot's own) and,
+        with the unknown distances, it keeps ``thr`` from never-seen cells or gets no nearer to
+        them than ``tol`` less than the robot, within ``look_ahead``. Per heading: the score
+        (min over the passable run from the robot of cost-to-go + pw·s; inf if none or without
+        a plan), the run's length × ``step_free`` and its known-free start × ``step_known``.
+        ``par`` = (x0, y0, cell, r_ray, radius, look_ahead, tol, pw, step_free, step_known, n,
+        fc, off)."""
+        x0, y0, cell, r_ray, radius, look_ahead, tol, pw, step_free, step_known, nf, fc, off = par
         n = int(nf)
+        kc = cols.shape[0]
+        s_ = np.empty(kc, np.int64)
+        t_ = np.empty(kc, np.int64)
+        nn, mm = dist.shape
+        jy, jx, c0 = _clear_idx(x, y, fine, x0, y0, cell, n, fc, nn, mm)
+        if jy >= 0:
+            if not done[jy]:
+                _row(g2, cols, jy, dist, s_, t_)
+                done[jy] = True
+            c0 = np.float64(dist[jy, jx]) * fc - off
         rx = int(np.floor((x - x0) / cell))
         ry = int(np.floor((y - y0) / cell))
         inside0 = rx >= 0 and rx < n and ry >= 0 and ry < n
@@ -453,10 +610,17 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
             best = np.inf
             for j in range(s.shape[0]):
                 sj = s[j]
-                ix = int(np.floor((x + cos_h[h] * sj - x0) / cell))
-                iy = int(np.floor((y + sin_h[h] * sj - y0) / cell))
+                qx = x + cos_h[h] * sj
+                qy = y + sin_h[h] * sj
+                ix = int(np.floor((qx - x0) / cell))
+                iy = int(np.floor((qy - y0) / cell))
                 ins = ix >= 0 and ix < n and iy >= 0 and iy < n
-                cj = c[h, j]
+                jy, jx, cj = _clear_idx(qx, qy, fine, x0, y0, cell, n, fc, nn, mm)
+                if jy >= 0:
+                    if not done[jy]:
+                        _row(g2, cols, jy, dist, s_, t_)
+                        done[jy] = True
+                    cj = np.float64(dist[jy, jx]) * fc - off
                 good = cj >= r_ray or (cj >= c0 - 1e-9 and sj <= 0.5)
                 if has_unk:
                     u = unk[iy, ix] if ins else 0.0

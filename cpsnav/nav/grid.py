@@ -35,6 +35,8 @@ _FINE = 4    # clearance is computed on cells this many times finer than the map
 _FINE_BITS = _FINE.bit_length() - 1   # _FINE = 2**_FINE_BITS: the polygon's fixed point on the fine grid
 _SQRT2 = math.sqrt(2.0)
 _FLOOR_MAX = 2.0 ** 62  # cell_of's scalar path: below this, math.floor is numpy's floor and int64 cast
+_NO_G2, _NO_COLS = np.zeros((1, 0), np.int64), np.zeros(0, np.int64)   # fine_view without obstacles
+_NO_DONE, _NO_DIST = np.zeros(1, np.bool_), np.zeros((1, 1), np.float32)
 
 
 class LocalMap:
@@ -47,6 +49,8 @@ class LocalMap:
         self.safety = safety
         self.cell = float(nav.cell_m)
         self.n = max(4, int(round(nav.size_m / self.cell)))
+        self.fine_cell = self.cell / _FINE              # clearance_at's fine cell and its offset (the kernels')
+        self.fine_off = _SQRT2 * (self.cell / _FINE)
         self.free = np.zeros((self.n, self.n), dtype=np.uint8)
         self.occ = np.zeros((self.n, self.n), dtype=bool)
         self.x0: float | None = None
@@ -257,6 +261,19 @@ class LocalMap:
             return np.where(self.inside(ix, iy), 1e3, -1.0)
         fc = self.cell / _FINE
         return self._fine.at(x, y, self.x0, self.y0, fc, _SQRT2 * fc)
+
+    def fine_view(self) -> tuple:
+        """The fine distance transform as the kernels read it (:func:`cpsnav.nav._kernels._clear_at`):
+        (fine, g2, cols, done, dist) after :meth:`clearance_m`; ``fine`` False (and empty arrays)
+        where nothing is occupied. Kernel path only."""
+        if self._clear is None:
+            self.clearance_m()
+        f = self._fine
+        if f is None:
+            return False, _NO_G2, _NO_COLS, _NO_DONE, _NO_DIST
+        if f.g2 is None:          # made on the numpy path: every row is done
+            return True, _NO_G2, _NO_COLS, f.done, f.dist
+        return True, f.g2, f.cols, f.done, f.dist
 
     def known_free(self) -> np.ndarray:
         return (self.free > 0) & ~self.occ

@@ -95,6 +95,7 @@ _ARCHIVE_VIEW_M = 0.8                  # ... until they are in the camera's fan 
                                        # guard has them again, or they were seen through or are hidden)
 _STOP_ACCEL_FRAC = 0.7         # turns brake at this fraction of omega_accel_radps2 ...
 _STOP_LAG_S = 0.1               # ... after this long at the current rate (the robot's lag behind ω_d)
+_NO_UNK = np.zeros((1, 1))           # the kernels' unknown-distance argument without one
 _NBRS = tuple((dy, dx, math.hypot(dy, dx)) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dy or dx)
 
 
@@ -418,21 +419,21 @@ class Navigator:
         m = self.map
         x, y, th = pose
         clear = m.clearance_m()
-        px = x + np.outer(_COS, self._s)
-        py = y + np.outer(_SIN, self._s)
-        c = m.clearance_at(px, py)
-        c0 = float(m.clearance_at(x, y))
-        if _kernels.ENABLED:     # the rest in one compiled loop (cpsnav.nav._kernels.rays), the same values
+        if _kernels.ENABLED:     # in one compiled loop (cpsnav.nav._kernels.rays), the same values
             kf = self._known if self._known is not None else m.known_free()
             out = np.empty(_N_HEADINGS), np.empty(_N_HEADINGS), np.empty(_N_HEADINGS)
             s = self._s
             par = (float(m.x0), float(m.y0), float(m.cell), float(self._r_ray), float(self.safety.radius_m),
                    _LOOK_AHEAD_M, _UNKNOWN_TOL_M, _PROGRESS_WEIGHT, float(s[1] - s[0] if s.size > 1 else s[0]),
-                   float(s[1] - s[0]), float(m.n))
-            _kernels.rays(float(x), float(y), _COS, _SIN, s, np.ascontiguousarray(c, dtype=np.float64), c0,
-                          clear if self._unk is None else self._unk, clear if self.d is None else self.d, kf,
-                          self._unk is not None, self.d is not None, par, *out)
+                   float(s[1] - s[0]), float(m.n), m.fine_cell, m.fine_off)
+            _kernels.rays(float(x), float(y), _COS, _SIN, s, clear if self._unk is None else self._unk,
+                          clear if self.d is None else self.d, kf, self._unk is not None, self.d is not None, par,
+                          *m.fine_view(), *out)
             return out
+        px = x + np.outer(_COS, self._s)
+        py = y + np.outer(_SIN, self._s)
+        c = m.clearance_at(px, py)
+        c0 = float(m.clearance_at(x, y))
         ix, iy = m.cell_of(px, py)
         ins = m.inside(ix, iy)
         ixc, iyc = np.clip(ix, 0, m.n - 1), np.clip(iy, 0, m.n - 1)
@@ -802,6 +803,12 @@ class Navigator:
         if path.shape[0] < 3:
             return path
         m = self.map
+        if _kernels.ENABLED:     # in one compiled loop (cpsnav.nav._kernels.centred), the same values
+            out = np.empty_like(path)
+            _kernels.centred(np.ascontiguousarray(path, dtype=np.float64), _CENTRE_OFFSETS, float(self.params.soft_range_m),
+                             (float(m.x0), float(m.y0), float(m.cell), float(m.n), m.fine_cell, m.fine_off),
+                             *m.fine_view(), out)
+            return out
         d = np.empty_like(path)
         d[1:-1] = path[2:] - path[:-2]
         d[0], d[-1] = path[1] - path[0], path[-1] - path[-2]
@@ -828,6 +835,12 @@ class Navigator:
         L = math.hypot(px - x, py - y)
         if L < 1e-6:
             return True
+        if _kernels.ENABLED:     # in one compiled loop (cpsnav.nav._kernels.segment_ok), the same tests
+            par = (float(m.x0), float(m.y0), float(m.cell), float(m.n), m.fine_cell, m.fine_off, float(self._r_ray),
+                   float(self.safety.radius_m), _LOOK_AHEAD_M, _UNKNOWN_TOL_M)
+            unk = self._unk
+            return _kernels.segment_ok(float(x), float(y), float(px), float(py), L, par,
+                                       unk if unk is not None else _NO_UNK, unk is not None, *m.fine_view())
         s = np.arange(1, int(math.ceil(L / (0.5 * m.cell))) + 1) * (L / math.ceil(L / (0.5 * m.cell)))
         qx, qy = x + (px - x) * s / L, y + (py - y) * s / L
         ix, iy = m.cell_of(qx, qy)

@@ -289,3 +289,44 @@ def test_distance_is_exact_on_large_grids(monkeypatch, density):
         monkeypatch.setattr(_kernels, "ENABLED", enabled)
         assert np.array_equal(_distance(feat), ref)
         assert _LazyDistance(feat).block_centre(4).tobytes() == blocks.tobytes()
+
+
+@needs_numba
+@pytest.mark.parametrize("obstacles", [True, False], ids=["obstacles", "none"])
+def test_segment_and_centring_kernels_bit_identical_to_numpy(monkeypatch, obstacles):
+    """Navigator._segment_ok (straight drives in every direction and length, from inside and
+    outside the map, with and without the unknown distances) and Navigator._centred (random
+    paths near and far from obstacles) on both paths."""
+    from cpsnav.nav import Navigator
+
+    rng = np.random.default_rng(17)
+    guard = SimpleNamespace(points=rng.uniform(-2.0, 4.0, (60 if obstacles else 0, 3)))
+    nav = Navigator(NavParams(), SafetyParams(), CameraParams(), guard)
+    nav.set_goal((3.0, 1.0))
+    frames = _frames(8, 6)
+    seen = {True: 0, False: 0}
+    moved = 0
+    for i, fr in enumerate(frames):
+        pose = (0.25 * i, 0.1 * i, 0.4 * i)
+        nav.observe(fr, pose, 0.1 * i)
+        if i:
+            nav.command(pose, 0.5 * i)       # a plan: the unknown distances, the fine transform
+        for _ in range(60):
+            p = (pose[0] + float(rng.normal(0, 0.5)), pose[1] + float(rng.normal(0, 0.5)), pose[2])
+            if rng.random() < 0.05:
+                p = (p[0] + 40.0, p[1], p[2])                    # the robot outside the map
+            ang, L = rng.uniform(-np.pi, np.pi), float(rng.choice([1e-7, 0.03, 0.3, 0.7, 1.5, 9.0]))
+            q = (p[0] + L * np.cos(ang), p[1] + L * np.sin(ang))
+            a, b = _both(monkeypatch, lambda: nav._segment_ok(p, q[0], q[1]))
+            assert a == b
+            seen[a] += 1
+        for _ in range(10):
+            k = int(rng.integers(1, 12))
+            path = np.cumsum(rng.normal(0.0, 0.1, (k, 2)), axis=0) + rng.uniform(-2.0, 4.0, 2)
+            if k > 3:
+                path[2] = path[1]                                # a zero-length normal
+            a, b = _both(monkeypatch, lambda: nav._centred(path))
+            assert a.tobytes() == b.tobytes()
+            moved += int((a != path).any())
+    assert seen[True] > 20 and seen[False] > 20
+    assert moved > 0 if obstacles else moved == 0
