@@ -21,10 +21,10 @@ import numpy as np
 
 from cpsnav import _kernels as _core
 
-__all__ = ["ENABLED", "sweep_rounds", "column_ranges", "free_polygon", "sq_dist", "feature_cols", "col_dist", "row_dist", "block_centre_dist", "dist_at", "rasterise", "rasterise_fine", "rays", "staircase", "or_centres", "descend", "segment_ok", "centred", "warm"]
+__all__ = ["ENABLED", "sweep_rounds", "column_ranges", "free_polygon", "sq_dist", "feature_cols", "col_dist", "row_dist", "block_centre_dist", "dist_at", "rasterise", "rasterise_fine", "rays", "staircase", "or_centres", "descend", "segment_ok", "centred", "path_points", "arc_lengths", "staircase_box", "warm"]
 
 ENABLED = False
-sweep_rounds = column_ranges = free_polygon = sq_dist = feature_cols = col_dist = row_dist = block_centre_dist = dist_at = rasterise = rasterise_fine = rays = staircase = or_centres = descend = segment_ok = centred = None
+sweep_rounds = column_ranges = free_polygon = sq_dist = feature_cols = col_dist = row_dist = block_centre_dist = dist_at = rasterise = rasterise_fine = rays = staircase = or_centres = descend = segment_ok = centred = path_points = arc_lengths = staircase_box = None
 _warm = False
 
 
@@ -56,6 +56,7 @@ def warm() -> None:
     rasterise(np.zeros((1, 3)), 0.0, 0.0, 1.0, np.zeros((2, 2), np.bool_), np.zeros((2, 2), np.bool_))
     rasterise_fine(np.zeros((1, 3)), 0.0, 0.0, 1.0, np.zeros((2, 2), np.bool_))
     g = np.zeros((2, 2))
+    gi = np.zeros((2, 2), np.int64)
     fine = (np.zeros((2, 2), np.float32), np.zeros(2, np.bool_))
     for f in (True, False):
         rays(0.0, 0.0, one, one, np.ones(2), g, g, np.zeros((2, 2), np.bool_), True, True,
@@ -64,7 +65,11 @@ def warm() -> None:
                    fine[1], fine[0])
         centred(np.zeros((3, 2)), one, 1.0, (0.0, 0.0, 1.0, 2.0, 1.0, 0.0), f, g2, cols, fine[1], fine[0],
                 np.zeros((3, 2)))
+        path_points(g, gi, gi, 0, 0, 1, 1e-9, one, 1.0, (0.0, 0.0, 1.0, 2.0, 1.0, 0.0), f, g2, cols, fine[1],
+                    fine[0], np.zeros(2, np.int64), np.zeros(2, np.int64), np.zeros((2, 2)))
+    arc_lengths(np.zeros((2, 2)), 1.0, one, np.zeros(2))
     staircase(np.zeros((3, 2), np.int32), np.zeros((3, 2), np.int32))
+    staircase_box(np.zeros((3, 2), np.int32), np.zeros((3, 2), np.int32), 16, 2, 2)
     or_centres(np.zeros((4, 4), np.uint8), 4, np.zeros((2, 2), np.uint8), 0, 0)
     gi = np.zeros((2, 2), np.int64)
     descend(g, gi, gi, 0, 0, 1, 1e-9, np.zeros(2, np.int64), np.zeros(2, np.int64))
@@ -179,21 +184,28 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
         (k_flo[j], r_flo[j], −1 if none), as ``LocalMap._free_polygon``'s numpy path
         classifies them: valid d > 0, height = cam_h − d·a[i] against the bar
         min_h + noise·d·d (floor below it, obstacle from it up to max_h), range d·hr[i, j].
-        Ties keep the first row (``np.argmin``/``np.argmax``)."""
-        for j in range(k_obs.shape[0]):
-            ko, ro, kf, rf = 0, np.inf, 0, -1.0
-            for i in range(a.shape[0]):
-                d = np.float64(depth[i * s, j * s])
-                if d > 0.0:
-                    height = cam_h - d * a[i]
-                    bar = min_h + noise * d * d
-                    r = d * hr[i, j]
-                    if height >= bar:
-                        if height <= max_h and r < ro:
-                            ko, ro = i, r
-                    elif r > rf:
-                        kf, rf = i, r
-            k_obs[j], r_obs[j], k_flo[j], r_flo[j] = ko, ro, kf, rf
+        Ties keep the first row (``np.argmin``/``np.argmax``). Row by row (the image's memory
+        order), each column's state updated in turn: the same rows in the same order per column."""
+        ncol = k_obs.shape[0]
+        for j in range(ncol):
+            k_obs[j], r_obs[j], k_flo[j], r_flo[j] = 0, np.inf, 0, -1.0
+        for i in range(a.shape[0]):
+            row = depth[i * s]
+            ai = a[i]
+            hri = hr[i]
+            for j in range(ncol):         # branch-free (selects): the compiler vectorises it
+                d = np.float64(row[j * s])
+                height = cam_h - d * ai
+                bar = min_h + noise * d * d
+                r = d * hri[j]
+                valid = d > 0.0
+                up = height >= bar
+                ob = valid & up & (height <= max_h) & (r < r_obs[j])
+                fl = valid & (not up) & (r > r_flo[j])
+                k_obs[j] = i if ob else k_obs[j]
+                r_obs[j] = r if ob else r_obs[j]
+                k_flo[j] = i if fl else k_flo[j]
+                r_flo[j] = r if fl else r_flo[j]
 
     @_jit
     def free_polygon(depth, s, a, hr, cam_h, min_h, noise, max_h, b, nx, half_cell, free_range,  # noqa: F811
@@ -526,6 +538,44 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
                 out[i, 1] = by
 
     @_jit
+    def path_points(field, fy, fx, cx, cy, steps, tol, offs, soft, par, fine, g2, cols, done, dist, ix, iy, out):  # noqa: F811
+        """``Navigator._path`` from its start block (cx, cy): :func:`descend` (into ``ix``, ``iy``,
+        length steps + 1), the cells' centres (``LocalMap.centre_of``) and, from 3 points on,
+        :func:`centred`, into ``out`` ((steps + 1, 2)); returns the number of points.
+        ``par`` = (x0, y0, cell, n, fc, off)."""
+        k = descend(field, fy, fx, cx, cy, steps, tol, ix, iy)
+        x0, y0, cell = par[0], par[1], par[2]
+        pts = np.empty((k, 2))
+        for i in range(k):
+            pts[i, 0] = x0 + (np.float64(ix[i]) + 0.5) * cell
+            pts[i, 1] = y0 + (np.float64(iy[i]) + 0.5) * cell
+        if k < 3:
+            out[:k] = pts
+        else:
+            centred(pts, offs, soft, par, fine, g2, cols, done, dist, out[:k])
+        return k
+
+    @_jit
+    def arc_lengths(path, lookahead, seg, arc):  # noqa: F811
+        """``Navigator._carrot``'s segment lengths (``np.hypot`` of the differences) and arc
+        lengths (their cumulative sum from 0, in order) of ``path`` ((k, 2), k >= 2) into ``seg``
+        (k − 1) and ``arc`` (k); returns the last point within ``lookahead`` along the path
+        (``np.searchsorted(arc, lookahead, side="right") − 1``) clamped to 1 .. k − 1."""
+        k = path.shape[0]
+        arc[0] = 0.0
+        acc = 0.0
+        for i in range(k - 1):
+            v = np.hypot(path[i + 1, 0] - path[i, 0], path[i + 1, 1] - path[i, 1])
+            seg[i] = v
+            acc += v
+            arc[i + 1] = acc
+        hi = 0
+        while hi < k and arc[hi] <= lookahead:
+            hi += 1
+        hi -= 1
+        return max(1, min(hi, k - 1))
+
+    @_jit
     def sq_dist(feat, out):  # noqa: F811
         """Euclidean distance (float32 ``out``, in cells) from every cell to the nearest True
         cell of ``feat`` (at least one): the exact squared distance in integers (:func:`col_dist`
@@ -666,6 +716,34 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
             out[2 + 2 * j, 0] = np.int32(np.rint(c0 + eb0 * fb))
             out[2 + 2 * j, 1] = np.int32(np.rint(c1 + eb1 * fb))
             ra = rb
+
+    @_jit
+    def staircase_box(q, out, one, n, half):  # noqa: F811
+        """``LocalMap._fill_free`` before its fill: :func:`staircase` of ``q`` into ``out``, the
+        polygon's cell box (its vertices' min // ``one`` and max // ``one`` + 1, in int32 as numpy,
+        clipped to the n × n map) and, if the box is not empty, the polygon moved by
+        (cx0·one + half, cy0·one + half) in place. Returns (cx0, cy0, cx1, cy1)."""
+        staircase(q, out)
+        k = out.shape[0]
+        lx, ly = out[0, 0], out[0, 1]
+        hx, hy = lx, ly
+        for i in range(1, k):
+            vx, vy = out[i, 0], out[i, 1]
+            lx = vx if vx < lx else lx
+            ly = vy if vy < ly else ly
+            hx = vx if vx > hx else hx
+            hy = vy if vy > hy else hy
+        cx0 = max(np.int64(lx // one), 0)
+        cy0 = max(np.int64(ly // one), 0)
+        cx1 = min(np.int64(hx // one) + 1, n)
+        cy1 = min(np.int64(hy // one) + 1, n)
+        if cx0 < cx1 and cy0 < cy1:
+            ox = np.int32(cx0 * one + half)
+            oy = np.int32(cy0 * one + half)
+            for i in range(k):
+                out[i, 0] -= ox
+                out[i, 1] -= oy
+        return cx0, cy0, cx1, cy1
 
     @_jit
     def or_centres(mask, f, free, y0, x0):  # noqa: F811

@@ -165,17 +165,27 @@ class LocalMap:
         filled on the ``_FINE`` times finer grid, shifted by half a fine cell (fine pixel j then
         covers [j, j+1)), and a cell is free if one of the 2x2 fine cells at its centre is
         filled: its centre is inside the polygon to within about a fine cell."""
-        q = self._staircase(poly).reshape(-1, 2)
         one = 1 << _SHIFT
+        fbits = _SHIFT - _FINE_BITS             # the same integers, read as fine-grid fixed point
+        f = _FINE
+        if _kernels.ENABLED and poly.shape[0] >= 3:    # the staircase, its box and the shift in one call
+            q = np.ascontiguousarray(poly.reshape(-1, 2), dtype=np.int32)
+            out = np.empty((2 * q.shape[0] - 3, 2), np.int32)
+            cx0, cy0, cx1, cy1 = _kernels.staircase_box(q, out, one, self.n, 1 << (fbits - 1))
+            if cx0 >= cx1 or cy0 >= cy1:
+                return
+            mask = np.zeros(((cy1 - cy0) * f, (cx1 - cx0) * f), np.uint8)
+            cv2.fillPoly(mask, [out.reshape(-1, 1, 2)], 1, lineType=cv2.LINE_8, shift=fbits)
+            _kernels.or_centres(mask, f, self.free, cy0, cx0)
+            return
+        q = self._staircase(poly).reshape(-1, 2)
         lo = q.min(axis=0) // one
         hi = q.max(axis=0) // one + 1
         cx0, cy0 = max(int(lo[0]), 0), max(int(lo[1]), 0)
         cx1, cy1 = min(int(hi[0]), self.n), min(int(hi[1]), self.n)
         if cx0 >= cx1 or cy0 >= cy1:
             return
-        fbits = _SHIFT - _FINE_BITS             # the same integers, read as fine-grid fixed point
         off = np.array([cx0 * one + (1 << (fbits - 1)), cy0 * one + (1 << (fbits - 1))], np.int32)
-        f = _FINE
         mask = np.zeros(((cy1 - cy0) * f, (cx1 - cx0) * f), np.uint8)
         cv2.fillPoly(mask, [(q - off).reshape(-1, 1, 2)], 1, lineType=cv2.LINE_8, shift=fbits)
         if _kernels.ENABLED:

@@ -792,7 +792,15 @@ class Navigator:
             dist = np.hypot(jx - bx, jy - by) * (k * m.cell)
             j = int(np.argmin(np.where(np.isfinite(sub), sub + 2.0 * dist, np.inf)))
             cy, cx = int(jy.flat[j]), int(jx.flat[j])
-        ix, iy = descend(dc, fy, fx, cx, cy, int(_PATH_M / (k * m.cell)))
+        steps = int(_PATH_M / (k * m.cell))
+        if _kernels.ENABLED:     # the descent, the centres and _centred in one compiled call, the same values
+            out = np.empty((steps + 1, 2))
+            n = _kernels.path_points(dc, fy, fx, int(cx), int(cy), steps, 1e-9, _CENTRE_OFFSETS,
+                                     float(self.params.soft_range_m),
+                                     (float(m.x0), float(m.y0), float(m.cell), float(m.n), m.fine_cell, m.fine_off),
+                                     *m.fine_view(), np.empty(steps + 1, np.int64), np.empty(steps + 1, np.int64), out)
+            return out[:n]
+        ix, iy = descend(dc, fy, fx, cx, cy, steps)
         xs, ys = m.centre_of(ix, iy)
         return self._centred(np.column_stack([xs, ys]))
 
@@ -869,10 +877,14 @@ class Navigator:
         if path is None or path.shape[0] < 2:
             return None
         x, y = pose[0], pose[1]
-        seg = np.hypot(np.diff(path[:, 0]), np.diff(path[:, 1]))
-        arc = np.concatenate([[0.0], np.cumsum(seg)])
-        k_hi = int(np.searchsorted(arc, self.params.lookahead_m, side="right")) - 1
-        k_hi = max(1, min(k_hi, path.shape[0] - 1))
+        if _kernels.ENABLED:     # the same lengths in one compiled call
+            seg, arc = np.empty(path.shape[0] - 1), np.empty(path.shape[0])
+            k_hi = _kernels.arc_lengths(path, float(self.params.lookahead_m), seg, arc)
+        else:
+            seg = np.hypot(np.diff(path[:, 0]), np.diff(path[:, 1]))
+            arc = np.concatenate([[0.0], np.cumsum(seg)])
+            k_hi = int(np.searchsorted(arc, self.params.lookahead_m, side="right")) - 1
+            k_hi = max(1, min(k_hi, path.shape[0] - 1))
         best = None
         # farthest first; the first reachable one wins
         for k in range(k_hi, 0, -1):

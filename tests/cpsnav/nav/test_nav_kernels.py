@@ -330,3 +330,31 @@ def test_segment_and_centring_kernels_bit_identical_to_numpy(monkeypatch, obstac
             moved += int((a != path).any())
     assert seen[True] > 20 and seen[False] > 20
     assert moved > 0 if obstacles else moved == 0
+
+
+@needs_numba
+@pytest.mark.parametrize("goal", [(2.5, 0.8), (30.0, -4.0), None], ids=["goal", "far-goal", "wander"])
+def test_path_and_carrot_kernels_bit_identical_to_numpy(monkeypatch, goal):
+    """Navigator._path (descent, cell centres, centring) and Navigator._carrot (arc lengths,
+    lookahead point, reachable carrot) on both paths, from poses around a drive through random
+    frames and obstacle points."""
+    from cpsnav.nav import Navigator
+
+    rng = np.random.default_rng(23)
+    guard = SimpleNamespace(points=rng.uniform(-2.0, 4.0, (50, 3)))
+    nav = Navigator(NavParams(), SafetyParams(), CameraParams(), guard)
+    nav.set_goal(goal)
+    compared = 0
+    for i, fr in enumerate(_frames(9, 8)):
+        pose = (0.2 * i, 0.05 * i, 0.3 * i)
+        nav.observe(fr, pose, 0.1 * i)
+        nav.command(pose, 0.5 * i)
+        for _ in range(15):
+            p = (pose[0] + float(rng.normal(0, 0.6)), pose[1] + float(rng.normal(0, 0.6)), float(rng.uniform(-3, 3)))
+            a, b = _both(monkeypatch, lambda: nav._path(p))
+            assert (a is None and b is None) or a.tobytes() == b.tobytes()
+            ha, hb = _both(monkeypatch, lambda: nav._carrot(p, None))
+            assert ha == hb
+            compared += int(a is not None and a.shape[0] > 2) + int(ha is not None)
+        guard.points = np.vstack([guard.points, rng.uniform(-2.0, 4.0, (8, 3))])
+    assert compared > 40
