@@ -203,6 +203,10 @@ class SafetyParams:
       the grid the points are thinned to.
     - ``escape_omega_radps``: turn rate applied when the guard holds the robot (v → 0) while
       guidance asks for (almost) no turn, away from the nearer remembered obstacles.
+    - ``sonar_range_m``: sonar echoes (the robot model's ring, from the SIPs) nearer than this
+      to their transducer are obstacle points too, each on its transducer's axis, the newest per
+      transducer and none older than ``sonar_max_age_s``: they cover what the camera cannot see
+      (nearer than its minimum range, below the tilt, beside and behind). 0 = sonar unused.
     """
 
     enabled: bool = spec(True)
@@ -217,6 +221,8 @@ class SafetyParams:
     memory_range_m: float = spec(6.0, lo=0.0, open_lo=True, hi=20.0)
     cell_m: float = spec(0.04, lo=0.0, open_lo=True, hi=1.0)
     escape_omega_radps: float = spec(0.6, lo=0.0, hi=5.0)
+    sonar_range_m: float = spec(1.0, lo=0.0, hi=5.0)
+    sonar_max_age_s: float = spec(1.0, lo=0.0, open_lo=True, hi=10.0)
 
 
     @classmethod

@@ -382,8 +382,10 @@ class Loop:
         if (isinstance(config, CpsnavConfig) and config.safety.enabled
                 and getattr(gp, "mode", None) == "robust"):
             from cpsnav.safety import Guard
+            from p2os.models import load_model
 
-            self.guard = Guard(config.safety, config.camera, self.params.lease_s)
+            layout = load_model(config.robot_model).sonar_layout if config.safety.sonar_range_m > 0 else ()
+            self.guard = Guard(config.safety, config.camera, self.params.lease_s, sonar_layout=layout)
         self.nav = None
         if self.guard is not None and config.nav.enabled:
             from cpsnav.nav import Navigator
@@ -400,6 +402,7 @@ class Loop:
         self._pkt: _GuidancePacket | None = None     # newest guidance packet at the controller
         self._gout: Any = None                       # newest guidance output (for diagnostics)
         self._odom: Any = None
+        self._sonar_seq: Any = None                  # the odometry sample whose sonar the guard has
         self._last_ctrl_t: float | None = None
         self._tracking = False                       # controller anchored and tracking
         self._stale_since: float | None = None
@@ -484,6 +487,15 @@ class Loop:
             gdiag = GuidanceDiag.of(g)
         if odometry is not None:
             self._odom = odometry
+            sonars = getattr(odometry, "sonars", None)
+            seq = getattr(odometry, "seq", None)
+            if self.guard is not None and seq is not None and seq != self._sonar_seq:
+                # each SIP's new echoes once, at the SIP's own pose (the driver's odometry repeats
+                # between SIPs; echoes of SIPs between two ticks are not seen: a slower refresh)
+                self._sonar_seq = seq
+                if sonars:
+                    self.guard.observe_sonar(sonars, (float(odometry.x_m), float(odometry.y_m),
+                                                      float(odometry.theta_rad)), now)
 
         pkt, od = self._pkt, self._odom
         if self.guard is not None and frame is not None and od is not None:

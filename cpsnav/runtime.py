@@ -613,6 +613,10 @@ class RecordingSink:
         if od is not None:
             od_rec = {"stamp_s": od.stamp_s, "x_m": od.x_m, "y_m": od.y_m, "theta_rad": od.theta_rad,
                       "v_mps": od.v_mps, "omega_radps": od.omega_radps}
+            seq = getattr(od, "seq", None)
+            if seq is not None:   # the SIP's sonar echoes (the guard takes them once per seq)
+                od_rec["seq"] = seq
+                od_rec["sonars"] = [[int(i), float(r)] for i, r in getattr(od, "sonars", ())]
             if od.stamp_s != self._last_od_stamp:
                 rec.write_odometry(od.stamp_s, od.x_m, od.y_m, od.theta_rad, od.v_mps, od.omega_radps)
                 self._last_od_stamp = od.stamp_s

@@ -36,6 +36,13 @@ What :class:`Guard` does, per loop tick (sans-I/O, odometry frame, SI units):
    until a request is admissible again (also over the guidance's own turns, which would
    otherwise alternate with it and cancel out).
 
+5. **Sonar.** The echoes of the robot's sonar ring (:meth:`Guard.observe_sonar`, each SIP's once)
+   nearer than ``sonar_range_m`` are points on their transducers' axes, the newest per
+   transducer, none older than ``sonar_max_age_s``. They are not part of the memory (no cells,
+   no seen-through test) but count for the governor, the escape and :meth:`Guard.side_clear`
+   like remembered points: what the camera never measures (a chair leg nearer than its 0.5 m
+   minimum range) still stops the robot.
+
 Speed: with numba (a dependency) the memory update of step 1-2 runs as fused kernels
 (:mod:`cpsnav._kernels`: points, cells, merge, seen-through in four passes); the numpy code
 here is their documented fallback (no numba, or ``CPSNAV_NUMBA=0``) and gives bit-identical
@@ -203,10 +210,14 @@ class Guard:
     """Obstacle memory and speed governor (module docstring). ``camera`` is the mount/range of
     the depth camera, ``lease_s`` the driver lease of every command."""
 
-    def __init__(self, params: SafetyParams, camera: CameraParams, lease_s: float):
+    def __init__(self, params: SafetyParams, camera: CameraParams, lease_s: float,
+                 sonar_layout: tuple[tuple[int, int, int], ...] = ()):
         self.params = params
         self.camera = camera
         self.lease_s = float(lease_s)
+        # transducer (x, y, cos, sin) in the robot frame [m], index = SIP sonar number
+        self._son_geo = tuple((sx / 1000.0, sy / 1000.0, math.cos(math.radians(sh)), math.sin(math.radians(sh)))
+                              for sx, sy, sh in sonar_layout)
         self.reset()
 
     def reset(self) -> None:
@@ -218,12 +229,55 @@ class Guard:
         self._bufs: tuple | None = None   # per-frame point buffers of the kernel path
         self._grid = np.empty(0, np.intp)  # its dense cell grid
         self._path_bufs = (np.empty(_PATH_STEPS + 1), np.empty(_PATH_STEPS + 1))  # the kernel's path
+        n = len(self._son_geo)
+        self._son = np.full((n, 3), np.nan)  # newest echo point per transducer (odometry x, y, height)
+        self._son_t = np.full(n, -np.inf)    # ... and when it was heard
+        self._son_pts = np.empty((0, 3))     # the live ones (not NaN, not older than sonar_max_age_s)
 
     @property
     def points(self) -> np.ndarray:
         """Remembered obstacle points, (N, 3) odometry frame (x, y, height), one per ``cell_m``
         grid cell (the newest observed there), ordered by cell key."""
         return self._pts
+
+    @property
+    def sonar_points(self) -> np.ndarray:
+        """The live sonar echo points, (M, 3) odometry frame (x, y, height = NaN: a sonar does not
+        say), at most one per transducer (:meth:`observe_sonar`)."""
+        return self._son_pts
+
+    def observe_sonar(self, readings, pose: tuple[float, float, float], now: float) -> None:
+        """Take the sonar readings ``(index, range_m)`` of one SIP, heard at ``pose`` (odometry
+        frame, the SIP's own) at ``now``. An echo nearer than ``sonar_range_m`` to its transducer
+        becomes that transducer's point, on its axis at the range (where in the beam the echo
+        came from a sonar does not say; the beam is about 30° wide); a farther echo or none
+        clears it. Points older than ``sonar_max_age_s`` lapse."""
+        p = self.params
+        if p.sonar_range_m <= 0.0 or not self._son_geo:
+            return
+        x, y, th = pose
+        c, s = math.cos(th), math.sin(th)
+        n = len(self._son_geo)
+        for idx, rng in readings:
+            idx = int(idx)
+            if not 0 <= idx < n:
+                continue
+            rng = float(rng)
+            if not (math.isfinite(rng) and 0.0 <= rng < p.sonar_range_m):
+                self._son[idx] = np.nan
+                continue
+            sx, sy, uc, us = self._son_geo[idx]
+            fx, fy = sx + rng * uc, sy + rng * us          # robot frame
+            self._son[idx, 0] = x + c * fx - s * fy
+            self._son[idx, 1] = y + s * fx + c * fy
+            self._son_t[idx] = now
+        self._expire_sonar(now)
+
+    def _expire_sonar(self, now: float) -> None:
+        if not self._son_geo:
+            return
+        live = (now - self._son_t <= self.params.sonar_max_age_s) & ~np.isnan(self._son[:, 0])
+        self._son_pts = self._son[live].copy()
 
     def stride(self, intrinsics) -> int:
         """Pixel step of the obstacle-point sample: every ``stride``-th pixel of every
@@ -273,6 +327,8 @@ class Guard:
         found on a dense local grid (``np.minimum.at`` of the pixel order) rather than by sorting
         every pixel's key; the result equals a stable sort-based dedup of [new, old]."""
         p = self.params
+        if self._son_pts.shape[0]:
+            self._expire_sonar(now)
         x, y, th = pose
         c, s = math.cos(th), math.sin(th)
         depth = np.asarray(frame.depth_m, dtype=np.float32)
@@ -371,18 +427,22 @@ class Guard:
 
     # ------------------------------------------------------------------ governor
     def _local(self, pose, reach: float) -> np.ndarray:
-        if not self._pts.shape[0]:
+        """The remembered and the sonar points within ``reach`` of the robot, robot frame (n, 2)."""
+        pts = self._pts
+        if self._son_pts.shape[0]:
+            pts = np.concatenate([pts, self._son_pts])
+        if not pts.shape[0]:
             return np.empty((0, 2))
         x, y, th = pose
         if _kernels.ENABLED:
             r2 = float(reach) * float(reach)
-            out = np.empty((self._pts.shape[0], 2))
+            out = np.empty((pts.shape[0], 2))
             c, s = math.cos(th), math.sin(th)
-            n, amb = _kernels.guard_local(self._pts, float(x), float(y), c, s, r2 * (1.0 - _HYPOT_BAND),
+            n, amb = _kernels.guard_local(pts, float(x), float(y), c, s, r2 * (1.0 - _HYPOT_BAND),
                                           r2 * (1.0 + _HYPOT_BAND), out)
             if not amb:
                 return out[:n]
-        dx, dy = self._pts[:, 0] - x, self._pts[:, 1] - y
+        dx, dy = pts[:, 0] - x, pts[:, 1] - y
         sel = _hypot_le(dx, dy, reach)
         c, s = math.cos(th), math.sin(th)
         return np.column_stack([c * dx[sel] + s * dy[sel], -s * dx[sel] + c * dy[sel]])

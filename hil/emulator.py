@@ -48,13 +48,9 @@ __all__ = [
     "DEFAULT_CONFIG", "check_robot_name", "NAME_MAX", "IDLE_WATCHDOG_PERIODS",
 ]
 
-#: Sonar layout of a P3-DX (x mm forward, y mm left, heading deg), AriaCoda's table (§6.3).
-SONAR_LAYOUT: tuple[tuple[int, int, int], ...] = (
-    (69, 136, 90), (114, 119, 50), (148, 78, 30), (166, 27, 10),
-    (166, -27, -10), (148, -78, -30), (114, -119, -50), (69, -136, -90),
-    (-157, -136, -90), (-203, -119, -130), (-237, -78, -150), (-255, -27, -170),
-    (-255, 27, 170), (-237, 78, 150), (-203, 119, 130), (-157, 136, 90),
-)
+#: Sonar layout of a P3-DX (x mm forward, y mm left, heading deg), AriaCoda's table (§6.3); an
+#: emulator uses its robot model's ``sonar_layout`` (the same table for the P3-DX models).
+SONAR_LAYOUT: tuple[tuple[int, int, int], ...] = RobotModel("p3dx").sonar_layout
 #: Sonar arrays (front 0-7, rear 8-15); each fires one transducer per SonarCycle.
 SONAR_ARRAYS: tuple[tuple[int, ...], ...] = (tuple(range(0, 8)), tuple(range(8, 16)))
 #: Reported range when nothing echoes (ARIA's maximum range; the ARCOS value is UNVERIFIED).
@@ -820,18 +816,27 @@ class ArcosEmulator:
         return tuple(out)
 
     def _sonar_range_mm(self, idx: int) -> int:
-        rng = float(SONAR_MAX_RANGE_MM)
+        """Range of transducer ``idx`` of the model's ``sonar_layout``: the nearest obstacle in its
+        beam (``sonar_beam_deg`` wide) if the world has ``cone_range`` (:class:`hil.world.World`),
+        else along its axis; the model's ``sonar_max_range_mm`` when nothing echoes."""
+        m = self.model
+        max_mm = int(m.sonar_max_range_mm)
+        rng = float(max_mm)
         world = self.world
-        if world is not None:
-            sx, sy, sh = SONAR_LAYOUT[idx]
+        if world is not None and idx < len(m.sonar_layout):
+            sx, sy, sh = m.sonar_layout[idx]
             c, s = math.cos(self._th), math.sin(self._th)
             px = self._x + (c * sx - s * sy) / 1000.0
             py = self._y + (s * sx + c * sy) / 1000.0
             ang = self._th + math.radians(sh)
-            rng = self._raycast(px, py, ang, SONAR_MAX_RANGE_MM / 1000.0) * 1000.0
-        if self.sonar_noise_mm > 0 and rng < SONAR_MAX_RANGE_MM:
+            cone = getattr(world, "cone_range", None)
+            if cone is not None:
+                rng = float(cone(px, py, ang, math.radians(0.5 * m.sonar_beam_deg), max_mm / 1000.0)) * 1000.0
+            else:
+                rng = self._raycast(px, py, ang, max_mm / 1000.0) * 1000.0
+        if self.sonar_noise_mm > 0 and rng < max_mm:
             rng += self._rng.gauss(0.0, self.sonar_noise_mm)
-        return int(max(0, min(SONAR_MAX_RANGE_MM, round(rng))))
+        return int(max(0, min(max_mm, round(rng))))
 
     def _raycast(self, x: float, y: float, ang: float, max_m: float) -> float:
         world = self.world

@@ -205,6 +205,16 @@ class World:
         """True where a disc of ``radius_m`` centred at (x, y) overlaps an obstacle."""
         return self.clearance(x, y) < radius_m
 
+    def cone_range(self, x: float, y: float, heading_rad: float, half_angle_rad: float,
+                   max_m: float) -> float:
+        """Distance [m] from (x, y) to the nearest obstacle point inside the planar cone of
+        half-angle ``half_angle_rad`` (< 90°) about ``heading_rad``, at most ``max_m``: what a
+        sonar transducer with that beam hears first (heights and specular reflection are not
+        modelled). Exact for boxes, walls and cylinders: for a convex obstacle the nearest point
+        of obstacle ∩ cone is its nearest point overall if that lies in the cone, else the entry
+        point of one of the cone's two edge rays."""
+        return self._geo.cone_range(float(x), float(y), float(heading_rad), float(half_angle_rad), float(max_m))
+
 
 class _Geometry:
     """Precomputed obstacle parameters for fast clearance queries."""
@@ -242,6 +252,36 @@ class _Geometry:
                 best = d
         return best
 
+    def cone_range(self, px: float, py: float, ang: float, half: float, max_m: float) -> float:
+        """:meth:`World.cone_range`. Obstacles are visited nearest first (by their clearance from
+        the apex, a lower bound of their cone range) and the visit stops once that bound exceeds
+        the best range so far."""
+        ux, uy = math.cos(ang), math.sin(ang)
+        cos_half = math.cos(half)
+        edges = ((math.cos(ang - half), math.sin(ang - half)), (math.cos(ang + half), math.sin(ang + half)))
+        cands = []
+        for row in self.box_rows:
+            bx, by, c, s, hx, hy = row
+            dx, dy = px - bx, py - by
+            qx = abs(dx * c + dy * s) - hx
+            qy = abs(dy * c - dx * s) - hy
+            d = math.hypot(max(qx, 0.0), max(qy, 0.0)) + min(max(qx, qy), 0.0)
+            cands.append((d, 0, row))
+        for row in self.cyl_rows:
+            cands.append((math.hypot(px - row[0], py - row[1]) - row[2], 1, row))
+        cands.sort(key=lambda t: t[0])
+        best = max_m
+        for d, kind, row in cands:
+            if d >= best:
+                break
+            if d <= 0.0:
+                return 0.0
+            r = _box_cone(px, py, ux, uy, cos_half, edges, row) if kind == 0 else \
+                _cyl_cone(px, py, ux, uy, cos_half, edges, row, d)
+            if r < best:
+                best = r
+        return best
+
     def clearance_array(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         x, y = np.broadcast_arrays(x, y)
         best = np.full(x.shape, np.inf)
@@ -257,6 +297,53 @@ class _Geometry:
             d = np.hypot(x[..., None] - self.cx, y[..., None] - self.cy) - self.cr
             best = np.minimum(best, d.min(axis=-1))
         return best
+
+
+def _box_cone(px, py, ux, uy, cos_half, edges, row) -> float:
+    """Cone range of one box row (apex outside the box)."""
+    bx, by, c, s, hx, hy = row
+    # the apex in the box frame, and the box's nearest point to it
+    lx, ly = (px - bx) * c + (py - by) * s, (py - by) * c - (px - bx) * s
+    nx, ny = min(max(lx, -hx), hx), min(max(ly, -hy), hy)
+    vx, vy = nx - lx, ny - ly                      # apex -> nearest point, box frame
+    d = math.hypot(vx, vy)
+    wx, wy = vx * c - vy * s, vx * s + vy * c      # ... world frame
+    if wx * ux + wy * uy >= cos_half * d:
+        return d
+    best = math.inf
+    for ex, ey in edges:                           # slab entry of each edge ray
+        dx, dy = ex * c + ey * s, ey * c - ex * s
+        t0, t1 = 0.0, math.inf
+        for o, dd, h in ((lx, dx, hx), (ly, dy, hy)):
+            if abs(dd) < 1e-12:
+                if abs(o) > h:
+                    t0 = math.inf
+                continue
+            a, b = (-h - o) / dd, (h - o) / dd
+            if a > b:
+                a, b = b, a
+            t0, t1 = max(t0, a), min(t1, b)
+        if t0 <= t1 and t0 < best:
+            best = t0
+    return best
+
+
+def _cyl_cone(px, py, ux, uy, cos_half, edges, row, d) -> float:
+    """Cone range of one cylinder row (apex outside it, ``d`` its clearance from the apex)."""
+    cx, cy, r = row
+    vx, vy = cx - px, cy - py
+    dc = d + r                                     # apex to centre
+    if vx * ux + vy * uy >= cos_half * dc:
+        return d
+    best = math.inf
+    for ex, ey in edges:
+        t = vx * ex + vy * ey                      # along the ray to the centre's foot
+        q = dc * dc - t * t                        # squared distance of the centre from the ray
+        if t > 0.0 and q <= r * r:
+            t0 = t - math.sqrt(r * r - q)
+            if t0 < best:
+                best = t0
+    return best
 
 
 # ---------------------------------------------------------------------------------------------

@@ -49,6 +49,16 @@ class RobotModel:
     watchdog_ms: int = 2000
     has_move_command: bool = True
     sonar_count: int = 16
+    #: transducers (x mm forward, y mm left, heading deg), index = SIP sonar number; the
+    #: default is the P3-DX ring (docs/protocol.md §6.3, AriaCoda's table)
+    sonar_layout: tuple[tuple[int, int, int], ...] = (
+        (69, 136, 90), (114, 119, 50), (148, 78, 30), (166, 27, 10),
+        (166, -27, -10), (148, -78, -30), (114, -119, -50), (69, -136, -90),
+        (-157, -136, -90), (-203, -119, -130), (-237, -78, -150), (-255, -27, -170),
+        (-255, 27, 170), (-237, 78, 150), (-203, 119, 130), (-157, 136, 90),
+    )
+    sonar_beam_deg: float = 30.0       # full width of a transducer's beam (p2os2: ~30 deg)
+    sonar_max_range_mm: int = 5000     # ARIA's maximum sonar range
 
     @property
     def angle_conv_rad(self) -> float:
@@ -105,6 +115,14 @@ def load_model(subtype: str) -> RobotModel:
             kw[k] = v
         elif typ in ("str", str) and isinstance(v, str):
             kw[k] = v
+        elif k == "sonar_layout" and isinstance(v, list) and all(
+                isinstance(t, list) and len(t) == 3 and all(isinstance(e, int) and not isinstance(e, bool) for e in t)
+                for t in v):
+            kw[k] = tuple(tuple(t) for t in v)
         else:
             raise P2OSError(f"robot model {path}: {k} = {v!r} is not a valid {typ}")
-    return RobotModel(**kw)
+    model = RobotModel(**kw)
+    if len(model.sonar_layout) != model.sonar_count:
+        raise P2OSError(f"robot model {path}: sonar_layout has {len(model.sonar_layout)} transducers, "
+                        f"sonar_count says {model.sonar_count}")
+    return model

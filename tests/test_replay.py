@@ -141,3 +141,28 @@ def test_ground_topic_is_never_taken_for_depth(tmp_path):
         r.write_command(1.0, 0.1, 0.0)
     assert read_recording(p).depth == []
     assert np.array_equal(read_ground(p), floor, equal_nan=True)
+
+
+def test_replay_gives_the_guard_the_recorded_sonar_echoes(tmp_path, capsys):
+    """A leg inside the camera's minimum range, straight ahead: only the sonar knows it. The
+    tick records carry each SIP's echoes, so the replay's guard stops for it as the run's did."""
+    world = tmp_path / "leg.yaml"
+    world.write_text("robot: {x_m: 0.0, y_m: 0.0, theta_deg: 0}\n"
+                     "obstacles:\n  - cylinder: {x_m: 0.5, y_m: 0.0, radius_m: 0.015, height_m: 0.45}\n"
+                     "goal: {x_m: 3.0, y_m: 0.0}\n")
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("camera: {width: 80, height: 60}\n")
+    bag = tmp_path / "run.mcap"
+    assert main(["sim", str(world), "--config", str(cfg), "--seconds", "3", "--record", str(bag), "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert not s["collided"]
+    _, ticks = _tick_records(bag)
+    assert any(t["odometry"] and t["odometry"]["sonars"] for t in ticks)
+    assert main(["replay", str(bag), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["identical"]
+    deaf = tmp_path / "deaf.yaml"
+    deaf.write_text("camera: {width: 80, height: 60}\nsafety: {sonar_range_m: 0}\n")
+    assert main(["replay", str(bag), "--json", "--config", str(deaf)]) == 0
+    assert not json.loads(capsys.readouterr().out)["identical"]       # the echoes did matter
+    assert main(["sim", str(world), "--config", str(deaf), "--seconds", "3", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["collided"]            # and without them: a collision

@@ -52,17 +52,13 @@ import time
 from dataclasses import dataclass
 
 from cpsnav.ros import require_ros
+from p2os.models import RobotModel
 
 __all__ = ["RosAriaParams", "RosAriaNode", "SONAR_LAYOUT_P3DX", "POSE_COV", "bumpers_from_stallbump"]
 
-#: P3-DX sonar transducers (x mm forward, y mm left, heading deg), the published AriaCoda
-#: geometry (docs/protocol.md §6.3); index = SIP sonar number.
-SONAR_LAYOUT_P3DX: tuple[tuple[int, int, int], ...] = (
-    (69, 136, 90), (114, 119, 50), (148, 78, 30), (166, 27, 10),
-    (166, -27, -10), (148, -78, -30), (114, -119, -50), (69, -136, -90),
-    (-157, -136, -90), (-203, -119, -130), (-237, -78, -150), (-255, -27, -170),
-    (-255, 27, 170), (-237, 78, 150), (-203, 119, 130), (-157, 136, 90),
-)
+#: P3-DX sonar transducers (x mm forward, y mm left, heading deg), index = SIP sonar number: the
+#: robot model's table (p2os/robots/*.yaml ``sonar_layout``, docs/protocol.md §6.3).
+SONAR_LAYOUT_P3DX: tuple[tuple[int, int, int], ...] = RobotModel("p3dx").sonar_layout
 #: Diagonal of the pose covariance (x, y, z, roll, pitch, yaw): planar wheel odometry, so z and
 #: the tilts are unknown (1e6); x/y/yaw as RosAria's 1e-3 order of magnitude. Twist likewise.
 POSE_COV = (1e-3, 1e-3, 1e6, 1e6, 1e6, 1e-3)

@@ -20,3 +20,22 @@ sip_cycle_ms: 100
 watchdog_ms: 2000
 has_move_command: true
 sonar_count: 16
+sonar_beam_deg: 30                 # full beam width (p2os2 models a ~30 deg beam)
+sonar_max_range_mm: 5000
+sonar_layout:                      # x mm forward, y mm left, heading deg (AriaCoda, docs/protocol.md §6.3)
+  - [69, 136, 90]
+  - [114, 119, 50]
+  - [148, 78, 30]
+  - [166, 27, 10]
+  - [166, -27, -10]
+  - [148, -78, -30]
+  - [114, -119, -50]
+  - [69, -136, -90]
+  - [-157, -136, -90]
+  - [-203, -119, -130]
+  - [-237, -78, -150]
+  - [-255, -27, -170]
+  - [-255, 27, 170]
+  - [-237, 78, 150]
+  - [-203, 119, 130]
+  - [-157, 136, 90]

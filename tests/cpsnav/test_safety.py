@@ -121,3 +121,82 @@ def test_reduced_suite_robust_has_no_collisions():
         assert r.commands_lost > 0
         assert not r.collided, f"{r.world}: collision at {r.collision_time_s} s"
         assert r.min_clearance_m > 0.0
+
+
+# ------------------------------------------------------------------ sonar
+from p2os.models import RobotModel  # noqa: E402
+
+_RING = RobotModel("p3dx").sonar_layout
+
+
+def test_a_sonar_echo_is_a_point_on_its_transducer_axis_and_stops_the_robot():
+    """What the camera cannot see (nearer than its minimum range): one echo of sonar 3 (10° left
+    of the heading) is enough for the governor; a farther echo, or none, clears it; old ones lapse."""
+    g = Guard(SafetyParams(), CAM, lease_s=0.5, sonar_layout=_RING)
+    assert g.govern(0.3, 0.0, (0.0, 0.0, 0.0), 0.3).v_mps == 0.3          # nothing known
+    sx, sy, sh = _RING[3]
+    g.observe_sonar([(3, 0.25)], (1.0, 2.0, math.pi / 2), 10.0)
+    pts = g.sonar_points
+    a = math.pi / 2 + math.radians(sh)
+    ex = 1.0 + (math.cos(math.pi / 2) * sx - math.sin(math.pi / 2) * sy) / 1000.0 + 0.25 * math.cos(a)
+    ey = 2.0 + (math.sin(math.pi / 2) * sx + math.cos(math.pi / 2) * sy) / 1000.0 + 0.25 * math.sin(a)
+    assert pts.shape == (1, 3) and pts[0, 0] == pytest.approx(ex) and pts[0, 1] == pytest.approx(ey)
+    d = g.govern(0.3, 0.0, (1.0, 2.0, math.pi / 2), 0.3)
+    assert d.v_mps < 0.1 and d.nearest_m == pytest.approx(math.hypot(ex - 1.0, ey - 2.0) - 0.26)
+    assert g.points.shape[0] == 0                                          # not in the camera memory
+    g.observe_sonar([(3, 1.5), (4, 0.4)], (1.0, 2.0, math.pi / 2), 10.1)  # far echo: 3 cleared
+    assert g.sonar_points.shape == (1, 3)
+    g.observe_sonar([(5, 5.0)], (1.0, 2.0, math.pi / 2), 11.2)            # 4 is 1.1 s old: lapsed
+    assert g.sonar_points.shape == (0, 3)
+    g.observe_sonar([(4, 0.4), (99, 0.3), (2, float("nan"))], (1.0, 2.0, math.pi / 2), 12.0)
+    assert g.sonar_points.shape == (1, 3)                                  # bad index / range ignored
+    g.reset()
+    assert g.sonar_points.shape[0] == 0
+    off = Guard(SafetyParams(sonar_range_m=0.0), CAM, lease_s=0.5, sonar_layout=_RING)
+    off.observe_sonar([(3, 0.25)], (0.0, 0.0, 0.0), 0.0)
+    assert off.sonar_points.shape[0] == 0
+    assert Guard(SafetyParams(), CAM, lease_s=0.5).sonar_points.shape[0] == 0   # no ring: nothing
+
+
+def test_the_loop_gives_the_guard_each_sips_echoes_once_at_the_sips_pose():
+    from types import SimpleNamespace
+
+    from cpsnav.runtime import build_stack
+
+    cfg = load_config(None)
+    loop = build_stack(cfg)
+    seen = []
+    loop.guard.observe_sonar = lambda r, pose, now: seen.append((tuple(r), pose, now))
+    od = SimpleNamespace(stamp_s=0.0, x_m=0.5, y_m=0.0, theta_rad=0.1, v_mps=0.0, omega_radps=0.0, seq=7,
+                         sonars=((3, 0.3),))
+    loop.tick(0.0, None, od)
+    loop.tick(0.033, None, od)                          # the same SIP again: not again
+    loop.tick(0.066, None, SimpleNamespace(**{**vars(od), "seq": 8, "sonars": ()}))
+    loop.tick(0.1, None, SimpleNamespace(**{**vars(od), "seq": 9, "sonars": [[4, 0.5]]}))
+    assert seen == [(((3, 0.3),), (0.5, 0.0, 0.1), 0.0), (([4, 0.5],), (0.5, 0.0, 0.1), 0.1)]
+
+
+def _office_7002(sonar_range_m: float, seconds: float):
+    from hil.lockstep import Lockstep
+    from hil.suite import LOSS_SETTINGS, suite_config
+    from hil.worldgen import generate_world
+
+    cfg = load_config(None)
+    d = cfg.to_dict()
+    d["camera"]["width"], d["camera"]["height"] = 320, 240
+    d.setdefault("safety", {})["sonar_range_m"] = sonar_range_m
+    cfg = CpsnavConfig.from_mapping(d, source="test")
+    loss = next(s for s in LOSS_SETTINGS if s[0] == "30%/b20")
+    world = generate_world("office", 7002)
+    return Lockstep(suite_config(cfg, "robust", loss, 0), world, seed=0, seconds=seconds).run().summary
+
+
+def test_sonar_keeps_clear_of_a_chair_leg_the_camera_never_measures():
+    """gen_office_7002 (a fresh-judgement world, traced): a 1.5 cm chair leg 0.52 m from the
+    start is nearer than the camera's 0.5 m minimum range at every heading, so neither the guard
+    nor the map ever had a point on it, and under 30 %/b20 command loss the robot grazed it
+    (-6 mm). The sonar ring hears it."""
+    s = _office_7002(1.0, 10.0)
+    assert not s.collided and s.min_clearance_m >= 0.05, s
+    off = _office_7002(0.0, 10.0)
+    assert off.min_clearance_m < 0.0, off            # the case does test the sonar

@@ -520,6 +520,33 @@ def test_sonar_ranges_against_world(with_clearance):
     assert got[0] == SONAR_MAX_RANGE_MM and got[11] == SONAR_MAX_RANGE_MM
 
 
+def test_sonar_hears_the_nearest_obstacle_in_its_beam_in_a_world():
+    """With a :class:`hil.world.World` a transducer reports the nearest obstacle anywhere in its
+    beam (the model's sonar_beam_deg, 30), as a real sonar hears the first echo: a 3 cm leg 12°
+    off sonar 3's axis, which the axis ray alone misses."""
+    from hil.world import Cylinder, World
+
+    sx, sy, sh = SONAR_LAYOUT[3]
+    a = math.radians(sh + 12.0)
+    lx, ly = sx / 1000.0 + 0.6 * math.cos(a), sy / 1000.0 + 0.6 * math.sin(a)
+    emu = ArcosEmulator(world=World("leg", cylinders=(Cylinder(lx, ly, 0.015),)))
+    assert emu.model.sonar_beam_deg == 30.0 and emu.model.sonar_layout == SONAR_LAYOUT
+    s = Sim(emu)
+    s.connect()
+    got = {}
+    for sip in sips(s.run(2.0)):
+        got.update(dict(sip.sonars))
+    assert got[3] == pytest.approx(585, abs=1)          # 0.6 m to the leg's centre, less its radius
+    assert got[0] == SONAR_MAX_RANGE_MM and got[6] == SONAR_MAX_RANGE_MM
+    narrow = ArcosEmulator(emu.model.replace(sonar_beam_deg=20.0), world=emu.world)
+    s = Sim(narrow)
+    s.connect()
+    got = {}
+    for sip in sips(s.run(2.0)):
+        got.update(dict(sip.sonars))
+    assert got[3] == SONAR_MAX_RANGE_MM
+
+
 def test_stall_and_bumpers_against_world():
     emu = ArcosEmulator(world=_Wall(1.0))
     s = Sim(emu)

@@ -205,3 +205,54 @@ def test_yaml12_exponent_numbers_are_floats(tmp_path):
                  "  - cylinder: {x_m: 2e0, y_m: 0.0, radius_m: 25e-2, height_m: 1}\n")
     w = World.load(p)
     assert abs(w.clearance(2.0, 1.0) - 0.75) < 1e-9
+
+
+# ------------------------------------------------------------------ sonar cone range
+def _cone_brute(w: World, px: float, py: float, ang: float, half: float, max_m: float) -> float:
+    """The first obstacle point along 601 rays spread over the cone, 1 mm steps."""
+    ts = np.arange(0.0, max_m, 0.001)
+    best = max_m
+    for a in np.linspace(ang - half, ang + half, 601):
+        c = w.clearance(px + ts * math.cos(a), py + ts * math.sin(a))
+        hit = np.flatnonzero(c <= 0.0)
+        if hit.size:
+            best = min(best, float(ts[hit[0]]))
+    return best
+
+
+_coord = st.floats(-2.5, 2.5)
+
+
+@settings(max_examples=25, deadline=None)
+@given(boxes=st.lists(st.tuples(_coord, _coord, st.floats(0.05, 1.2), st.floats(0.02, 0.8), st.floats(-3.2, 3.2)),
+                      max_size=3),
+       cyls=st.lists(st.tuples(_coord, _coord, st.floats(0.01, 0.4)), max_size=3),
+       apex=st.tuples(st.floats(-0.8, 0.8), st.floats(-0.8, 0.8)), ang=st.floats(-3.2, 3.2),
+       half_deg=st.sampled_from([5.0, 15.0, 40.0]))
+def test_cone_range_is_the_nearest_obstacle_point_in_the_beam(boxes, cyls, apex, ang, half_deg):
+    w = World("t", boxes=tuple(Box(x, y, length, width, yaw_rad=yaw) for x, y, length, width, yaw in boxes),
+              cylinders=tuple(Cylinder(x, y, r) for x, y, r in cyls))
+    px, py = apex
+    half = math.radians(half_deg)
+    got = w.cone_range(px, py, ang, half, 3.0)
+    if w.clearance(px, py) <= 0.0:
+        assert got == 0.0
+        return
+    # the brute force's rays are up to half a step apart: a thin obstacle between them is missed
+    # only if it pokes into the cone by less than that, so the exact range is never above it
+    assert got <= _cone_brute(w, px, py, ang, half, 3.0) + 1e-3
+    assert got >= min(w.clearance(px, py), 3.0) - 1e-9
+    if got < 3.0:   # and an obstacle is there: on the arc of that radius in the cone
+        a = np.linspace(ang - half, ang + half, 4001)
+        assert float(np.min(w.clearance(px + got * np.cos(a), py + got * np.sin(a)))) <= 2e-3
+
+
+def test_cone_range_hears_a_thin_leg_off_the_axis_the_axis_ray_misses():
+    w = World("t", cylinders=(Cylinder(1.0, 0.2, 0.015),))     # 11.3 deg off the axis
+    assert w.cone_range(0.0, 0.0, 0.0, math.radians(15.0), 5.0) == pytest.approx(math.hypot(1.0, 0.2) - 0.015)
+    assert w.cone_range(0.0, 0.0, 0.0, math.radians(10.0), 5.0) == 5.0
+    wall = World("t", walls=(Wall(2.0, -3.0, 2.0, 3.0, thickness_m=0.1),))
+    # a wall met at 30 deg: the beam's nearer edge (15 deg) hears it first
+    assert wall.cone_range(0.0, 0.0, math.radians(30.0), math.radians(15.0), 5.0) == pytest.approx(
+        1.95 / math.cos(math.radians(15.0)))
+    assert World("e").cone_range(0.0, 0.0, 0.0, 0.3, 4.0) == 4.0

@@ -218,8 +218,11 @@ def test_the_unseen_corner_of_a_box_seen_on_one_side_is_kept_clear_of():
     s = res.summary
     assert not s.collided and s.min_clearance_m >= 0.05, s
     assert s.reached_goal, s
-    off, _ = _run(world, _config(320, 240, unseen_extent_m=0.0))
-    assert off.summary.min_clearance_m < 0.05, off.summary    # the case does test the extent
+    # the case does test the extent: without it (and without the sonar, which now hears that
+    # corner as well: 0.112 m with the sonar alone) the corner is passed at under 0.05 m
+    deaf = _config(320, 240, unseen_extent_m=0.0)
+    off, _ = _run(world, deaf.replace(safety=replace(deaf.safety, sonar_range_m=0.0)))
+    assert off.summary.min_clearance_m < 0.05, off.summary
 
 
 def test_unseen_extent_adds_only_never_seen_cells_near_an_obstacle():
