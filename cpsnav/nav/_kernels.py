@@ -289,47 +289,52 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
     def _envelope(gy, cols, m, s, t):
         """Forward part of the second pass on one row of squared column distances ``gy`` (at the
         columns ``cols``): the lower envelope of the parabolas (x − cols[c])² + gy[c] as the
-        parabolas s[0..q] (indices into ``cols``) and the x where each starts, t[0..q]; returns q."""
+        parabolas q' = 0..q, each by its column s[0, q'] and height s[1, q'] (``s``: 2 × len(cols),
+        stored by value: no indirection in the loop), and the x where each starts, t[0..q];
+        returns q."""
         k = gy.shape[0]
         q = 0
-        s[0] = 0
+        s[0, 0] = cols[0]
+        s[1, 0] = gy[0]
         t[0] = 0
         for c in range(1, k):
             u = cols[c]
             gu = gy[c]
             while q >= 0:
-                sq = s[q]
-                a = t[q] - cols[sq]
-                b = t[q] - u
-                if a * a + gy[sq] <= b * b + gu:
+                tq = t[q]
+                a = tq - s[0, q]
+                b = tq - u
+                if a * a + s[1, q] <= b * b + gu:
                     break
                 q -= 1
             if q < 0:
                 q = 0
-                s[0] = c
+                s[0, 0] = u
+                s[1, 0] = gu
             else:
-                i = cols[s[q]]
-                # floor((u² − i² + gu − gy[s[q]]) / (2(u − i))) by a float64 division: the integers
+                i = s[0, q]
+                # floor((u² − i² + gu − g_i) / (2(u − i))) by a float64 division: the integers
                 # are far below 2**53 (exact as floats) and a quotient that is not an integer is at
                 # least 1/(2(u − i)) from one, far more than the division's rounding, so its floor is
                 # the integer floor division's (which costs several times more)
-                w = 1 + math.floor(np.float64(u * u - i * i + gu - gy[s[q]]) / np.float64(2 * (u - i)))
+                w = 1 + math.floor(np.float64(u * u - i * i + gu - s[1, q]) / np.float64(2 * (u - i)))
                 if w < m:
                     q += 1
-                    s[q] = c
+                    s[0, q] = u
+                    s[1, q] = gu
                     t[q] = w
         return q
 
     @_jit
     def _row(g2, cols, y, out, s, t):
         """The second pass on row ``y``: the exact squared distance (an integer) along it from
-        the envelope (:func:`_envelope`), written as its float32 square root into ``out[y]``."""
+        the envelope (:func:`_envelope`; scratch ``s`` 2 × len(cols), ``t``), written as its
+        float32 square root into ``out[y]``."""
         m = out.shape[1]
-        gy = g2[y]
-        q = _envelope(gy, cols, m, s, t)
+        q = _envelope(g2[y], cols, m, s, t)
         for u in range(m - 1, -1, -1):
-            a = u - cols[s[q]]
-            out[y, u] = np.sqrt(np.float32(a * a + gy[s[q]]))
+            a = u - s[0, q]
+            out[y, u] = np.sqrt(np.float32(a * a + s[1, q]))
             if u == t[q]:
                 q -= 1
 
@@ -344,7 +349,7 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
         nb, mb = out.shape
         k = cols.shape[0]
         h = f // 2
-        s = np.empty(k, np.int64)
+        s = np.empty((2, k), np.int64)
         t = np.empty(k, np.int64)
         gy = np.empty(k, np.int64)
         for i in range(nb):
@@ -354,26 +359,26 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
                 b = g2[r0 + 1, c]
                 gy[c] = a if a < b else b
             q = _envelope(gy, cols, m, s, t)
-            # only the two centre columns of each block, right to left: parabola s[q] holds from
+            # only the two centre columns of each block, right to left: parabola q holds from
             # column t[q] on (as :func:`_row` walks every column)
             for j in range(mb - 1, -1, -1):
                 u = f * j + h
                 while t[q] > u:
                     q -= 1
-                a = u - cols[s[q]]
-                b = a * a + gy[s[q]]
+                a = u - s[0, q]
+                b = a * a + s[1, q]
                 u -= 1
                 while t[q] > u:
                     q -= 1
-                a = u - cols[s[q]]
-                a = a * a + gy[s[q]]
+                a = u - s[0, q]
+                a = a * a + s[1, q]
                 out[i, j] = np.sqrt(np.float32(a if a < b else b))
 
     @_jit
     def row_dist(g2, cols, rows, out):
         """:func:`_row` on the listed rows (the others of ``out`` are left alone)."""
         k = cols.shape[0]
-        s = np.empty(k, np.int64)
+        s = np.empty((2, k), np.int64)
         t = np.empty(k, np.int64)
         for r in range(rows.shape[0]):
             _row(g2, cols, rows[r], out, s, t)
@@ -386,7 +391,7 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
         floor((x − x0)/cell), floor((y − y0)/cell), −1 outside the grid."""
         n, m = dist.shape
         k = cols.shape[0]
-        s = np.empty(k, np.int64)
+        s = np.empty((2, k), np.int64)
         t = np.empty(k, np.int64)
         for j in range(x.shape[0]):
             ix = int(np.floor((x[j] - x0) / cell))
@@ -430,7 +435,7 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
         x0, y0, cell, nf, fc, off, r_ray, radius, look_ahead, tol = par
         n = int(nf)
         k = cols.shape[0]
-        s = np.empty(k, np.int64)
+        s = np.empty((2, k), np.int64)
         t = np.empty(k, np.int64)
         nn, mm = dist.shape
         kk = math.ceil(length / (0.5 * cell))
@@ -485,7 +490,7 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
         x0, y0, cell, nf, fc, off = par
         n = int(nf)
         k = cols.shape[0]
-        s = np.empty(k, np.int64)
+        s = np.empty((2, k), np.int64)
         t = np.empty(k, np.int64)
         nn, mm = dist.shape
         np_ = path.shape[0]
@@ -579,12 +584,45 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
     def sq_dist(feat, out):  # noqa: F811
         """Euclidean distance (float32 ``out``, in cells) from every cell to the nearest True
         cell of ``feat`` (at least one): the exact squared distance in integers (:func:`col_dist`
-        then :func:`row_dist` on every row), then one float32 square root."""
-        cols = np.empty(feat.shape[1], np.int64)
-        cols = cols[:feature_cols(feat, cols)]
-        g2 = np.empty((feat.shape[0], cols.shape[0]), np.int64)
+        then :func:`row_dist` on every row), then one float32 square root.
+
+        When every column holds a feature (the never-seen cells of the map: most of it), a row
+        is 0 outside its first and last cell a, b of non-zero column distance, and inside them
+        within b − a + 1 of a zero one (a − 1 or b + 1), so only the columns within that of
+        [a, b] can be a cell's nearest: the envelope is made of those alone (the same exact
+        minimum)."""
+        n, m = feat.shape
+        cols = np.empty(m, np.int64)
+        k = feature_cols(feat, cols)
+        cols = cols[:k]
+        g2 = np.empty((n, k), np.int64)
         col_dist(feat, cols, g2)
-        row_dist(g2, cols, np.arange(feat.shape[0]), out)
+        if k < m:
+            row_dist(g2, cols, np.arange(n), out)
+            return
+        s = np.empty((2, m), np.int64)
+        t = np.empty(m, np.int64)
+        for y in range(n):
+            gy = g2[y]
+            a = 0
+            while a < m and gy[a] == 0:
+                a += 1
+            if a == m:
+                out[y, :] = 0.0
+                continue
+            b = m - 1
+            while gy[b] == 0:
+                b -= 1
+            lo = max(0, 2 * a - b - 1)
+            hi = min(m, 2 * b - a + 2)
+            q = _envelope(gy[lo:hi], cols[lo:hi], m, s, t)
+            out[y, b + 1:] = 0.0
+            for u in range(b, a - 1, -1):
+                while t[q] > u:
+                    q -= 1
+                d = u - s[0, q]
+                out[y, u] = np.sqrt(np.float32(d * d + s[1, q]))
+            out[y, :a] = 0.0
 
     @_jit
     def rasterise(points, x0, y0, cell, old, occ):  # noqa: F811
@@ -636,7 +674,7 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
         x0, y0, cell, r_ray, radius, look_ahead, tol, pw, step_free, step_known, nf, fc, off = par
         n = int(nf)
         kc = cols.shape[0]
-        s_ = np.empty(kc, np.int64)
+        s_ = np.empty((2, kc), np.int64)
         t_ = np.empty(kc, np.int64)
         nn, mm = dist.shape
         jy, jx, c0 = _clear_idx(x, y, fine, x0, y0, cell, n, fc, nn, mm)

@@ -261,17 +261,27 @@ def test_descent_kernel_visits_the_cells_of_the_numpy_descent(monkeypatch):
     assert walks > 15
 
 
-@pytest.mark.parametrize("density", [0.0005, 0.02, 0.6])
+@pytest.mark.parametrize("density", [0.0005, 0.02, 0.6, "unknown"])
 def test_distance_is_exact_on_large_grids(monkeypatch, density):
     """The exact transform on grids of the fine map's size (squared distances up to ~(n + m)², the
     envelope's intersections by a float division) and its block-centre minima, on both paths,
-    against brute force."""
+    against brute force; "unknown": features everywhere but in a few seen rectangles, some
+    touching the edges, with features inside (the map's never-seen cells)."""
     from cpsnav.nav.grid import _LazyDistance
 
-    rng = np.random.default_rng(int(density * 1e4))
+    rng = np.random.default_rng(int(density * 1e4) if density != "unknown" else 99)
     n, m = 404, 512
-    feat = rng.random((n, m)) < density
-    feat[int(rng.integers(n)), int(rng.integers(m))] = True
+    if density == "unknown":
+        feat = np.ones((n, m), dtype=bool)
+        for y0, x0, h, w in ((50, 60, 120, 200), (0, 300, 90, 212), (200, 0, 204, 150), (300, 400, 1, 3)):
+            feat[y0:y0 + h, x0:x0 + w] = False
+        feat[60:70, 100] = True
+        feat[rng.integers(0, n, 30), rng.integers(0, m, 30)] = True
+        feat[150, :] = False                     # a row of no feature, and one of features only
+        feat[399, :] = True
+    else:
+        feat = rng.random((n, m)) < density
+        feat[int(rng.integers(n)), int(rng.integers(m))] = True
     # brute force, separably: the distance along each column to its nearest feature, then per
     # cell the smallest (x - c)² + that² over all columns c
     y = np.arange(n)[:, None]
