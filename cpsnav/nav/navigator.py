@@ -491,7 +491,6 @@ class Navigator:
             self._t_plan = now
             self._dirty = False
         score, free_len, known_len = self._rays(pose)
-        rel = _wrap(_HEADINGS - th)
         cur = None
         if self.d is not None:
             rx, ry = self.map.cell_of(x, y)
@@ -518,9 +517,12 @@ class Navigator:
                 and now - self._hist[0][0] >= p.stall_s - 1e-9) or (
                 self._escape is None and now - self._anchor[0] >= _STILL_STALLS * p.stall_s):
             t0, x0, y0, s0 = self._hist[0] if self._hist else (now, x, y, math.inf)
-            moved = max((math.hypot(h[1] - x0, h[2] - y0) for h in self._hist), default=0.0)
-            gained = s0 - min((h[3] for h in self._hist), default=math.inf)
-            if moved < p.stall_progress_m and not gained > p.stall_progress_m:
+            # moved less than stall_progress_m: every sample within it (max(...) < it; newest first,
+            # the farthest from the oldest when the robot drives, so a moving robot is seen at once)
+            pm = p.stall_progress_m
+            still = (all(math.hypot(h[1] - x0, h[2] - y0) < pm for h in reversed(self._hist)) if self._hist
+                     else 0.0 < pm)
+            if still and not s0 - min((h[3] for h in self._hist), default=math.inf) > pm:
                 self._anchor = (now, x, y)
                 # best known-free heading, preferring lower plan scores, not the one we're stuck on
                 cand = known_len + 0.2 * free_len
@@ -559,7 +561,7 @@ class Navigator:
                 return nc
         if best_score is None:
             # no plan through the map: keep moving along the longest clear ray (wander), or turn
-            k = int(np.argmax(free_len - 0.05 * np.abs(rel)))
+            k = int(np.argmax(free_len - 0.05 * np.abs(_wrap(_HEADINGS - th))))
             if free_len[k] <= 0.0:
                 return self._turn_only(pose, "no_plan", cur)
             return self._steer(float(_HEADINGS[k]), pose, free_len, v_cap, "no_plan", cur)
@@ -568,7 +570,7 @@ class Navigator:
             self._heading = hc
             hs = self._lowpass(hc, _CARROT_ALPHA)
             return self._blind(self._steer(hs, pose, free_len, v_cap, "track", cur), pose, now, cur)
-        pen = _TURN_COST_M_PER_RAD * np.abs(rel)
+        pen = _TURN_COST_M_PER_RAD * np.abs(_wrap(_HEADINGS - th))
         if self._heading is not None:
             pen = pen + _SWITCH_COST_M * (np.abs(_wrap(_HEADINGS - self._heading)) > math.radians(20))
         tot = score + pen
