@@ -332,11 +332,15 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
         float32 square root into ``out[y]``."""
         m = out.shape[1]
         q = _envelope(g2[y], cols, m, s, t)
-        for u in range(m - 1, -1, -1):
-            a = u - s[0, q]
-            out[y, u] = np.sqrt(np.float32(a * a + s[1, q]))
-            if u == t[q]:
-                q -= 1
+        row = out[y]
+        end = m
+        for p in range(q, -1, -1):       # parabola p holds on [t[p], end): one branch-free run each
+            c = s[0, p]
+            g = s[1, p]
+            for u in range(t[p], end):
+                a = u - c
+                row[u] = np.sqrt(np.float32(a * a + g))
+            end = t[p]
 
     @_jit
     def block_centre_dist(g2, cols, m, f, out):
