@@ -384,8 +384,10 @@ class Loop:
             from cpsnav.safety import Guard
             from p2os.models import load_model
 
-            layout = load_model(config.robot_model).sonar_layout if config.safety.sonar_range_m > 0 else ()
-            self.guard = Guard(config.safety, config.camera, self.params.lease_s, sonar_layout=layout)
+            model = load_model(config.robot_model)
+            layout = model.sonar_layout if config.safety.sonar_range_m > 0 else ()
+            self.guard = Guard(config.safety, config.camera, self.params.lease_s, sonar_layout=layout,
+                               sonar_beam_deg=model.sonar_beam_deg)
         self.nav = None
         if self.guard is not None and config.nav.enabled:
             from cpsnav.nav import Navigator

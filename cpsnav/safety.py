@@ -37,11 +37,14 @@ What :class:`Guard` does, per loop tick (sans-I/O, odometry frame, SI units):
    otherwise alternate with it and cancel out).
 
 5. **Sonar.** The echoes of the robot's sonar ring (:meth:`Guard.observe_sonar`, each SIP's once)
-   nearer than ``sonar_range_m`` are points on their transducers' axes, the newest per
-   transducer, none older than ``sonar_max_age_s``. They are not part of the memory (no cells,
-   no seen-through test) but count for the governor, the escape and :meth:`Guard.side_clear`
-   like remembered points: what the camera never measures (a chair leg nearer than its 0.5 m
-   minimum range) still stops the robot.
+   nearer than ``sonar_range_m`` that no remembered point explains (one in the beam, no
+   farther than the echo) are points on their transducers' axes, the newest per transducer,
+   none older than ``sonar_max_age_s``, unless the axis point is in the camera's view (the
+   echo came from elsewhere in the beam). They are not part of the memory (no cells, no
+   seen-through test, not in :attr:`Guard.points`, so not in the navigator's map) but count
+   for the governor, the escape and :meth:`Guard.side_clear` like remembered points: what the
+   camera never measures (a chair leg nearer than its 0.5 m minimum range) still stops the
+   robot.
 
 Speed: with numba (a dependency) the memory update of step 1-2 runs as fused kernels
 (:mod:`cpsnav._kernels`: points, cells, merge, seen-through in four passes); the numpy code
@@ -62,6 +65,10 @@ from cpsnav.config import CameraParams, SafetyParams
 
 __all__ = ["Guard", "GuardDecision", "obstacle_points"]
 
+#: a remembered point in a sonar beam no farther than the echo's range + this explains the echo
+_SONAR_EXPLAINED_M = 0.05
+#: an echo's axis point this high above ``min_height_m`` in the camera's view is not taken
+_SONAR_VIEW_HEIGHT_M = 0.05
 _FRACTIONS = (1.0, 0.75, 0.55, 0.4, 0.28, 0.18, 0.1, 0.0)
 _PATH_STEPS = 24   # steps of the predicted path (Guard._path)
 
@@ -211,10 +218,11 @@ class Guard:
     the depth camera, ``lease_s`` the driver lease of every command."""
 
     def __init__(self, params: SafetyParams, camera: CameraParams, lease_s: float,
-                 sonar_layout: tuple[tuple[int, int, int], ...] = ()):
+                 sonar_layout: tuple[tuple[int, int, int], ...] = (), sonar_beam_deg: float = 30.0):
         self.params = params
         self.camera = camera
         self.lease_s = float(lease_s)
+        self._son_cos_half = math.cos(math.radians(0.5 * float(sonar_beam_deg)))
         # transducer (x, y, cos, sin) in the robot frame [m], index = SIP sonar number
         self._son_geo = tuple((sx / 1000.0, sy / 1000.0, math.cos(math.radians(sh)), math.sin(math.radians(sh)))
                               for sx, sy, sh in sonar_layout)
@@ -233,6 +241,7 @@ class Guard:
         self._son = np.full((n, 3), np.nan)  # newest echo point per transducer (odometry x, y, height)
         self._son_t = np.full(n, -np.inf)    # ... and when it was heard
         self._son_pts = np.empty((0, 3))     # the live ones (not NaN, not older than sonar_max_age_s)
+        self._K = None                       # the last frame's intrinsics (what the camera sees)
 
     @property
     def points(self) -> np.ndarray:
@@ -249,15 +258,19 @@ class Guard:
     def observe_sonar(self, readings, pose: tuple[float, float, float], now: float) -> None:
         """Take the sonar readings ``(index, range_m)`` of one SIP, heard at ``pose`` (odometry
         frame, the SIP's own) at ``now``. An echo nearer than ``sonar_range_m`` to its transducer
-        becomes that transducer's point, on its axis at the range (where in the beam the echo
-        came from a sonar does not say; the beam is about 30° wide); a farther echo or none
-        clears it. Points older than ``sonar_max_age_s`` lapse."""
+        that the memory does not explain becomes that transducer's point, on its axis at the
+        range (where in the beam the echo came from a sonar does not say; the beam is about 30°
+        wide). An echo is explained when a remembered point lies in the beam no farther than
+        the range + ``_SONAR_EXPLAINED_M``: the camera has shown that surface, more exactly
+        than the sonar can. A farther echo, none, or an explained one clears the transducer's
+        point; points older than ``sonar_max_age_s`` lapse."""
         p = self.params
         if p.sonar_range_m <= 0.0 or not self._son_geo:
             return
         x, y, th = pose
         c, s = math.cos(th), math.sin(th)
         n = len(self._son_geo)
+        near = None
         for idx, rng in readings:
             idx = int(idx)
             if not 0 <= idx < n:
@@ -267,11 +280,49 @@ class Guard:
                 self._son[idx] = np.nan
                 continue
             sx, sy, uc, us = self._son_geo[idx]
-            fx, fy = sx + rng * uc, sy + rng * us          # robot frame
-            self._son[idx, 0] = x + c * fx - s * fy
-            self._son[idx, 1] = y + s * fx + c * fy
+            tx, ty = x + c * sx - s * sy, y + s * sx + c * sy      # the transducer, odometry frame
+            ux, uy = c * uc - s * us, s * uc + c * us              # its axis
+            if near is None:   # the remembered points that could explain an echo of this SIP
+                reach = p.sonar_range_m + _SONAR_EXPLAINED_M + 0.3
+                m = self._pts
+                sel = np.flatnonzero(np.abs(m[:, 0] - x) + np.abs(m[:, 1] - y) <= 1.5 * reach) \
+                    if m.shape[0] else np.empty(0, np.intp)
+                near = (m[sel, 0], m[sel, 1])
+            dx, dy = near[0] - tx, near[1] - ty
+            d = np.sqrt(dx * dx + dy * dy)
+            if bool(((d <= rng + _SONAR_EXPLAINED_M) & (dx * ux + dy * uy >= self._son_cos_half * d)).any()):
+                self._son[idx] = np.nan
+                continue
+            px, py = tx + rng * ux, ty + rng * uy
+            if self._in_view(px - x, py - y, c, s):
+                # the camera sees that place (a low obstacle there would be in its image) and has
+                # no point on it: the echo came from elsewhere in the beam, not from the axis
+                self._son[idx] = np.nan
+                continue
+            self._son[idx, 0] = px
+            self._son[idx, 1] = py
             self._son_t[idx] = now
         self._expire_sonar(now)
+
+    def _in_view(self, dx: float, dy: float, c: float, s: float) -> bool:
+        """True if a point ``_SONAR_VIEW_HEIGHT_M`` above the floor at (dx, dy) from the robot
+        (odometry frame axes, heading (c, s)) projects into the last frame's image within the
+        depth range (False before the first frame)."""
+        K = self._K
+        if K is None:
+            return False
+        cam = self.camera
+        fr = c * dx + s * dy - cam.forward_m
+        lr = -s * dx + c * dy
+        dz = self.params.min_height_m + _SONAR_VIEW_HEIGHT_M - cam.height_m
+        t = math.radians(cam.tilt_deg)
+        st, ct = math.sin(t), math.cos(t)
+        zc = fr * ct - dz * st
+        if not (cam.min_range_m + 0.05 <= zc <= cam.max_range_m - 0.1):
+            return False
+        u = K.cx + K.fx * (-lr) / zc
+        v = K.cy + K.fy * (-fr * st - dz * ct) / zc
+        return 0.5 <= u <= K.width - 1.5 and 0.5 <= v <= K.height - 1.5
 
     def _expire_sonar(self, now: float) -> None:
         if not self._son_geo:
@@ -327,6 +378,7 @@ class Guard:
         found on a dense local grid (``np.minimum.at`` of the pixel order) rather than by sorting
         every pixel's key; the result equals a stable sort-based dedup of [new, old]."""
         p = self.params
+        self._K = frame.intrinsics
         if self._son_pts.shape[0]:
             self._expire_sonar(now)
         x, y, th = pose

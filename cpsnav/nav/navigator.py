@@ -90,7 +90,6 @@ _LOOK_BEHIND_RAD = math.radians(100.0) # cells further round than this from the 
 _LOOK_MIN_RAD = math.radians(5.0)      # a smaller look turn is not made (the cells are accepted at once)
 _LOOK_DONE_RAD = math.radians(3.0)     # the look turn is done within this of its heading ...
 _LOOK_TIMEOUT_S = 2.5                  # ... or after this long
-_NO_POINTS = np.zeros((0, 3))
 _ARCHIVE_MARGIN_M = 0.5                # guard points this near its memory range are kept by the navigator ...
 _ARCHIVE_VIEW_M = 0.8                  # ... until they are in the camera's fan again, beyond this (then the
                                        # guard has them again, or they were seen through or are hidden)
@@ -228,10 +227,9 @@ class Navigator:
             inside = m.inside(ix, iy)
             if not inside.all():
                 self._archive = self._archive[inside]
-        son = getattr(self.guard, "sonar_points", _NO_POINTS)   # echoes of what the camera may never show
-        if not self._archive.shape[0] and not son.shape[0]:
+        if not self._archive.shape[0]:
             return g
-        return np.ascontiguousarray(np.concatenate([g[:, :3], self._archive, son]), dtype=np.float64)
+        return np.ascontiguousarray(np.concatenate([g[:, :3], self._archive]), dtype=np.float64)
 
     # ------------------------------------------------------------------ planning
     def _sources(self, lethal: np.ndarray, pose, win) -> tuple[np.ndarray, np.ndarray | None] | None:

@@ -158,6 +158,28 @@ def test_a_sonar_echo_is_a_point_on_its_transducer_axis_and_stops_the_robot():
     assert Guard(SafetyParams(), CAM, lease_s=0.5).sonar_points.shape[0] == 0   # no ring: nothing
 
 
+def test_sonar_echoes_the_camera_explains_or_could_see_are_not_taken():
+    """Only the camera's blind zone: an echo from a surface the memory holds (a remembered point
+    in the beam, no farther than the echo) or whose axis point lies in the camera's view is not
+    a point (there the echo came from elsewhere in the 30° beam)."""
+    g = Guard(SafetyParams(), CAM, lease_s=0.5, sonar_layout=_RING)
+    g.observe(_frame(_box_frame(0.8)), (0.0, 0.0, 0.0), 0.0)       # a box face 0.9 m ahead
+    assert g.points.shape[0] > 0
+    sx = _RING[3][0] / 1000.0
+    g.observe_sonar([(3, 0.9 - sx)], (0.0, 0.0, 0.0), 0.0)          # its echo: explained
+    assert g.sonar_points.shape[0] == 0
+    g.observe_sonar([(3, 0.6)], (0.0, 0.0, 0.0), 0.0)               # nearer, 0.66 m from the camera:
+    assert g.sonar_points.shape[0] == 0                             # in its view, not in the image
+    g.observe_sonar([(3, 0.35)], (0.0, 0.0, 0.0), 0.0)              # 0.41 m: inside its minimum
+    assert g.sonar_points.shape[0] == 1                             # range -> a point
+    g2 = Guard(SafetyParams(), CAM, lease_s=0.5, sonar_layout=_RING)
+    g2.observe(_frame(_box_frame(100.0)), (0.0, 0.0, 0.0), 0.0)     # the camera sees open floor
+    g2.observe_sonar([(3, 0.8)], (0.0, 0.0, 0.0), 0.0)              # in view, nothing there: not taken
+    assert g2.sonar_points.shape[0] == 0
+    g2.observe_sonar([(0, 0.8), (11, 0.8)], (0.0, 0.0, 0.0), 0.0)   # beside and behind: taken
+    assert g2.sonar_points.shape[0] == 2
+
+
 def test_the_loop_gives_the_guard_each_sips_echoes_once_at_the_sips_pose():
     from types import SimpleNamespace
 
