@@ -260,16 +260,24 @@ class _Geometry:
         cos_half = math.cos(half)
         edges = ((math.cos(ang - half), math.sin(ang - half)), (math.cos(ang + half), math.sin(ang + half)))
         cands = []
+        hypot = math.hypot
         for row in self.box_rows:
             bx, by, c, s, hx, hy = row
             dx, dy = px - bx, py - by
             qx = abs(dx * c + dy * s) - hx
             qy = abs(dy * c - dx * s) - hy
-            d = math.hypot(max(qx, 0.0), max(qy, 0.0)) + min(max(qx, qy), 0.0)
-            cands.append((d, 0, row))
+            # hypot(max(qx, 0), max(qy, 0)) + min(max(qx, qy), 0), each pick as the builtins make it
+            # (the first of equal values), without their calls
+            m = qy if qy > qx else qx
+            d = hypot(0.0 if 0.0 > qx else qx, 0.0 if 0.0 > qy else qy) + (0.0 if 0.0 < m else m)
+            if d < max_m:       # one at or beyond max_m is never visited (the visit stops there)
+                cands.append((d, 0, row))
         for row in self.cyl_rows:
-            cands.append((math.hypot(px - row[0], py - row[1]) - row[2], 1, row))
-        cands.sort(key=lambda t: t[0])
+            d = hypot(px - row[0], py - row[1]) - row[2]
+            if d < max_m:
+                cands.append((d, 1, row))
+        if len(cands) > 1:
+            cands.sort(key=_first)
         best = max_m
         for d, kind, row in cands:
             if d >= best:
@@ -304,7 +312,11 @@ def _box_cone(px, py, ux, uy, cos_half, edges, row) -> float:
     bx, by, c, s, hx, hy = row
     # the apex in the box frame, and the box's nearest point to it
     lx, ly = (px - bx) * c + (py - by) * s, (py - by) * c - (px - bx) * s
-    nx, ny = min(max(lx, -hx), hx), min(max(ly, -hy), hy)
+    # min(max(l, -h), h) per axis, as the builtins pick (the first of equal values), without their calls
+    nx = -hx if -hx > lx else lx
+    nx = hx if hx < nx else nx
+    ny = -hy if -hy > ly else ly
+    ny = hy if hy < ny else ny
     vx, vy = nx - lx, ny - ly                      # apex -> nearest point, box frame
     d = math.hypot(vx, vy)
     wx, wy = vx * c - vy * s, vx * s + vy * c      # ... world frame
@@ -314,18 +326,31 @@ def _box_cone(px, py, ux, uy, cos_half, edges, row) -> float:
     for ex, ey in edges:                           # slab entry of each edge ray
         dx, dy = ex * c + ey * s, ey * c - ex * s
         t0, t1 = 0.0, math.inf
-        for o, dd, h in ((lx, dx, hx), (ly, dy, hy)):
-            if abs(dd) < 1e-12:
-                if abs(o) > h:
-                    t0 = math.inf
-                continue
-            a, b = (-h - o) / dd, (h - o) / dd
+        if abs(dx) < 1e-12:                        # the x slab ...
+            if abs(lx) > hx:
+                t0 = math.inf
+        else:
+            a, b = (-hx - lx) / dx, (hx - lx) / dx
             if a > b:
                 a, b = b, a
-            t0, t1 = max(t0, a), min(t1, b)
+            t0 = a if a > t0 else t0               # max(t0, a), min(t1, b)
+            t1 = b if b < t1 else t1
+        if abs(dy) < 1e-12:                        # ... then the y slab
+            if abs(ly) > hy:
+                t0 = math.inf
+        else:
+            a, b = (-hy - ly) / dy, (hy - ly) / dy
+            if a > b:
+                a, b = b, a
+            t0 = a if a > t0 else t0
+            t1 = b if b < t1 else t1
         if t0 <= t1 and t0 < best:
             best = t0
     return best
+
+
+def _first(t):
+    return t[0]
 
 
 def _cyl_cone(px, py, ux, uy, cos_half, edges, row, d) -> float:
