@@ -96,8 +96,6 @@ _ARCHIVE_VIEW_M = 0.8                  # ... until they are in the camera's fan 
 _STOP_ACCEL_FRAC = 0.7         # turns brake at this fraction of omega_accel_radps2 ...
 _STOP_LAG_S = 0.1               # ... after this long at the current rate (the robot's lag behind ω_d)
 _NO_UNK = np.zeros((1, 1))           # the kernels' unknown-distance argument without one
-_EXACT_BELOW_M = 0.5           # a shorter drive ahead is measured again on the exact distances (_exact_run) ...
-_EXACT_MARGIN_M = 0.05         # ... keeping the lethal radius plus this from remembered points (the grid's ~2 fine cells)
 _NBRS = tuple((dy, dx, math.hypot(dy, dx)) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dy or dx)
 
 
@@ -168,7 +166,6 @@ class Navigator:
         self._last_look: tuple[float, float, float] | None = None  # t, x, y of the last look
         # obstacle points the guard forgets for range (safety.memory_range_m): the map keeps them
         self._archive = np.zeros((0, 3))
-        self._pts = (np.zeros((0, 2)), np.zeros((0, 2)))  # the last plan's obstacle points, and its unseen-extent cells
         self._view_m = min(float(camera.max_range_m), float(nav.free_range_m)) - 0.1
 
     # ------------------------------------------------------------------ inputs
@@ -347,12 +344,7 @@ class Navigator:
     def plan(self, pose) -> None:
         p = self.params
         m = self.map
-        real = self._obstacle_points(pose)
-        pts = self._with_unseen_extent(real, pose)
-        m.set_obstacles(pts)
-        # for the straight drive's exact clearance (_exact_run): the remembered points and the
-        # never-seen cells planned as occupied
-        self._pts = (np.ascontiguousarray(real[:, :2]), np.ascontiguousarray(pts[real.shape[0]:, :2]))
+        m.set_obstacles(self._with_unseen_extent(self._obstacle_points(pose), pose))
         clear = m.clearance_m()
         self._known = m.known_free()
         self._unk = self._unknown()
@@ -654,66 +646,7 @@ class Navigator:
         ix, iy = m.cell_of(px, py)
         ok = ((c >= self._r_ray) | ((c >= c0 - 1e-9) & (self._s <= 0.5))) & m.inside(ix, iy)
         ok = np.logical_and.accumulate(ok)
-        step = float(self._s[1] - self._s[0] if self._s.size > 1 else self._s[0])
-        run = float(ok.sum()) * step
-        if run < _LOOK_AHEAD_M:
-            # on the exact distances, as the drive itself (_exact_run): a stop at a bend whose
-            # inside the extent plans as occupied is a stop before never-seen cells (gen_maze_110)
-            ok = np.logical_and.accumulate(self._exact_clear(pose)[0])
-            run = max(run, float(ok.sum()) * step)
-        return run
-
-    def _exact_clear(self, pose):
-        """Per ray sample ahead (``self._s``): the clearance rule of :meth:`_exact_run` (inside
-        the map), and the samples' map cells (ix, iy)."""
-        m = self.map
-        x, y, th = pose
-        s = self._s
-        px, py = x + math.cos(th) * s, y + math.sin(th) * s
-        ix, iy = m.cell_of(px, py)
-        ok = m.inside(ix, iy)
-        reach = float(s[-1]) + self._r_ray + _EXACT_MARGIN_M
-        near = s <= 0.5         # the ray rule: inside the lethal radius, no nearer than now, 0.5 m on at most
-        c = np.full(s.size, np.inf)
-        c0 = math.inf
-        for P, margin in zip(self._pts, (_EXACT_MARGIN_M, 0.0)):
-            if not P.shape[0]:
-                continue
-            P = P[(np.abs(P[:, 0] - x) <= reach) & (np.abs(P[:, 1] - y) <= reach)]
-            if not P.shape[0]:
-                continue
-            d = np.sqrt(((px[:, None] - P[None, :, 0]) ** 2 + (py[:, None] - P[None, :, 1]) ** 2).min(axis=1))
-            c = np.minimum(c, d - margin)
-            c0 = min(c0, float(np.sqrt(((P[:, 0] - x) ** 2 + (P[:, 1] - y) ** 2).min())) - margin)
-        ok &= (c >= self._r_ray) | ((c >= c0 - 1e-9) & near)
-        return ok, ix, iy
-
-    def _exact_run(self, pose) -> float:
-        """Length [m] of the straight drive ahead by the ray rules of :meth:`_rays` with the
-        clearance measured on the distances to the plan's obstacle points instead of on the fine
-        grid: the lethal radius from the remembered points less ``_EXACT_MARGIN_M`` (about the
-        grid's own conservatism, which also covers the parts of an obstacle between its points:
-        without it the robot passed a wall's unseen end at 0.016 m, gen_maze_110), from the cells
-        ``nav.unseen_extent_m`` plans as occupied as they are (a guess at a cell's centre, not a
-        measurement), and "no nearer than now" inside it exactly. The grid's reading changes its
-        error from sample to sample and, near the extent's cell centres, is 4-5 cm below the
-        distance: beside such a cell at about the lethal radius the first sample ahead read 0.305 m
-        against 0.312 m at the robot although the drive led away from it (0.347 vs 0.337 m), and
-        the robot, aligned with its plan, stood until the stall escape (gen_maze_104, 7 s)."""
-        m = self.map
-        x, y, th = pose
-        s = self._s
-        ok, ix, iy = self._exact_clear(pose)
-        if self._unk is not None:
-            ixc, iyc = np.clip(ix, 0, m.n - 1), np.clip(iy, 0, m.n - 1)
-            rx, ry = m.cell_of(x, y)
-            u = self._unk[iyc, ixc]
-            u0 = float(self._unk[ry, rx]) if m.inside(rx, ry) else 0.0
-            r = self.safety.radius_m
-            thr = r if u0 >= r else max(0.0, u0 - 0.15)
-            ok &= (u >= thr) | (u >= u0 - _UNKNOWN_TOL_M) | (s > _LOOK_AHEAD_M)
-        ok = np.logical_and.accumulate(ok)
-        return float(ok.sum()) * float(s[1] - s[0] if s.size > 1 else s[0])
+        return float(ok.sum()) * float(self._s[1] - self._s[0] if self._s.size > 1 else self._s[0])
 
     def _blind(self, nc: NavCommand, pose, now: float, cur) -> NavCommand:
         """A tracking stop before never-seen cells that the camera cannot show from here (its
@@ -1049,8 +982,6 @@ class Navigator:
         k = int(round(th / (2 * math.pi / _N_HEADINGS))) % _N_HEADINGS
         kh = int(round(h / (2 * math.pi / _N_HEADINGS))) % _N_HEADINGS
         ahead = float(free_len[k]) if abs(e) > math.radians(p.aligned_deg) else float(max(free_len[k], free_len[kh]))
-        if ahead < _EXACT_BELOW_M and self.map.x0 is not None:
-            ahead = max(ahead, self._exact_run(pose))
         v = min(v, math.sqrt(max(0.0, 2.0 * self.safety.decel_mps2 * max(0.0, ahead - 0.1))))
         if v_cap is not None and v_cap > 0.0:
             v = min(v, max(v_cap, 0.1))
