@@ -217,8 +217,8 @@ class TcpEmulatorServer(_EmulatorThread):
                     idle = self.emulator.idle_timeout_s
                     gone = idle is not None and self.emulator.client_idle_s(self.clock()) >= idle
                 if gone:   # silent for a few watchdog periods: release it for the next client
-                    self.idle_drops += 1
                     self._drop_client(eof=True)
+                    self.idle_drops += 1   # counted once done: who sees the count sees the drop
                     continue
             watch = [self._wake_r, self._client if self._client is not None else self._listener]
             try:

@@ -36,7 +36,8 @@ def test_exit_path_stops_robot_even_on_exception(server):
     names = [(n, a) for _, n, a in rb.received][-4:]
     assert names == [("VEL", 0), ("RVEL", 0), ("ENABLE", 0), ("CLOSE", 1)]
     assert rb.v == 0 and not rb.motors
-    assert not any(t.name.startswith("p2os-reader") for t in threading.enumerate())
+    # this robot's reader has ended (another test's robot may still be closing on a loaded machine)
+    assert not any(t is r._thread and t.is_alive() for t in threading.enumerate())
 
 
 def test_reader_thread_never_renews_motion(server):
