@@ -21,7 +21,11 @@ import numpy as np
 
 from cpsnav import _kernels as _core
 
-__all__ = ["ENABLED", "sweep_rounds", "column_ranges", "free_polygon", "sq_dist", "feature_cols", "col_dist", "row_dist", "block_centre_dist", "dist_at", "rasterise", "rasterise_fine", "rays", "staircase", "or_centres", "descend", "segment_ok", "centred", "path_points", "arc_lengths", "staircase_box", "warm"]
+__all__ = ["ENABLED", "NEAR_TOL_M", "sweep_rounds", "column_ranges", "free_polygon", "sq_dist", "feature_cols", "col_dist", "row_dist", "block_centre_dist", "dist_at", "rasterise", "rasterise_fine", "rays", "staircase", "or_centres", "descend", "segment_ok", "centred", "path_points", "arc_lengths", "staircase_box", "warm"]
+
+#: within 0.5 m of the robot a drive may get this much nearer to an obstacle than the robot is
+#: (on the fine grid, which reads up to ~5 cm low next to obstacles); the guard keeps the margin
+NEAR_TOL_M = 0.03
 
 ENABLED = False
 sweep_rounds = column_ranges = free_polygon = sq_dist = feature_cols = col_dist = row_dist = block_centre_dist = dist_at = rasterise = rasterise_fine = rays = staircase = or_centres = descend = segment_ok = centred = path_points = arc_lengths = staircase_box = None
@@ -476,7 +480,7 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
                     _row(g2, cols, jy, dist, s, t)
                     done[jy] = True
                 c = np.float64(dist[jy, jx]) * fc - off
-            if not (c >= r_ray or (c >= c0 - 1e-9 and sj <= 0.5)):
+            if not (c >= r_ray or (c >= c0 - NEAR_TOL_M and sj <= 0.5)):
                 return False
             if has_unk:
                 u = unk[int(np.floor((qy - y0) / cell)), int(np.floor((qx - x0) / cell))]
@@ -713,7 +717,7 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
                         _row(g2, cols, jy, dist, s_, t_)
                         done[jy] = True
                     cj = np.float64(dist[jy, jx]) * fc - off
-                good = cj >= r_ray or (cj >= c0 - 1e-9 and sj <= 0.5)
+                good = cj >= r_ray or (cj >= c0 - NEAR_TOL_M and sj <= 0.5)
                 if has_unk:
                     u = unk[iy, ix] if ins else 0.0
                     good = good and (u >= thr or u >= u0 - tol or sj > look_ahead)

@@ -438,7 +438,7 @@ class Navigator:
         ins = m.inside(ix, iy)
         ixc, iyc = np.clip(ix, 0, m.n - 1), np.clip(iy, 0, m.n - 1)
         rx, ry = m.cell_of(x, y)
-        ok = (c >= self._r_ray) | ((c >= c0 - 1e-9) & (self._s[None, :] <= 0.5))
+        ok = (c >= self._r_ray) | ((c >= c0 - _kernels.NEAR_TOL_M) & (self._s[None, :] <= 0.5))
         # look before you go: near the robot its disc must stay in space seen free (a box face
         # that was never in view is not in the guard's memory either)
         if self._unk is not None:
@@ -859,7 +859,7 @@ class Navigator:
         c = m.clearance_at(qx, qy)
         rx, ry = m.cell_of(x, y)
         c0 = float(m.clearance_at(x, y))
-        ok = (c >= self._r_ray) | ((c >= c0 - 1e-9) & (s <= 0.5))
+        ok = (c >= self._r_ray) | ((c >= c0 - _kernels.NEAR_TOL_M) & (s <= 0.5))
         if self._unk is not None:
             u = self._unk[iy, ix]
             u0 = float(self._unk[ry, rx]) if m.inside(rx, ry) else 0.0

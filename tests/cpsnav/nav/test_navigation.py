@@ -257,3 +257,43 @@ def test_unseen_extent_adds_only_never_seen_cells_near_an_obstacle():
     assert nav2._with_unseen_extent(face, (0.6, 0.0, 0.0)) is face
     m.free[:] = 0                       # far from the robot: nothing added
     assert nav._with_unseen_extent(face, (-2.0, 0.0, 0.0)) is face
+
+
+def _post_beside_the_way(py: float, c0: float):
+    """A navigator at the origin heading +x, everything seen free, and a 1 cm post whose nearest
+    approach (``py`` from the robot centre) comes ``sqrt(c0² − py²)`` ahead."""
+    from cpsnav.nav.navigator import Navigator
+    from cpsnav.safety import Guard
+
+    cfg = _config()
+    nav = Navigator(cfg.nav, cfg.safety, cfg.camera, Guard(cfg.safety, cfg.camera, cfg.loop.lease_s))
+    m = nav.map
+    m._place(0.0, 0.0)
+    m.free[:] = 1
+    px = math.sqrt(c0 * c0 - py * py)
+    a = np.linspace(0.0, 2.0 * math.pi, 12, endpoint=False)
+    m.set_obstacles(np.column_stack([px + 0.01 * np.cos(a), py + 0.01 * np.sin(a), np.full(12, 0.3)]))
+    nav._known, nav._unk = m.known_free(), nav._unknown()
+    return nav
+
+
+@pytest.mark.parametrize("numba", [True, False])
+def test_a_drive_inside_the_lethal_radius_may_dip_by_the_grid_tolerance(numba, monkeypatch):
+    """gen_office_8002: aligned in a door 1.7 cm wider than the lethal radius, the fine grid
+    (about 5 cm low there) read 0.285 m ahead of a robot at 0.312 m, and "no nearer than now"
+    refused every drive: a dead stop until the stall escape, then back into it, for 40 s. Within
+    0.5 m a drive may now dip by ``NEAR_TOL_M`` (the guard keeps the exact margin); a deeper dip
+    is still refused."""
+    from cpsnav.nav import _kernels
+
+    if numba and not _kernels.ENABLED:
+        pytest.skip("numba kernels off")
+    monkeypatch.setattr(_kernels, "ENABLED", numba)
+    nav = _post_beside_the_way(0.285, 0.30)           # 1.5 cm nearer on the way (grid: 0.250 -> 0.240)
+    assert nav.map.clearance_at(0.0, 0.0) < nav._r_ray
+    assert nav._segment_ok((0.0, 0.0, 0.0), 0.8, 0.0)
+    assert nav._rays((0.0, 0.0, 0.0))[1][0] >= 0.5    # the free run straight ahead
+    assert not _post_beside_the_way(0.25, 0.30)._segment_ok((0.0, 0.0, 0.0), 0.8, 0.0)   # 5 cm: no
+    if not numba:   # the rule before: no nearer than now at all
+        monkeypatch.setattr(_kernels, "NEAR_TOL_M", 1e-9)
+        assert not _post_beside_the_way(0.285, 0.30)._segment_ok((0.0, 0.0, 0.0), 0.8, 0.0)
