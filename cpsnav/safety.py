@@ -213,6 +213,27 @@ def _first_per_cell(kx: np.ndarray, ky: np.ndarray, okx: np.ndarray, oky: np.nda
     return first, dup
 
 
+def _view(cam: CameraParams, K, W: int, H: int, c: float, s: float, dx: np.ndarray, dy: np.ndarray,
+          hz: np.ndarray):
+    """Points at (dx, dy) from the robot (odometry frame axes, heading (c, s)), ``hz`` above the
+    floor, in the camera: (visible, depth zc, column u, row v). Visible: inside the W x H image
+    and the depth range in which a frame can show them (``min_range_m`` + 0.05 to
+    ``max_range_m`` − 0.1); the test of the memory's seen-through rule (``guard_keep`` in
+    :mod:`cpsnav._kernels` is its compiled twin)."""
+    fr = c * dx + s * dy - cam.forward_m
+    lr = -s * dx + c * dy
+    dz = hz - cam.height_m
+    t = math.radians(cam.tilt_deg)
+    st, ct = math.sin(t), math.cos(t)
+    zc = fr * ct - dz * st
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uu = K.cx + K.fx * (-lr) / zc
+        vv = K.cy + K.fy * (-fr * st - dz * ct) / zc
+    vis = (zc >= cam.min_range_m + 0.05) & (zc <= cam.max_range_m - 0.1)
+    vis &= (uu >= 0.5) & (uu <= W - 1.5) & (vv >= 0.5) & (vv <= H - 1.5)
+    return vis, zc, uu, vv
+
+
 class Guard:
     """Obstacle memory and speed governor (module docstring). ``camera`` is the mount/range of
     the depth camera, ``lease_s`` the driver lease of every command."""
@@ -305,24 +326,15 @@ class Guard:
         self._expire_sonar(now)
 
     def _in_view(self, dx: float, dy: float, c: float, s: float) -> bool:
-        """True if a point ``_SONAR_VIEW_HEIGHT_M`` above the floor at (dx, dy) from the robot
-        (odometry frame axes, heading (c, s)) projects into the last frame's image within the
-        depth range (False before the first frame)."""
+        """True if a point ``_SONAR_VIEW_HEIGHT_M`` above ``min_height_m`` at (dx, dy) from the
+        robot (odometry frame axes, heading (c, s)) is where the last frame could show it
+        (:func:`_view`; False before the first frame)."""
         K = self._K
         if K is None:
             return False
-        cam = self.camera
-        fr = c * dx + s * dy - cam.forward_m
-        lr = -s * dx + c * dy
-        dz = self.params.min_height_m + _SONAR_VIEW_HEIGHT_M - cam.height_m
-        t = math.radians(cam.tilt_deg)
-        st, ct = math.sin(t), math.cos(t)
-        zc = fr * ct - dz * st
-        if not (cam.min_range_m + 0.05 <= zc <= cam.max_range_m - 0.1):
-            return False
-        u = K.cx + K.fx * (-lr) / zc
-        v = K.cy + K.fy * (-fr * st - dz * ct) / zc
-        return 0.5 <= u <= K.width - 1.5 and 0.5 <= v <= K.height - 1.5
+        hz = np.array([self.params.min_height_m + _SONAR_VIEW_HEIGHT_M])
+        vis = _view(self.camera, K, K.width, K.height, c, s, np.array([dx]), np.array([dy]), hz)[0]
+        return bool(vis[0])
 
     def _expire_sonar(self, now: float) -> None:
         if not self._son_geo:
@@ -347,19 +359,8 @@ class Guard:
         keep = (now - seen) <= p.memory_s
         dx, dy = old[:, 0] - x, old[:, 1] - y
         keep &= _hypot_le(dx, dy, p.memory_range_m)
-        # into the camera frame
-        fr = c * dx + s * dy - cam.forward_m
-        lr = -s * dx + c * dy
-        dz = old[:, 2] - cam.height_m
-        t = math.radians(cam.tilt_deg)
-        st, ct = math.sin(t), math.cos(t)
-        zc = fr * ct - dz * st
-        with np.errstate(divide="ignore", invalid="ignore"):
-            uu = K.cx + K.fx * (-lr) / zc
-            vv = K.cy + K.fy * (-fr * st - dz * ct) / zc
         H, W = depth.shape
-        vis = (zc >= cam.min_range_m + 0.05) & (zc <= cam.max_range_m - 0.1)
-        vis &= (uu >= 0.5) & (uu <= W - 1.5) & (vv >= 0.5) & (vv <= H - 1.5)
+        vis, zc, uu, vv = _view(cam, K, W, H, c, s, dx, dy, old[:, 2])
         idx = np.flatnonzero(vis & keep)
         if idx.size:
             ui = np.rint(uu[idx]).astype(np.intp)

@@ -325,25 +325,8 @@ def _box_cone(px, py, ux, uy, cos_half, edges, row) -> float:
     best = math.inf
     for ex, ey in edges:                           # slab entry of each edge ray
         dx, dy = ex * c + ey * s, ey * c - ex * s
-        t0, t1 = 0.0, math.inf
-        if abs(dx) < 1e-12:                        # the x slab ...
-            if abs(lx) > hx:
-                t0 = math.inf
-        else:
-            a, b = (-hx - lx) / dx, (hx - lx) / dx
-            if a > b:
-                a, b = b, a
-            t0 = a if a > t0 else t0               # max(t0, a), min(t1, b)
-            t1 = b if b < t1 else t1
-        if abs(dy) < 1e-12:                        # ... then the y slab
-            if abs(ly) > hy:
-                t0 = math.inf
-        else:
-            a, b = (-hy - ly) / dy, (hy - ly) / dy
-            if a > b:
-                a, b = b, a
-            t0 = a if a > t0 else t0
-            t1 = b if b < t1 else t1
+        t0, t1 = _slab(0.0, math.inf, lx, dx, hx)     # the x slab, then the y slab
+        t0, t1 = _slab(t0, t1, ly, dy, hy)
         if t0 <= t1 and t0 < best:
             best = t0
     return best
@@ -351,6 +334,16 @@ def _box_cone(px, py, ux, uy, cos_half, edges, row) -> float:
 
 def _first(t):
     return t[0]
+
+
+def _slab(t0: float, t1: float, o: float, d: float, h: float) -> tuple[float, float]:
+    """The ray interval (t0, t1) cut to the slab |o + t·d| <= h (t0 = inf if it misses)."""
+    if abs(d) < 1e-12:
+        return (math.inf if abs(o) > h else t0), t1
+    a, b = (-h - o) / d, (h - o) / d
+    if a > b:
+        a, b = b, a
+    return (a if a > t0 else t0), (b if b < t1 else t1)   # max(t0, a), min(t1, b)
 
 
 def _cyl_cone(px, py, ux, uy, cos_half, edges, row, d) -> float:
