@@ -24,6 +24,12 @@ robot radius). Definitions:
 - ``omega_reversals``: sign changes of the commanded turn rate ω, ignoring |ω| ≤ ``deadband``
   (0.05 rad/s) and missing ticks (NaN): the sign of each command outside the dead band is
   compared with the previous such command. ``omega_reversals_per_min`` divides by the run time.
+- ``omega_chatter_per_min``: the reversals that come less than ``chatter_s`` (2 s) after the
+  previous reversal, per minute: the jitter of a robot turning back and forth (about once a
+  second), as against the bends of a path (each turn after some straight driving).
+- ``max_still_s``: the longest stretch in which the robot's true position stays within
+  ``still_m`` (0.10 m) of where the stretch began (turning in place is standing still): a robot
+  that stops and stays stopped, as against one that explores without getting closer.
 - ``min_clearance_m``: the smallest clearance between the robot disc and any obstacle surface
   (world clearance at the centre minus the radius); +inf in a world without obstacles.
 """
@@ -38,11 +44,13 @@ from typing import Any, Sequence
 import numpy as np
 
 __all__ = ["NavFields", "NavMetrics", "nav_metrics", "world_goal_field", "MetricsSink", "path_length", "omega_reversals", "no_progress_stretches",
-           "spl", "PROGRESS_M", "STALL_WINDOW_S", "OMEGA_DEADBAND_RADPS", "Targets", "TARGETS"]
+           "spl", "omega_chatter", "still_stretches", "PROGRESS_M", "STILL_M", "CHATTER_S", "STALL_WINDOW_S", "OMEGA_DEADBAND_RADPS", "Targets", "TARGETS"]
 
 PROGRESS_M = 0.10
 STALL_WINDOW_S = 2.0
 OMEGA_DEADBAND_RADPS = 0.05
+STILL_M = 0.10
+CHATTER_S = 2.0
 
 
 @dataclass(frozen=True)
@@ -74,6 +82,8 @@ class NavFields:
     max_stall_s: float | None = None
     omega_reversals: int | None = None
     omega_reversals_per_min: float | None = None
+    omega_chatter_per_min: float | None = None
+    max_still_s: float | None = None
 
     def nav_fields(self) -> dict:
         """Just the :class:`NavFields` values, by name."""
@@ -107,6 +117,45 @@ def omega_reversals(omega: Sequence[float], deadband: float = OMEGA_DEADBAND_RAD
     if s.size < 2:
         return 0
     return int(np.count_nonzero(s[1:] != s[:-1]))
+
+
+def _reversal_times(t: np.ndarray, w: np.ndarray, deadband: float) -> np.ndarray:
+    ok = np.isfinite(w) & (np.abs(w) > deadband)
+    tt, s = t[ok], np.sign(w[ok])
+    return tt[1:][s[1:] != s[:-1]]
+
+
+def omega_chatter(t: Sequence[float], omega: Sequence[float], deadband: float = OMEGA_DEADBAND_RADPS,
+                  window_s: float = CHATTER_S) -> int:
+    """Number of ω reversals (as :func:`omega_reversals`) less than ``window_s`` after the previous
+    reversal; ``t`` are the times of the ``omega`` samples."""
+    t = np.asarray(t, dtype=float)
+    w = np.asarray(omega, dtype=float)
+    if t.shape != w.shape:
+        raise ValueError("omega_chatter needs one time per omega sample")
+    rt = _reversal_times(t, w, deadband)
+    return int(np.count_nonzero(np.diff(rt) < window_s)) if rt.size >= 2 else 0
+
+
+def still_stretches(t: Sequence[float], x: Sequence[float], y: Sequence[float],
+                    still_m: float = STILL_M) -> list[tuple[float, float]]:
+    """(start, end) times of the stretches in which the position stays within ``still_m`` of the
+    stretch's first position (a new stretch begins at the first sample that leaves that disc)."""
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if t.size == 0:
+        return []
+    out = []
+    k0 = 0
+    while True:
+        far = np.flatnonzero(np.hypot(x[k0:] - x[k0], y[k0:] - y[k0]) >= still_m)
+        if far.size == 0:
+            out.append((float(t[k0]), float(t[-1])))
+            return out
+        k1 = k0 + int(far[0])
+        out.append((float(t[k0]), float(t[k1])))
+        k0 = k1
 
 
 def no_progress_stretches(t: Sequence[float], d: Sequence[float],
@@ -161,6 +210,10 @@ def nav_metrics(t: Sequence[float], x: Sequence[float], y: Sequence[float], omeg
     dur = float(t[-1] - t[0]) if t.size >= 2 else 0.0
     nrev = omega_reversals(omega_cmd, deadband)
     rev_pm = nrev / (dur / 60.0) if dur > 0 else 0.0
+    w = np.asarray(omega_cmd, dtype=float)
+    nch = omega_chatter(t, w, deadband) if w.size == t.size else 0
+    still = still_stretches(t, x, y)
+    max_still = max((b - a for a, b in still), default=0.0)
     min_c = math.inf
     if clearance is not None and len(clearance):
         c = np.asarray(clearance, dtype=float)
@@ -186,7 +239,9 @@ def nav_metrics(t: Sequence[float], x: Sequence[float], y: Sequence[float], omeg
     return NavMetrics(goal_reachable=reachable, shortest_path_m=None if shortest is None else _r(shortest),
                       path_length_m=_r(L), time_to_goal_s=_r(goal_time_s) if reached_goal else None,
                       spl=_r(s), stalled_s=_r(stalled), max_stall_s=_r(max_stall), omega_reversals=nrev,
-                      omega_reversals_per_min=_r(rev_pm), min_clearance_m=_r(min_c))
+                      omega_reversals_per_min=_r(rev_pm),
+                      omega_chatter_per_min=_r(nch / (dur / 60.0) if dur > 0 else 0.0), max_still_s=_r(max_still),
+                      min_clearance_m=_r(min_c))
 
 
 class MetricsSink:

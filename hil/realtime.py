@@ -532,7 +532,7 @@ def _nav_metrics(w: Any, cfg: CpsnavConfig, start_pose: tuple, monitor: TruthMon
     commanded turn rates (both timed on the monotonic clock, from the run start)."""
     from dataclasses import replace
 
-    from hil.metrics import nav_metrics, omega_reversals, world_goal_field
+    from hil.metrics import nav_metrics, omega_chatter, omega_reversals, world_goal_field
 
     tr = [(0.0, start_pose[0], start_pose[1])] + list(monitor.track)
     t, x, y = (list(c) for c in zip(*tr))
@@ -540,6 +540,8 @@ def _nav_metrics(w: Any, cfg: CpsnavConfig, start_pose: tuple, monitor: TruthMon
                     reached_goal=monitor.reached, goal_time_s=monitor.goal_t, collided=monitor.collided)
     if omegas is not None and len(omegas.t) >= 2:
         n = omega_reversals(omegas.w)
+        nch = omega_chatter(omegas.t, omegas.w)
         dur = omegas.t[-1] - omegas.t[0]
-        m = replace(m, omega_reversals=n, omega_reversals_per_min=round(n / (dur / 60.0), 4) if dur > 0 else 0.0)
+        per_min = (lambda k: round(k / (dur / 60.0), 4) if dur > 0 else 0.0)
+        m = replace(m, omega_reversals=n, omega_reversals_per_min=per_min(n), omega_chatter_per_min=per_min(nch))
     return m.nav_fields()

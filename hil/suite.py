@@ -193,6 +193,8 @@ def aggregate(rs: Sequence[Any]) -> dict:
     stalls = [v for v in (_num(_get(r, "max_stall_s")) for r in reach) if v is not None]
     revs = [v for v in (_num(_get(r, "omega_reversals_per_min")) for r in rs) if v is not None]
     clr = [v for v in (_num(_get(r, "min_clearance_m")) for r in rs) if v is not None]
+    chat = [v for v in (_num(_get(r, "omega_chatter_per_min")) for r in rs) if v is not None]
+    still = [v for v in (_num(_get(r, "max_still_s")) for r in rs) if v is not None]
     return {
         "runs": len(rs),
         "reachable": len(reach),
@@ -209,6 +211,9 @@ def aggregate(rs: Sequence[Any]) -> dict:
         "reversals_per_min_max": max(revs, default=None),
         "reversal_runs": sum(v > T.reversals_per_min for v in revs),
         "mean_spl": sum(spls) / len(spls) if spls else None,
+        "chatter_per_min_mean": sum(chat) / len(chat) if chat else None,
+        "max_still_s": max(still, default=None),
+        "still_runs": sum(v > T.max_stall_s for v in still),
     }
 
 
@@ -247,9 +252,11 @@ def format_metrics(rows: Sequence[SuiteRow]) -> str:
                 f"min clearance {_f(a['min_clearance_m'], '%.3f')} m, max stall {_f(a['max_stall_s'], '%.1f')} s "
                 f"({a['stall_runs']} runs > {T.max_stall_s:g} s), reversals {_f(a['reversals_per_min_mean'], '%.1f')}/min "
                 f"(max {_f(a['reversals_per_min_max'], '%.1f')}; {a['reversal_runs']} runs > {T.reversals_per_min:g}/min), "
-                f"mean SPL {_f(a['mean_spl'], '%.3f')}")
+                f"mean SPL {_f(a['mean_spl'], '%.3f')}; chatter {_f(a['chatter_per_min_mean'], '%.1f')}/min; "
+                f"standing still > {T.max_stall_s:g} s in {a['still_runs']} runs (max {_f(a['max_still_s'], '%.1f')} s)")
     lines.append("goals = reached/reachable runs; max stall = longest stretch without 0.1 m of shortest-path "
-                 "progress; rev/min = omega sign reversals per minute, mean/max; SPL over reachable runs")
+                 "progress; rev/min = omega sign reversals per minute, mean/max; SPL over reachable runs; "
+                 "chatter = reversals < 2 s after the previous one; standing still = within 0.1 m (turning in place counts)")
     return "\n".join(lines)
 
 

@@ -555,10 +555,13 @@ def format_summary(srows: Sequence[dict], totals: Sequence[dict] = ()) -> str:
             f"{a['stall_runs']}/{a['reachable']} runs (max {_fv(a['max_stall_s'], '%.1f')} s); reversals > "
             f"{T.reversals_per_min:g}/min in {a['reversal_runs']}/{a['runs']} runs (mean "
             f"{_fv(a['reversals_per_min_mean'], '%.1f')}, max {_fv(a['reversals_per_min_max'], '%.1f')}); "
-            f"mean SPL {_fv(a['mean_spl'], '%.2f')}")
+            f"mean SPL {_fv(a['mean_spl'], '%.2f')}; chatter mean {_fv(a['chatter_per_min_mean'], '%.1f')}/min; "
+            f"standing still > {T.max_stall_s:g} s in {a['still_runs']}/{a['runs']} runs (max "
+            f"{_fv(a['max_still_s'], '%.1f')} s)")
     lines.append("goals = reached/reachable runs; max stall = longest stretch without 0.1 m of shortest-path progress "
                  f"(>5s: runs with one longer than {T.max_stall_s:g} s); rev/min = omega sign reversals per minute, "
-                 "mean/max; SPL over the reachable runs")
+                 "mean/max; SPL over the reachable runs; chatter = reversals less than 2 s after the previous one; "
+                 "standing still = the longest stretch within 0.1 m of where it began (turning in place counts)")
     return "\n".join(lines)
 
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from hil.metrics import nav_metrics, no_progress_stretches, omega_reversals, path_length, spl
+from hil.metrics import nav_metrics, no_progress_stretches, omega_chatter, omega_reversals, path_length, spl, still_stretches
 from hil.reach import goal_field
 from hil.world import World
 
@@ -26,6 +26,35 @@ def test_omega_reversals_count_sign_changes_outside_the_dead_band():
     assert omega_reversals([0.04, -0.04], deadband=0.01) == 1
     assert omega_reversals([0.8, -0.4] * 30) == 59                   # the jitter of issue 10
     assert omega_reversals([]) == 0
+
+
+def test_omega_chatter_counts_reversals_soon_after_the_previous_one():
+    t = np.arange(0.0, 20.0, 1.0 / 30.0)
+    jitter = np.where(np.floor(t) % 2 == 0, 0.8, -0.4)       # flips once a second: every reversal but the first
+    assert omega_reversals(jitter) == 19 and omega_chatter(t, jitter) == 18
+    # an S-bend: 3 s left, 4 s straight (inside the dead band), 3 s right, 4 s straight, 3 s left
+    bend = np.select([t < 3.0, t < 7.0, t < 10.0, t < 14.0, t < 17.0], [0.3, 0.01, -0.3, -0.02, 0.3], 0.0)
+    assert omega_reversals(bend) == 2 and omega_chatter(t, bend) == 0
+    fast = np.select([t < 3.0, t < 4.5], [0.3, -0.3], 0.3)    # left, right for 1.5 s, left again
+    assert omega_chatter(t, fast) == 1
+    gaps = np.where(np.isin(np.arange(t.size) % 30, (0, 1)), np.nan, jitter)   # missing ticks are skipped
+    assert omega_chatter(t, gaps) == 18
+    assert omega_chatter([], []) == 0
+    with pytest.raises(ValueError):
+        omega_chatter([0.0, 1.0], [0.3])
+
+
+def test_still_stretches_count_turning_in_place_as_standing():
+    t = np.arange(0.0, 12.0, 0.1)
+    x = np.where(t < 6.0, 0.02 * np.sin(t), 0.25 * (t - 6.0))       # 6 s wobbling on the spot, then 0.25 m/s
+    y = np.zeros_like(t)
+    st = still_stretches(t, x, y)
+    assert st[0][0] == 0.0 and st[0][1] == pytest.approx(6.4, abs=0.051)   # 0.1 m away at 6.4 s
+    assert all(b - a <= 0.5 + 1e-9 for a, b in st[1:])     # 0.1 m at 0.25 m/s, on 0.1 s samples
+    assert still_stretches([0.0, 1.0], [0.0, 0.0], [0.0, 0.0]) == [(0.0, 1.0)]
+    assert still_stretches([], [], []) == []
+    m = nav_metrics(t, x, y, np.zeros_like(t))
+    assert m.max_still_s == pytest.approx(6.4, abs=0.051) and m.omega_chatter_per_min == 0.0
 
 
 def test_spl():
@@ -92,6 +121,8 @@ def test_nav_metrics_stall_then_jitter_and_detour():
     assert m.stalled_s >= m.max_stall_s
     assert m.omega_reversals == 7
     assert m.omega_reversals_per_min == pytest.approx(7 / (29.9 / 60.0), rel=1e-3)
+    assert m.omega_chatter_per_min == pytest.approx(6 / (29.9 / 60.0), rel=1e-3)   # all but the first: 1 s apart
+    assert m.max_still_s == pytest.approx(8.0 + 0.4, abs=0.051)    # the jitter, until 0.1 m up the detour
     assert m.min_clearance_m == pytest.approx(0.3)
 
 
