@@ -150,8 +150,12 @@ def _controller(rospy) -> int:
     camera = make_camera(cfg, world, seed)   # only for the config's ground model and intrinsics
     local = Guidance(cfg.guidance, intrinsics=camera.intrinsics, ground=make_ground(camera))
     loop = build_loop(cfg, seed=seed, guidance=RemoteGuidance(local))
+    from p2os.models import load_model
+
+    layout = load_model(cfg.robot_model).sonar_layout if cfg.safety.sonar_range_m > 0 else ()
     robot = RosRobot(rospy, rospy.get_param("~pose_topic", "/RosAria/pose"),
-                     rospy.get_param("~cmd_topic", "/RosAria/cmd_vel"))
+                     rospy.get_param("~cmd_topic", "/RosAria/cmd_vel"),
+                     sonar_topic=rospy.get_param("~sonar_topic", "/RosAria/sonar") or None, sonar_layout=layout)
     source = GuidedFrameSource(rospy)
     goal = None
     g = world.goal
@@ -194,7 +198,8 @@ def _controller(rospy) -> int:
         source.close()
     st = loop.stats
     rospy.loginfo(f"controller: {why} after {rt.ticks} ticks; {source.pairs} frames, commands lost "
-                  f"{st.commands_lost}, frames lost {st.frames_lost}")
+                  f"{st.commands_lost}, frames lost {st.frames_lost}; sonar clouds {robot.sonar_clouds} "
+                  f"({robot.sonar_unmatched} unmatched), readings held back {robot.sonar_gate.held}")
     print(f"controller: end: {why}", flush=True)
     return 0
 

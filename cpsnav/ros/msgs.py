@@ -7,7 +7,7 @@ import struct
 
 import numpy as np
 
-__all__ = ["odometry", "tf", "bumpers", "sonar_points", "point_cloud", "point_cloud2", "depth_image",
+__all__ = ["odometry", "tf", "bumpers", "sonar_points", "sonar_ranges", "point_cloud", "point_cloud2", "depth_image",
            "twist", "quaternion_z"]
 
 
@@ -79,6 +79,26 @@ def sonar_points(ranges: dict[int, float], layout) -> list[tuple[float, float, f
         r = float(ranges[idx])
         pts.append((sx / 1000.0 + r * math.cos(a), sy / 1000.0 + r * math.sin(a), 0.0))
     return pts
+
+
+def sonar_ranges(points, layout, tol_m: float = 0.005) -> list[tuple[int, float]]:
+    """The inverse of :func:`sonar_points`: ``(index, range_m)`` of echo points ``(x, y, ...)`` in
+    the base frame (RosAria's ``sonar`` cloud, which carries no transducer numbers). A point
+    belongs to the transducer on whose axis it lies (within ``tol_m``, ahead of the transducer);
+    the range is its distance along that axis. Points on no axis, or on two, are left out."""
+    geo = [(sx / 1000.0, sy / 1000.0, math.cos(math.radians(sh)), math.sin(math.radians(sh))) for sx, sy, sh in layout]
+    out = []
+    for p in points:
+        px, py = float(p[0]), float(p[1])
+        hits = []
+        for idx, (sx, sy, c, s) in enumerate(geo):
+            dx, dy = px - sx, py - sy
+            along, across = dx * c + dy * s, -dx * s + dy * c
+            if along >= -tol_m and abs(across) <= tol_m:
+                hits.append((idx, max(0.0, along)))
+        if len(hits) == 1:
+            out.append(hits[0])
+    return out
 
 
 def point_cloud(pts, stamp, frame: str):

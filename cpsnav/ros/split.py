@@ -9,7 +9,9 @@ Topics (all real TCPROS):
   them by stamp (rospy renumbers ``header.seq``; the image also feeds the robust mode's
   collision guard), plus
   ``/cpsnav/cmd_desired`` (geometry_msgs/TwistStamped, (v_d, w_d), for tools and bags);
-- robot -> controller: ``/RosAria/pose`` (nav_msgs/Odometry);
+- robot -> controller: ``/RosAria/pose`` (nav_msgs/Odometry) and ``/RosAria/sonar``
+  (sensor_msgs/PointCloud: the newest echo of every transducer, stamped like the pose it was
+  published with; for the robust mode's collision guard, through :class:`SonarGate`);
 - controller -> robot: ``/RosAria/cmd_vel`` (geometry_msgs/Twist), and
   ``/cpsnav/cmd_trace`` (TwistStamped: the command with the stamp and seq of the depth frame
   that produced it, for the end-to-end latency);
@@ -44,7 +46,7 @@ import numpy as np
 from cpsnav.depth import DepthFrame, Intrinsics
 
 __all__ = ["GUIDANCE_TOPIC", "DEPTH_TOPIC", "SensorNode", "RemoteGuidance", "GuidedFrame", "RosRobot",
-           "GuidedFrameSource", "TracingLoop", "RosRecorder", "REPLAY_TOPICS"]
+           "GuidedFrameSource", "TracingLoop", "RosRecorder", "REPLAY_TOPICS", "SonarGate"]
 
 GUIDANCE_TOPIC = "/cpsnav/guidance"
 DEPTH_TOPIC = "/camera/depth/image"
@@ -298,14 +300,54 @@ class TracingLoop:
         return self._loop.tick(now, frame, odometry)
 
 
+class SonarGate:
+    """Which readings of a sonar snapshot are new. RosAria's ``sonar`` cloud repeats every
+    transducer's newest range on every cycle, with one stamp and no time per reading, while the
+    guard must place each echo at the pose it was heard from (a repeated old reading taken again
+    at the current pose would be misplaced by the distance driven since). A reading is passed on
+    when its range changed (a real echo changes by millimetres as the robot moves), or when the
+    robot has not moved more than ``moved_m`` / ``turned_rad`` since the transducer's reading was
+    last passed on (then the place is the same, and an obstacle next to a standing robot stays
+    in the guard). A repeated range while the robot moves is held back, and the guard lets its
+    point lapse after ``safety.sonar_max_age_s``. Pure: readings and poses in, readings out."""
+
+    def __init__(self, moved_m: float = 0.01, turned_rad: float = math.radians(1.0), same_m: float = 0.0005):
+        self.moved_m, self.turned_rad, self.same_m = float(moved_m), float(turned_rad), float(same_m)
+        self._last: dict[int, tuple[float, float, float, float]] = {}     # idx -> (range, x, y, theta) passed on
+        self.held = 0                                                     # readings held back, in all
+
+    def take(self, readings, pose: tuple[float, float, float]) -> list[tuple[int, float]]:
+        x, y, th = (float(v) for v in pose)
+        out = []
+        for idx, rng in readings:
+            idx, rng = int(idx), float(rng)
+            last = self._last.get(idx)
+            if last is not None and abs(rng - last[0]) <= self.same_m and (
+                    math.hypot(x - last[1], y - last[2]) > self.moved_m
+                    or abs((th - last[3] + math.pi) % (2.0 * math.pi) - math.pi) > self.turned_rad):
+                self.held += 1
+                continue
+            self._last[idx] = (rng, x, y, th)
+            out.append((idx, rng))
+        return out
+
+
 class RosRobot:
     """What the real-time loop needs of a robot (``odometry``, ``command``, ``stop``), over ROS:
     odometry from ``pose_topic``, commands as ``cmd_vel`` Twists. The trace of every command
-    (stamped with the depth frame it came from) goes to ``/cpsnav/cmd_trace``."""
+    (stamped with the depth frame it came from) goes to ``/cpsnav/cmd_trace``.
 
-    def __init__(self, rospy, pose_topic: str = "/RosAria/pose", cmd_topic: str = "/RosAria/cmd_vel") -> None:
+    With ``sonar_layout`` (the robot model's table) and a ``sonar_topic``, each sonar cloud whose
+    stamp is that of a pose received (RosAria publishes both with one stamp) gives the readings
+    :class:`SonarGate` passes on, as the ``sonars`` of a new odometry sample at that pose (its own
+    ``seq``: the loop's guard takes them once, as from a SIP). A cloud whose pose is unknown or
+    no longer the newest is counted (``sonar_unmatched``) and not used."""
+
+    def __init__(self, rospy, pose_topic: str = "/RosAria/pose", cmd_topic: str = "/RosAria/cmd_vel", *,
+                 sonar_topic: str | None = "/RosAria/sonar", sonar_layout=()) -> None:
         from geometry_msgs.msg import Twist, TwistStamped
         from nav_msgs.msg import Odometry
+        from sensor_msgs.msg import PointCloud
 
         self.rospy = rospy
         self._lock = threading.Lock()
@@ -320,17 +362,61 @@ class RosRobot:
             warnings.filterwarnings("ignore", message="The publisher should be created with an explicit")
             self.pub = rospy.Publisher(cmd_topic, Twist, queue_size=None, tcp_nodelay=True)
         self.pub_trace = rospy.Publisher(TRACE_TOPIC, TwistStamped, queue_size=20)
+        self._seq = 0
+        self._poses: list = []                     # the last few odometry samples, for the sonar's stamp
+        self._pending = None                       # (stamp, readings) of a cloud that came before its pose
+        self._layout = tuple(sonar_layout)
+        self.sonar_gate = SonarGate()
+        self.sonar_clouds = self.sonar_unmatched = 0
         self.sub = rospy.Subscriber(pose_topic, Odometry, self._on_pose, queue_size=5, tcp_nodelay=True)
+        self.sub_sonar = (rospy.Subscriber(sonar_topic, PointCloud, self._on_sonar, queue_size=5, tcp_nodelay=True)
+                          if sonar_topic and self._layout else None)
         self.source_frame: tuple[float, int] | None = None   # (stamp, seq) of the frame of this tick
         self.commands = 0
 
     def _on_pose(self, m) -> None:
         q = m.pose.pose.orientation
-        od = SimpleNamespace(stamp_s=m.header.stamp.to_sec(), x_m=m.pose.pose.position.x,
-                             y_m=m.pose.pose.position.y, theta_rad=2.0 * math.atan2(q.z, q.w),
-                             v_mps=m.twist.twist.linear.x, omega_radps=m.twist.twist.angular.z, battery_v=float("nan"))
         with self._lock:
+            self._seq += 1
+            od = SimpleNamespace(stamp_s=m.header.stamp.to_sec(), x_m=m.pose.pose.position.x,
+                                 y_m=m.pose.pose.position.y, theta_rad=2.0 * math.atan2(q.z, q.w),
+                                 v_mps=m.twist.twist.linear.x, omega_radps=m.twist.twist.angular.z,
+                                 battery_v=float("nan"), seq=self._seq, sonars=())
+            pend, self._pending = self._pending, None
+            if pend is not None:      # a cloud that came before its pose (two topics, two threads)
+                if abs(pend[0] - od.stamp_s) <= 1e-6:
+                    od.sonars = tuple(self.sonar_gate.take(pend[1], (od.x_m, od.y_m, od.theta_rad)))
+                elif pend[0] > od.stamp_s:
+                    self._pending = pend
+                else:
+                    self.sonar_unmatched += 1
             self._od = od
+            self._poses = self._poses[-7:] + [od]
+
+    def _on_sonar(self, m) -> None:
+        from cpsnav.ros import msgs
+
+        stamp = m.header.stamp.to_sec()
+        readings = msgs.sonar_ranges([(p.x, p.y) for p in m.points], self._layout)
+        with self._lock:
+            self.sonar_clouds += 1
+            od = next((o for o in reversed(self._poses) if abs(o.stamp_s - stamp) <= 1e-6), None)
+            if od is None and (self._od is None or stamp > self._od.stamp_s):
+                if self._pending is not None:
+                    self.sonar_unmatched += 1
+                self._pending = (stamp, readings)     # its pose is still on the way
+                return
+            if od is None or od is not self._od:
+                # no pose with this stamp, or a newer pose has come already (echoes at a pose that
+                # is no longer the newest would take the loop's odometry back in time)
+                self.sonar_unmatched += 1
+                return
+            new = self.sonar_gate.take(readings, (od.x_m, od.y_m, od.theta_rad))
+            if not new:
+                return
+            self._seq += 1
+            self._od = SimpleNamespace(**{**vars(od), "seq": self._seq, "sonars": tuple(new)})
+            self._poses[-1] = self._od
 
     @property
     def odometry(self):
@@ -359,6 +445,8 @@ class RosRobot:
 
     def close(self) -> None:
         self.sub.unregister()
+        if self.sub_sonar is not None:
+            self.sub_sonar.unregister()
 
 
 # ------------------------------------------------------------------------------- tick records

@@ -92,8 +92,23 @@ def split_run(roscore, tmp_path_factory, ros_node, camera_kernels):
         with lock:
             wires.append((m.header.stamp.to_sec(), m.twist.linear.x, m.twist.angular.z))
 
+    from std_msgs.msg import String
+
+    sonar = {"ticks": 0, "with_echoes": 0, "near": 0}
+
+    def on_diag(m):   # the controller's tick records: the odometry the loop took, with its echoes
+        d = json.loads(m.data)
+        if d.get("kind") != "tick" or not d.get("odometry"):
+            return
+        with lock:
+            sonar["ticks"] += 1
+            echoes = d["odometry"].get("sonars") or []
+            sonar["with_echoes"] += bool(echoes)
+            sonar["near"] += any(r < 1.0 for _, r in echoes)
+
     subs = [ros_node.Subscriber("/cpsnav/cmd_trace", TwistStamped, on_trace),
-            ros_node.Subscriber("/RosAria/cmd_wire", TwistStamped, on_wire)]
+            ros_node.Subscriber("/RosAria/cmd_wire", TwistStamped, on_wire),
+            ros_node.Subscriber(DIAG_TOPIC, String, on_diag, queue_size=200)]
     truth = tmp / "split-truth.jsonl"
     bag = tmp / "run.bag"
     config = tmp / "camera.yaml"
@@ -157,7 +172,7 @@ def split_run(roscore, tmp_path_factory, ros_node, camera_kernels):
     with lock:
         yield {"out": out, "truth": truth, "bag": bag, "traces": list(traces), "wires": list(wires),
                "rc_launch": rc_launch, "bag_stderr": rec.stderr.read(),
-               "ref": (ref.returncode, ref_out, ref_err), "config": config}
+               "ref": (ref.returncode, ref_out, ref_err), "config": config, "sonar": dict(sonar)}
 
 
 def test_split_reaches_the_goal_like_sim_realtime(split_run):
@@ -183,6 +198,23 @@ def test_split_reaches_the_goal_like_sim_realtime(split_run):
     assert sp[1] and not sp[0], ("the split did not reach the goal", sp, rt)
     assert abs(sp[2] - rt[2]) <= TIME_SLACK_S, (sp, rt)
     assert ends[0] == END + "goal reached"
+
+
+def test_split_controller_takes_the_robots_sonar(split_run):
+    """The RosAria node's sonar cloud reaches the controller's loop (its collision guard) as the
+    echoes of odometry samples, as the driver's SIPs give them to `cpsnav run`: the tick records
+    carry them, and the controller matched (nearly) every cloud to the pose it came with."""
+    s = split_run["sonar"]
+    log = [line for line in split_run["out"] if "controller: " in line and " ticks; " in line]
+    print(f"\nsplit sonar: {s}; {log[-1].strip() if log else None}")
+    assert s["ticks"] > 100, s
+    # echoes with a new range come with most poses while the robot drives; two_boxes passes its
+    # boxes at about 0.35 m, so some are nearer than the guard's 1 m
+    assert s["with_echoes"] > 0.2 * s["ticks"] and s["near"] > 0, s
+    assert log, split_run["out"][-20:]
+    clouds = int(log[-1].split("sonar clouds ")[1].split()[0])
+    unmatched = int(log[-1].split("sonar clouds ")[1].split("(")[1].split()[0])
+    assert clouds > 100 and unmatched <= 0.1 * clouds, log[-1]
 
 
 def test_split_end_to_end_latency(split_run):
