@@ -24,6 +24,11 @@ robot radius). Definitions:
 - ``omega_reversals``: sign changes of the commanded turn rate ω, ignoring |ω| ≤ ``deadband``
   (0.05 rad/s) and missing ticks (NaN): the sign of each command outside the dead band is
   compared with the previous such command. ``omega_reversals_per_min`` divides by the run time.
+- ``goal_reachable_clear``: the goal is reachable by a disc ``Targets.min_clearance_m``
+  (0.05 m) larger, i.e. without coming nearer than the clearance target to anything (None: no
+  goal). A goal reachable only through a gap narrower than that (a door a few centimetres wider
+  than the robot) cannot be reached and meet the clearance target at once; the summaries count
+  the goals of these runs apart, as a second figure beside ``goal_reachable``'s.
 - ``omega_chatter_per_min``: the reversals that come less than ``chatter_s`` (2 s) after the
   previous reversal, per minute: the jitter of a robot turning back and forth (about once a
   second), as against the bends of a path (each turn after some straight driving).
@@ -84,6 +89,7 @@ class NavFields:
     omega_reversals_per_min: float | None = None
     omega_chatter_per_min: float | None = None
     max_still_s: float | None = None
+    goal_reachable_clear: bool | None = None
 
     def nav_fields(self) -> dict:
         """Just the :class:`NavFields` values, by name."""
@@ -195,12 +201,14 @@ def spl(success: bool, shortest_m: float, path_m: float) -> float:
 
 
 def nav_metrics(t: Sequence[float], x: Sequence[float], y: Sequence[float], omega_cmd: Sequence[float],
-                *, field: Any = None, start: tuple[float, float] | None = None, reached_goal: bool = False,
+                *, field: Any = None, field_clear: Any = None, start: tuple[float, float] | None = None,
+                reached_goal: bool = False,
                 goal_time_s: float | None = None, collided: bool = False,
                 clearance: Sequence[float] | None = None, progress_m: float = PROGRESS_M,
                 window_s: float = STALL_WINDOW_S, deadband: float = OMEGA_DEADBAND_RADPS) -> NavMetrics:
     """All metrics of one run. ``t, x, y, omega_cmd``: per-tick time [s], true position [m] and
     commanded ω [rad/s]; ``field``: the world's :class:`hil.reach.GoalField` (None: no goal);
+    ``field_clear``: the same for a disc ``TARGETS.min_clearance_m`` larger (None: not judged);
     ``start``: where the shortest path starts (default: the first trace point);
     ``clearance``: per-tick disc clearance [m] (default: not given, min_clearance_m = +inf)."""
     t = np.asarray(t, dtype=float)
@@ -220,10 +228,12 @@ def nav_metrics(t: Sequence[float], x: Sequence[float], y: Sequence[float], omeg
         c = c[~np.isnan(c)]
         if c.size:
             min_c = float(c.min())
-    reachable = shortest = s = stalled = max_stall = None
+    reachable = shortest = s = stalled = max_stall = reach_clear = None
+    if start is None and x.size:
+        start = (float(x[0]), float(y[0]))
+    if field_clear is not None and start is not None:
+        reach_clear = bool(math.isfinite(field_clear.shortest_path_m(*start)))
     if field is not None:
-        if start is None:
-            start = (float(x[0]), float(y[0])) if x.size else None
         shortest = field.shortest_path_m(*start) if start is not None else math.inf
         reachable = bool(math.isfinite(shortest))
         if reachable:
@@ -241,7 +251,7 @@ def nav_metrics(t: Sequence[float], x: Sequence[float], y: Sequence[float], omeg
                       spl=_r(s), stalled_s=_r(stalled), max_stall_s=_r(max_stall), omega_reversals=nrev,
                       omega_reversals_per_min=_r(rev_pm),
                       omega_chatter_per_min=_r(nch / (dur / 60.0) if dur > 0 else 0.0), max_still_s=_r(max_still),
-                      min_clearance_m=_r(min_c))
+                      goal_reachable_clear=reach_clear, min_clearance_m=_r(min_c))
 
 
 class MetricsSink:
@@ -284,7 +294,9 @@ class MetricsSink:
         ref = getattr(outcome, "referee", None)
         reached = bool(getattr(ref, "reached", False))
         field = world_goal_field(self.world, self.radius_m) if self.world is not None else None
-        self.metrics = nav_metrics(self.t, self.x, self.y, self.w, field=field, start=self.start,
+        field_clear = (world_goal_field(self.world, round(self.radius_m + TARGETS.min_clearance_m, 6))
+                       if field is not None else None)
+        self.metrics = nav_metrics(self.t, self.x, self.y, self.w, field=field, field_clear=field_clear, start=self.start,
                                    reached_goal=reached, goal_time_s=getattr(ref, "goal_t", None),
                                    collided=bool(getattr(ref, "collided", False)))
         return self.metrics

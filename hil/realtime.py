@@ -536,7 +536,11 @@ def _nav_metrics(w: Any, cfg: CpsnavConfig, start_pose: tuple, monitor: TruthMon
 
     tr = [(0.0, start_pose[0], start_pose[1])] + list(monitor.track)
     t, x, y = (list(c) for c in zip(*tr))
-    m = nav_metrics(t, x, y, [], field=world_goal_field(w, cfg.sim.robot_radius_m), start=start_pose[:2],
+    from hil.metrics import TARGETS
+
+    field = world_goal_field(w, cfg.sim.robot_radius_m)
+    field_clear = world_goal_field(w, round(cfg.sim.robot_radius_m + TARGETS.min_clearance_m, 6)) if field else None
+    m = nav_metrics(t, x, y, [], field=field, field_clear=field_clear, start=start_pose[:2],
                     reached_goal=monitor.reached, goal_time_s=monitor.goal_t, collided=monitor.collided)
     if omegas is not None and len(omegas.t) >= 2:
         n = omega_reversals(omegas.w)

@@ -211,6 +211,8 @@ def aggregate(rs: Sequence[Any]) -> dict:
         "reversals_per_min_max": max(revs, default=None),
         "reversal_runs": sum(v > T.reversals_per_min for v in revs),
         "mean_spl": sum(spls) / len(spls) if spls else None,
+        "reachable_clear": sum(bool(_get(r, "goal_reachable_clear")) for r in reach),
+        "reached_clear": sum(bool(_get(r, "reached_goal")) for r in reach if _get(r, "goal_reachable_clear")),
         "chatter_per_min_mean": sum(chat) / len(chat) if chat else None,
         "max_still_s": max(still, default=None),
         "still_runs": sum(v > T.max_stall_s for v in still),
@@ -252,7 +254,8 @@ def format_metrics(rows: Sequence[SuiteRow]) -> str:
                 f"min clearance {_f(a['min_clearance_m'], '%.3f')} m, max stall {_f(a['max_stall_s'], '%.1f')} s "
                 f"({a['stall_runs']} runs > {T.max_stall_s:g} s), reversals {_f(a['reversals_per_min_mean'], '%.1f')}/min "
                 f"(max {_f(a['reversals_per_min_max'], '%.1f')}; {a['reversal_runs']} runs > {T.reversals_per_min:g}/min), "
-                f"mean SPL {_f(a['mean_spl'], '%.3f')}; chatter {_f(a['chatter_per_min_mean'], '%.1f')}/min; "
+                f"mean SPL {_f(a['mean_spl'], '%.3f')}; goals {a['reached_clear']}/{a['reachable_clear']} of those "
+                f"reachable with {T.min_clearance_m:g} m clearance; chatter {_f(a['chatter_per_min_mean'], '%.1f')}/min; "
                 f"standing still > {T.max_stall_s:g} s in {a['still_runs']} runs (max {_f(a['max_still_s'], '%.1f')} s)")
     lines.append("goals = reached/reachable runs; max stall = longest stretch without 0.1 m of shortest-path "
                  "progress; rev/min = omega sign reversals per minute, mean/max; SPL over reachable runs; "

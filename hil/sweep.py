@@ -555,7 +555,8 @@ def format_summary(srows: Sequence[dict], totals: Sequence[dict] = ()) -> str:
             f"{a['stall_runs']}/{a['reachable']} runs (max {_fv(a['max_stall_s'], '%.1f')} s); reversals > "
             f"{T.reversals_per_min:g}/min in {a['reversal_runs']}/{a['runs']} runs (mean "
             f"{_fv(a['reversals_per_min_mean'], '%.1f')}, max {_fv(a['reversals_per_min_max'], '%.1f')}); "
-            f"mean SPL {_fv(a['mean_spl'], '%.2f')}; chatter mean {_fv(a['chatter_per_min_mean'], '%.1f')}/min; "
+            f"mean SPL {_fv(a['mean_spl'], '%.2f')}; goals {a['reached_clear']}/{a['reachable_clear']} of those "
+            f"reachable with {T.min_clearance_m:g} m clearance; chatter mean {_fv(a['chatter_per_min_mean'], '%.1f')}/min; "
             f"standing still > {T.max_stall_s:g} s in {a['still_runs']}/{a['runs']} runs (max "
             f"{_fv(a['max_still_s'], '%.1f')} s)")
     lines.append("goals = reached/reachable runs; max stall = longest stretch without 0.1 m of shortest-path progress "

@@ -143,6 +143,25 @@ def test_nav_metrics_collision_at_the_goal_is_no_success_and_unreachable_is_coun
     assert m.path_length_m == 0.0
 
 
+def test_goal_reachable_clear_needs_the_clearance_target_on_both_sides():
+    """A door 0.56 m wide (0.66 m between the 0.1 m thick walls' centre lines): a 0.26 m disc
+    passes it (2 cm to spare), one 0.05 m larger does not."""
+    def door(gap):
+        half = gap / 2.0
+        return World.from_mapping({
+            "robot": {"x_m": 0.0, "y_m": 0.0}, "goal": {"x_m": 4.0, "y_m": 0.0, "radius_m": 0.3},
+            "bounds": {"x_min_m": -1, "x_max_m": 5, "y_min_m": -2, "y_max_m": 2, "walled": True},
+            "obstacles": [{"wall": {"x1_m": 2.0, "y1_m": -2.0, "x2_m": 2.0, "y2_m": -half}},
+                          {"wall": {"x1_m": 2.0, "y1_m": half, "x2_m": 2.0, "y2_m": 2.0}}]})
+    t = np.arange(0.0, 5.0, 0.1)
+    for gap, clear in ((0.66, False), (0.80, True)):
+        w = door(gap)
+        m = nav_metrics(t, 0 * t, 0 * t, 0 * t, field=goal_field(w), field_clear=goal_field(w, radius_m=0.31))
+        assert m.goal_reachable is True and m.goal_reachable_clear is clear, gap
+    m = nav_metrics(t, 0 * t, 0 * t, 0 * t, field=goal_field(door(0.66)))
+    assert m.goal_reachable_clear is None        # not judged without the second field
+
+
 def _small():
     from cpsnav.config import CameraParams, load_config
 
