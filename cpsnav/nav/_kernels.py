@@ -21,14 +21,14 @@ import numpy as np
 
 from cpsnav import _kernels as _core
 
-__all__ = ["ENABLED", "NEAR_TOL_M", "sweep_rounds", "column_ranges", "free_polygon", "sq_dist", "feature_cols", "col_dist", "row_dist", "block_centre_dist", "dist_at", "rasterise", "rasterise_fine", "rays", "staircase", "or_centres", "descend", "segment_ok", "centred", "path_points", "arc_lengths", "staircase_box", "warm"]
+__all__ = ["ENABLED", "NEAR_TOL_M", "sweep_rounds", "column_ranges", "free_polygon", "sq_dist", "feature_cols", "col_dist", "row_dist", "block_centre_dist", "dist_at", "rasterise", "rasterise_fine", "rays", "staircase", "or_centres", "descend", "segment_ok", "centred", "path_points", "arc_lengths", "staircase_box", "plan_cost", "plan_field", "plan_fill", "warm"]
 
 #: within 0.5 m of the robot a drive may get this much nearer to an obstacle than the robot is
 #: (on the fine grid, which reads up to ~5 cm low next to obstacles); the guard keeps the margin
 NEAR_TOL_M = 0.03
 
 ENABLED = False
-sweep_rounds = column_ranges = free_polygon = sq_dist = feature_cols = col_dist = row_dist = block_centre_dist = dist_at = rasterise = rasterise_fine = rays = staircase = or_centres = descend = segment_ok = centred = path_points = arc_lengths = staircase_box = None
+sweep_rounds = column_ranges = free_polygon = sq_dist = feature_cols = col_dist = row_dist = block_centre_dist = dist_at = rasterise = rasterise_fine = rays = staircase = or_centres = descend = segment_ok = centred = path_points = arc_lengths = staircase_box = plan_cost = plan_field = plan_fill = None
 _warm = False
 
 
@@ -77,6 +77,12 @@ def warm() -> None:
     or_centres(np.zeros((4, 4), np.uint8), 4, np.zeros((2, 2), np.uint8), 0, 0)
     gi = np.zeros((2, 2), np.int64)
     descend(g, gi, gi, 0, 0, 1, 1e-9, np.zeros(2, np.int64), np.zeros(2, np.int64))
+    lb, cb = np.zeros((2, 2), np.bool_), np.ones((2, 2))
+    plan_cost(g, np.zeros((2, 2), np.uint8), 0, 2, 0, 2, 0.0, 1.0, 1.0, 1.0, 0.0, one, one, 0.0, 0.0, 1.0, 1.0, lb, cb,
+              np.zeros((2, 2), np.uint8))
+    b1, i1, f1 = np.zeros((1, 1)), np.zeros((1, 1), np.int64), np.zeros((1, 1), np.float32)
+    plan_field(cb, lb, lb, cb, True, g, 0, 0, 2, 1, 1.0, 1.0, 1.0, 1e-6, 1.0, 1.0, b1, b1, i1, i1, f1)
+    plan_fill(np.zeros((2, 2), np.float32), b1, lb, 2, 1.0, 0, 0, g)
 
 
 if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
@@ -834,3 +840,131 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
             iy[k] = fy[cy, cx]
             k += 1
         return k
+
+    @_jit
+    def plan_cost(clear, free, y0, y1, x0, x1, r_lethal, soft_range, span, soft_cost, unk_add, px, py, mx0, my0,
+                  cell, mul, lethal, cost, on):  # noqa: F811
+        """``Navigator.plan``'s cost map over the window [y0, y1) × [x0, x1) of the map in one
+        pass: lethal = clearance below ``r_lethal``; cost = 1 + soft_cost·soft² with soft the
+        clipped (soft_range − clearance)/span, plus ``unk_add`` on never-free cells; then the
+        cells of the previous path (``px``, ``py``, odometry frame; their map cells as
+        ``LocalMap.cell_of``) and their 8 neighbours (``cv2.dilate`` by a 3×3 square) times
+        ``mul``. ``on`` is scratch (h × w uint8)."""
+        h, w = y1 - y0, x1 - x0
+        for i in range(h):
+            cr = clear[y0 + i]
+            fr = free[y0 + i]
+            for j in range(w):
+                c = cr[x0 + j]
+                lethal[i, j] = c < r_lethal
+                s = (soft_range - c) / span
+                s = 0.0 if s < 0.0 else s
+                s = 1.0 if s > 1.0 else s
+                v = 1.0 + soft_cost * s * s
+                cost[i, j] = v + (unk_add if fr[x0 + j] == 0 else 0.0)
+        if px.shape[0] == 0:
+            return
+        anyon = False
+        for i in range(h):
+            for j in range(w):
+                on[i, j] = 0
+        for q in range(px.shape[0]):
+            ix = np.int64(np.floor((px[q] - mx0) / cell)) - x0
+            iy = np.int64(np.floor((py[q] - my0) / cell)) - y0
+            if ix >= 0 and ix < w and iy >= 0 and iy < h:
+                anyon = True
+                for a in range(max(iy - 1, 0), min(iy + 2, h)):
+                    for b in range(max(ix - 1, 0), min(ix + 2, w)):
+                        on[a, b] = 1
+        if not anyon:
+            return
+        for i in range(h):
+            for j in range(w):
+                if on[i, j]:
+                    cost[i, j] *= mul
+
+    @_jit
+    def plan_field(cost, lethal, src, val, has_val, clear, y0, x0, k, max_rounds, pad, scale, lim, tol, big, bcell,
+                   d, dblk, fy, fx, dd):  # noqa: F811
+        """``Navigator.plan`` on blocks of k × k cells in one call: per block (the window padded
+        to whole blocks) the cheapest passable cell's cost (lethal: none passable), the sources'
+        OR, their smallest start value / k; the cost-to-go (``planner.cost_to_go``, by
+        :func:`sweep_rounds`) into ``d``; ``dblk`` = d·bcell; each block's clearest passable cell
+        (``argmax`` over its cells in row-major order, the first of equal ones) as map cells
+        ``fy``, ``fx``; ``dd`` = float32 of d·k where finite, else 1e6 (the bilinear read-back's
+        input). Returns the rounds run."""
+        h, w = cost.shape
+        nb, mb = d.shape
+        c = np.empty((nb, mb))
+        lc = np.empty((nb, mb), np.bool_)
+        am = np.empty((nb, mb), np.int64)
+        anysrc = False
+        for bi in range(nb):
+            for bj in range(mb):
+                cmin = np.inf
+                sor = False
+                vmin = np.inf
+                best = -np.inf
+                arg = 0
+                idx = 0
+                for dy in range(k):
+                    i = bi * k + dy
+                    for dx in range(k):
+                        j = bj * k + dx
+                        if i < h and j < w:
+                            le = lethal[i, j]
+                            cf = np.inf if le else cost[i, j]
+                            cl = -np.inf if le else clear[y0 + i, x0 + j]
+                            s = src[i, j]
+                            v = (val[i, j] if has_val else 0.0) if s else np.inf
+                            cmin = cf if cf < cmin else cmin
+                            sor = sor or s
+                            vmin = v if v < vmin else vmin
+                            if cl > best:
+                                best = cl
+                                arg = idx
+                        idx += 1
+                am[bi, bj] = arg
+                le = not np.isfinite(cmin)
+                lc[bi, bj] = le
+                c[bi, bj] = big if le else cmin
+                if sor and not le:
+                    d[bi, bj] = vmin / k
+                    anysrc = True
+                else:
+                    d[bi, bj] = np.inf
+        rounds = 0
+        if anysrc:
+            rounds = sweep_rounds(d, c, max_rounds, pad, scale, lim, tol)
+        for bi in range(nb):
+            for bj in range(mb):
+                if lc[bi, bj]:
+                    d[bi, bj] = np.inf
+                v = d[bi, bj]
+                dblk[bi, bj] = v * bcell
+                a = am[bi, bj]
+                r = bi * k + a // k
+                fy[bi, bj] = (r if r < h - 1 else h - 1) + y0
+                q = bj * k + a % k
+                fx[bi, bj] = (q if q < w - 1 else w - 1) + x0
+                dd[bi, bj] = np.float32(v * k) if np.isfinite(v) else np.float32(1e6)
+        return rounds
+
+    @_jit
+    def plan_fill(up, d, lethal, k, cell, y0, x0, full):  # noqa: F811
+        """``Navigator.plan``'s read-back: ``full`` (the map) inf, and over the window (lethal's
+        shape) the bilinear field ``up`` (float32, float64 here) · cell, inf where it is above 1e5,
+        lethal, or its block's field ``d`` is not finite (``cv2.INTER_NEAREST`` of the exact
+        k-times upscale reads block (i // k, j // k))."""
+        h, w = lethal.shape
+        n, m = full.shape
+        for i in range(n):
+            for j in range(m):
+                full[i, j] = np.inf
+        for i in range(h):
+            for j in range(w):
+                u = np.float64(up[i, j])
+                v = np.inf if (u > 1e5 or lethal[i, j]) else u
+                if not np.isfinite(d[i // k, j // k]):
+                    v = np.inf
+                full[y0 + i, x0 + j] = v * cell
