@@ -50,7 +50,7 @@ import numpy as np
 from cpsnav.config import CameraParams, NavParams, SafetyParams
 from cpsnav.nav import _kernels
 from cpsnav.nav.grid import LocalMap
-from cpsnav.nav.planner import block_reduce, cost_to_go, descend
+from cpsnav.nav.planner import _BIG, _LIM, _SQRT2, _TOL, block_reduce, cost_to_go, descend
 
 __all__ = ["Navigator", "NavCommand", "NAV_STATES"]
 
@@ -96,6 +96,7 @@ _ARCHIVE_VIEW_M = 0.8                  # ... until they are in the camera's fan 
 _STOP_ACCEL_FRAC = 0.7         # turns brake at this fraction of omega_accel_radps2 ...
 _STOP_LAG_S = 0.1               # ... after this long at the current rate (the robot's lag behind ω_d)
 _NO_UNK = np.zeros((1, 1))           # the kernels' unknown-distance argument without one
+_NO_PATH = np.zeros((0, 2))          # the cost kernel's previous path without one
 _NBRS = tuple((dy, dx, math.hypot(dy, dx)) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dy or dx)
 
 
@@ -350,8 +351,11 @@ class Navigator:
         self._unk = self._unknown()
         win = self._window(pose)
         sy, sx = win
-        lethal = clear[win] < self._r_lethal
         span = max(1e-6, p.soft_range_m - self._r_lethal)
+        if _kernels.ENABLED and _COARSE > 1:   # the cost map and the field in compiled calls, the same values
+            self._plan_kernels(pose, clear, win, span)
+            return
+        lethal = clear[win] < self._r_lethal
         soft = np.clip((p.soft_range_m - clear[win]) / span, 0.0, 1.0)
         cost = 1.0 + p.soft_cost * soft * soft
         cost += (p.unknown_cost - 1.0) * (m.free[win] == 0)
@@ -411,6 +415,41 @@ class Navigator:
         else:
             d, self.plan_rounds = cost_to_go(cost, lethal, src, val, max_rounds=self._max_rounds)
         full[win] = d * m.cell
+        self.d = full
+
+    def _plan_kernels(self, pose, clear, win, span) -> None:
+        """:meth:`plan` after the window on the kernel path: the cost map, the sources, the
+        blocks and their field, the read-back (the same values as the numpy code)."""
+        p = self.params
+        m = self.map
+        sy, sx = win
+        h, w = sy.stop - sy.start, sx.stop - sx.start
+        lethal = np.empty((h, w), dtype=np.bool_)
+        cost = np.empty((h, w))
+        lp = self._last_path if self._last_path is not None else _NO_PATH
+        _kernels.plan_cost(clear, m.free, sy.start, sy.stop, sx.start, sx.stop, float(self._r_lethal),
+                           float(p.soft_range_m), float(span), float(p.soft_cost), float(p.unknown_cost - 1.0),
+                           np.ascontiguousarray(lp[:, 0]), np.ascontiguousarray(lp[:, 1]), float(m.x0), float(m.y0),
+                           float(m.cell), 1.0 - _PATH_BIAS, lethal, cost, np.empty((h, w), np.uint8))
+        srcs = self._sources(lethal, pose, win)
+        self.stats["plans"] += 1
+        self.d = None
+        self._blocks = None
+        self.plan_rounds = 0
+        if srcs is None:
+            return
+        src, val = srcs
+        k = _COARSE
+        nb, mb = -(-h // k), -(-w // k)
+        d, dblk, dd = np.empty((nb, mb)), np.empty((nb, mb)), np.empty((nb, mb), np.float32)
+        fy, fx = np.empty((nb, mb), np.int64), np.empty((nb, mb), np.int64)
+        self.plan_rounds = int(_kernels.plan_field(
+            cost, lethal, src, val if val is not None else cost, val is not None, clear, sy.start, sx.start, k,
+            int(self._max_rounds), _BIG * _SQRT2, _SQRT2, _LIM, _TOL, _BIG, float(k * m.cell), d, dblk, fy, fx, dd))
+        self._blocks = (dblk, fy, fx, sy.start, sx.start, k)
+        up = cv2.resize(dd, (mb * k, nb * k), interpolation=cv2.INTER_LINEAR)
+        full = np.empty((m.n, m.n))
+        _kernels.plan_fill(up, d, lethal, k, float(m.cell), sy.start, sx.start, full)
         self.d = full
 
     # ------------------------------------------------------------------ headings

@@ -368,3 +368,45 @@ def test_path_and_carrot_kernels_bit_identical_to_numpy(monkeypatch, goal):
             compared += int(a is not None and a.shape[0] > 2) + int(ha is not None)
         guard.points = np.vstack([guard.points, rng.uniform(-2.0, 4.0, (8, 3))])
     assert compared > 40
+
+
+@needs_numba
+@pytest.mark.parametrize("goal", [(2.5, 0.8), (30.0, -4.0), None], ids=["goal", "far-goal", "wander"])
+def test_plan_kernels_bit_identical_to_numpy(monkeypatch, goal):
+    """Navigator.plan (cost map with the previous path's discount, block pooling, cost-to-go,
+    clearest cells, bilinear read-back) on both paths from the same state, along a drive through
+    random frames and obstacle points, with and without a previous path (also one partly or
+    wholly outside the window)."""
+    import copy
+
+    from cpsnav.nav import Navigator
+
+    rng = np.random.default_rng(31)
+    guard = SimpleNamespace(points=rng.uniform(-2.0, 4.0, (60, 3)))
+    nav = Navigator(NavParams(), SafetyParams(), CameraParams(), guard)
+    nav.set_goal(goal)
+    compared = 0
+    for i, fr in enumerate(_frames(13, 10)):
+        pose = (0.2 * i, 0.05 * i, 0.3 * i)
+        nav.observe(fr, pose, 0.1 * i)
+        nav.command(pose, 0.5 * i)
+        guard.points = np.vstack([guard.points, rng.uniform(-2.0, 4.0, (10, 3))])
+        paths = [nav._last_path, None, rng.uniform(-3.0, 3.0, (12, 2)), rng.uniform(20.0, 30.0, (5, 2)),
+                 np.zeros((0, 2))]
+        for lp in paths:
+            got = []
+            for enabled in (True, False):
+                monkeypatch.setattr(_kernels, "ENABLED", enabled)
+                n = copy.deepcopy(nav)
+                n._last_path = lp
+                n.plan(pose)
+                got.append(n)
+            a, b = got
+            assert a.plan_rounds == b.plan_rounds and a.stats == b.stats
+            assert (a.d is None) == (b.d is None) and (a._blocks is None) == (b._blocks is None)
+            if a.d is not None:
+                assert a.d.tobytes() == b.d.tobytes()
+                for x, y in zip(a._blocks, b._blocks):
+                    assert np.asarray(x).tobytes() == np.asarray(y).tobytes() and np.asarray(x).dtype == np.asarray(y).dtype
+                compared += int(np.isfinite(a.d).any())
+    assert compared > (3 if goal is None else 20)     # wandering: frontier sources in a few of the plans
