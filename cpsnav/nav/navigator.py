@@ -8,7 +8,11 @@ more (paths keep to the middle of passages), unknown cells cost ``unknown_cost``
 plan leads into unexplored space, so a U-trap or a dead end is left as soon as its walls are
 seen, and not circled). A goal outside the window is reached through its edge (each edge cell
 starts at its straight-line distance to the goal). Without a goal (``wander``) the sources are
-the frontier cells (unknown next to known free space) at least a metre away.
+the frontier cells (unknown next to known free space) at least a metre away. A point whose cell
+was only ever seen from far (depth noise grows with the range squared) is uncertain along its
+ray: a cell within the lethal radius only of such points, and not for every place along their
+rays' uncertainty, is dear but not lethal (a door closed by noise seen from far is gone to and
+looked at; the straight drives and the guard keep their margins from the points as measured).
 
 Per tick :meth:`Navigator.command` follows the plan by pure pursuit: the path is the steepest
 descent of the cost-to-go (on its 2x2 blocks, each block standing for its clearest passable
@@ -49,7 +53,7 @@ import numpy as np
 
 from cpsnav.config import CameraParams, NavParams, SafetyParams
 from cpsnav.nav import _kernels
-from cpsnav.nav.grid import LocalMap
+from cpsnav.nav.grid import _FINE, LocalMap, _LazyDistance
 from cpsnav.nav.planner import _BIG, _LIM, _SQRT2, _TOL, block_reduce, cost_to_go, descend
 
 __all__ = ["Navigator", "NavCommand", "NAV_STATES"]
@@ -93,6 +97,13 @@ _LOOK_TIMEOUT_S = 2.5                  # ... or after this long
 _ARCHIVE_MARGIN_M = 0.5                # guard points this near its memory range are kept by the navigator ...
 _ARCHIVE_VIEW_M = 0.8                  # ... until they are in the camera's fan again, beyond this (then the
                                        # guard has them again, or they were seen through or are hidden)
+_NOISE_M_PER_M2 = 0.005         # a depth point seen at range r [m] lies up to this × r² off along its ray (Kinect
+                                # disparity noise and quantisation, ∝ Z²; measured in gen_office_105: p99.9 of
+                                # the points' true distance in front of the surface 0.03 m at 2.5-3 m, 0.10 m at
+                                # 4.5-5 m) ...
+_NOISE_MIN_M = 0.025            # ... smaller than this (a fine cell; nearer than 2.2 m) is not modelled ...
+_NOISE_MAX_M = 0.15             # ... nor more than this
+_KEY_MUL = 1_000_003            # a guard cell's key, kx * _KEY_MUL + ky (the guard's memory order)
 _STOP_ACCEL_FRAC = 0.7         # turns brake at this fraction of omega_accel_radps2 ...
 _STOP_LAG_S = 0.1               # ... after this long at the current rate (the robot's lag behind ω_d)
 _NO_UNK = np.zeros((1, 1))           # the kernels' unknown-distance argument without one
@@ -166,7 +177,14 @@ class Navigator:
         self._wander_dir: float | None = None     # the direction the robot explores in (no goal)
         self._last_look: tuple[float, float, float] | None = None  # t, x, y of the last look
         # obstacle points the guard forgets for range (safety.memory_range_m): the map keeps them
-        self._archive = np.zeros((0, 3))
+        self._archive = np.zeros((0, 5))             # x, y, height, and the ray shift (see _track_points)
+        # per guard point (in the guard's order, for the points array ``_t_src``): its cell key, x,
+        # y, the nearest range its cell was seen from, and its ray shift (_track_points)
+        self._t_src: np.ndarray | None = None
+        self._t_key = np.zeros(0, np.int64)
+        self._t_xy = np.zeros((0, 2))
+        self._t_rmin = np.zeros(0)
+        self._t_shift = np.zeros((0, 2))
         self._view_m = min(float(camera.max_range_m), float(nav.free_range_m)) - 0.1
 
     # ------------------------------------------------------------------ inputs
@@ -186,7 +204,51 @@ class Navigator:
         """Carve one frame's free space into the map; archived obstacle points back in the
         camera's fan are dropped (the guard's memory holds what the camera sees there)."""
         self.map.observe(frame, pose)
+        self._track_points(pose)
         self._drop_archived_in_view(pose)
+
+    def _track_points(self, pose) -> None:
+        """How sure the map is of each of the guard's points: a depth point seen at range r is
+        off along its ray by up to ``_NOISE_M_PER_M2`` × r² (no more than the camera's noise;
+        the guard keeps the newest point per cell, so a far view leaves noise samples in cells
+        in front of a surface, and nothing removes them until a nearer view sees through
+        them). Per point: the nearest range [m] its cell has been seen from (camera to point),
+        and the shift (δ(r) along the ray of its latest view) that bounds where the surface may
+        really be. Called after every guard update (a point whose coordinates changed was seen
+        in this frame, from ``pose``)."""
+        g = self.guard.points
+        if g is self._t_src:
+            return
+        n = g.shape[0]
+        if not n:
+            self._t_src, self._t_key, self._t_xy = g, np.zeros(0, np.int64), np.zeros((0, 2))
+            self._t_rmin, self._t_shift = np.zeros(0), np.zeros((0, 2))
+            return
+        cell = float(self.safety.cell_m)
+        key = np.floor(g[:, 0] / cell).astype(np.int64) * _KEY_MUL + np.floor(g[:, 1] / cell).astype(np.int64)
+        x, y, th = pose
+        cx, cy = x + self.camera_forward_m * math.cos(th), y + self.camera_forward_m * math.sin(th)
+        dx, dy = g[:, 0] - cx, g[:, 1] - cy
+        r = np.hypot(dx, dy)
+        rmin = r.copy()
+        keep = np.zeros(n, dtype=bool)
+        pk = self._t_key
+        if pk.size:
+            order = np.argsort(pk, kind="stable")
+            j = np.searchsorted(pk[order], key)
+            jc = order[np.minimum(j, pk.size - 1)]
+            found = (j < pk.size) & (pk[jc] == key)
+            rmin = np.where(found, np.minimum(self._t_rmin[jc], r), r)
+            keep = found & (self._t_xy[jc, 0] == g[:, 0]) & (self._t_xy[jc, 1] == g[:, 1])
+            rmin[keep] = self._t_rmin[jc[keep]]
+        delta = np.minimum(_NOISE_M_PER_M2 * rmin * rmin, _NOISE_MAX_M)
+        delta[delta < _NOISE_MIN_M] = 0.0
+        rs = np.maximum(r, 1e-9)
+        shift = np.column_stack([dx * delta / rs, dy * delta / rs])
+        if keep.any():
+            shift[keep] = self._t_shift[jc[keep]]
+        self._t_src, self._t_key, self._t_xy = g, key, g[:, :2].copy()
+        self._t_rmin, self._t_shift = rmin, shift
 
     def _drop_archived_in_view(self, pose) -> None:
         """Archived points in the camera's fan (``_ARCHIVE_VIEW_M`` to the free-space range) are
@@ -207,13 +269,25 @@ class Navigator:
         within ``_ARCHIVE_MARGIN_M`` of its memory range (it forgets farther ones, and a wall the
         map forgot opens the way through it again: in gen_office_105 the robot drove east to a
         closed way, turned back, forgot it 1.5 m on, and turned east again, every 16 s for 65 s)."""
+        return self._obstacle_points_shifts(pose)[0]
+
+    def _guard_shifts(self, g: np.ndarray) -> np.ndarray:
+        """The ray shifts (:meth:`_track_points`) of the guard's points ``g`` (zero, sure, for
+        points it did not track)."""
+        if g is self._t_src and self._t_shift.shape[0] == g.shape[0]:
+            return self._t_shift
+        return np.zeros((g.shape[0], 2))
+
+    def _obstacle_points_shifts(self, pose) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_obstacle_points` and each point's ray shift (:meth:`_track_points`)."""
         g = self.guard.points
+        sh = self._guard_shifts(g)
         x, y = pose[0], pose[1]
         r = float(self.safety.memory_range_m) - _ARCHIVE_MARGIN_M
         if g.shape[0]:
             far = (g[:, 0] - x) ** 2 + (g[:, 1] - y) ** 2 > r * r
             if far.any():
-                a = np.concatenate([self._archive, g[far, :3]])
+                a = np.concatenate([self._archive, np.column_stack([g[far, :3], sh[far]])])
                 # one point per guard cell, the first (oldest) kept
                 k = np.floor(a[:, :2] / float(self.safety.cell_m)).astype(np.int64)
                 _, idx = np.unique((k[:, 0] << 32) ^ (k[:, 1] & 0xFFFFFFFF), return_index=True)
@@ -226,8 +300,9 @@ class Navigator:
             if not inside.all():
                 self._archive = self._archive[inside]
         if not self._archive.shape[0]:
-            return g
-        return np.ascontiguousarray(np.concatenate([g[:, :3], self._archive]), dtype=np.float64)
+            return g, sh
+        return (np.ascontiguousarray(np.concatenate([g[:, :3], self._archive[:, :3]]), dtype=np.float64),
+                np.concatenate([sh, self._archive[:, 3:5]]))
 
     # ------------------------------------------------------------------ planning
     def _sources(self, lethal: np.ndarray, pose, win) -> tuple[np.ndarray, np.ndarray | None] | None:
@@ -342,20 +417,86 @@ class Navigator:
         extra[:, 0], extra[:, 1] = cx, cy
         return np.ascontiguousarray(np.concatenate([points, extra]), dtype=np.float64)
 
+    def _noise_relief(self, pts: np.ndarray, shifts: np.ndarray, extent: np.ndarray, clear_win: np.ndarray,
+                      win) -> np.ndarray:
+        """The cells of the window ``win`` (``clear_win``: their clearance on the map) that are
+        within the lethal radius of the map's points only if the far-seen ones (a nonzero ray
+        shift, :meth:`_track_points`) are exactly where they were measured: not within it of
+        the sure points (the unseen extent's cells count as sure), nor of any far-seen point
+        wherever along its ray's uncertainty (its shift back towards the camera and on) the
+        surface really is, that is not within the radius of both ends. Those cells are not
+        lethal in the plan, only dear (the soft cost of a cell within the radius), so the
+        robot goes to look at a door that a far view closed with noise, instead of leaving.
+        Traced in gen_office_105: seen from the corridor 4.4-5.3 m away, the goal room's
+        0.82 m door kept points 7-9 cm in front of its east jamb's face (depth noise along the
+        rays; the odometry was 2 mm off), 0.65-0.69 m apart: closed for the 0.31 m radius, and
+        the robot explored the other end of the map for a minute. The straight drives (within
+        ``lookahead_m``) keep the radius from every point as measured, and the guard keeps
+        its margins."""
+        m = self.map
+        sy, sx = win
+        r = self._r_lethal
+        far = (shifts[:, 0] != 0.0) | (shifts[:, 1] != 0.0)
+        h, w = clear_win.shape
+        lethal = clear_win < r
+        # the clearance of the sure points alone, on the map's fine grid (as clearance_m reads it)
+        pad = int(math.ceil(r / m.cell)) + 1
+        cy0, cy1 = max(0, sy.start - pad), min(m.n, sy.stop + pad)
+        cx0, cx1 = max(0, sx.start - pad), min(m.n, sx.stop + pad)
+        sure = np.concatenate([pts[~far, :2], extent[:, :2]])
+        c_sure = _cell_clearance(m, sure, cy0, cy1, cx0, cx1)
+        oy, ox = sy.start - cy0, sx.start - cx0
+        cand = lethal & (c_sure[oy:oy + h, ox:ox + w] >= r)       # lethal by far-seen points only
+        if not cand.any():
+            return cand
+        # each far-seen point's lens (the cells within r of both ends of its ray interval), on
+        # the candidate cells within reach of it
+        fp, fs = pts[far, :2], shifts[far]
+        k = int(math.ceil((r + _NOISE_MAX_M) / m.cell))
+        ix, iy = m.cell_of(fp[:, 0], fp[:, 1])
+        ix, iy = ix - sx.start, iy - sy.start
+        near = cv2.dilate(cand.astype(np.uint8), np.ones((2 * k + 1, 2 * k + 1), np.uint8)) > 0
+        ok = (ix >= 0) & (ix < w) & (iy >= 0) & (iy < h)
+        ok[ok] = near[iy[ok], ix[ok]]
+        held = np.zeros((h, w), dtype=bool)
+        if ok.any():
+            fp, fs, ix, iy = fp[ok], fs[ok], ix[ok], iy[ok]
+            off = np.arange(-k, k + 1)
+            ox_, oy_ = np.meshgrid(off, off)
+            ox_, oy_ = ox_.ravel(), oy_.ravel()
+            jx, jy = ix[:, None] + ox_[None, :], iy[:, None] + oy_[None, :]
+            inside = (jx >= 0) & (jx < w) & (jy >= 0) & (jy < h)
+            jxc, jyc = np.clip(jx, 0, w - 1), np.clip(jy, 0, h - 1)
+            inside &= cand[jyc, jxc]
+            cx, cy = m.centre_of(jxc + sx.start, jyc + sy.start)
+            bx, by = fp[:, 0:1] - fs[:, 0:1], fp[:, 1:2] - fs[:, 1:2]
+            ex, ey = fp[:, 0:1] + fs[:, 0:1], fp[:, 1:2] + fs[:, 1:2]
+            r2 = r * r
+            hit = inside & ((cx - bx) ** 2 + (cy - by) ** 2 < r2) & ((cx - ex) ** 2 + (cy - ey) ** 2 < r2)
+            held[jyc[hit], jxc[hit]] = True
+        return cand & ~held
+
     def plan(self, pose) -> None:
         p = self.params
         m = self.map
-        m.set_obstacles(self._with_unseen_extent(self._obstacle_points(pose), pose))
+        pts, shifts = self._obstacle_points_shifts(pose)
+        allp = self._with_unseen_extent(pts, pose)
+        m.set_obstacles(allp)
         clear = m.clearance_m()
         self._known = m.known_free()
         self._unk = self._unknown()
         win = self._window(pose)
         sy, sx = win
+        # far-seen points: the cells they alone make lethal, but not for every place along their rays
+        relief = (self._noise_relief(pts, shifts, allp[pts.shape[0]:], clear[win], win)
+                  if shifts.shape[0] and shifts.any() else None)
         span = max(1e-6, p.soft_range_m - self._r_lethal)
         if _kernels.ENABLED and _COARSE > 1:   # the cost map and the field in compiled calls, the same values
-            self._plan_kernels(pose, clear, win, span)
+            self._plan_kernels(pose, clear, win, span, relief)
             return
         lethal = clear[win] < self._r_lethal
+        if relief is not None:
+            lethal &= ~relief
         soft = np.clip((p.soft_range_m - clear[win]) / span, 0.0, 1.0)
         cost = 1.0 + p.soft_cost * soft * soft
         cost += (p.unknown_cost - 1.0) * (m.free[win] == 0)
@@ -417,9 +558,10 @@ class Navigator:
         full[win] = d * m.cell
         self.d = full
 
-    def _plan_kernels(self, pose, clear, win, span) -> None:
+    def _plan_kernels(self, pose, clear, win, span, relief=None) -> None:
         """:meth:`plan` after the window on the kernel path: the cost map, the sources, the
-        blocks and their field, the read-back (the same values as the numpy code)."""
+        blocks and their field, the read-back (the same values as the numpy code); ``relief``:
+        cells not lethal after all (:meth:`_noise_relief`), or None."""
         p = self.params
         m = self.map
         sy, sx = win
@@ -431,6 +573,8 @@ class Navigator:
                            float(p.soft_range_m), float(span), float(p.soft_cost), float(p.unknown_cost - 1.0),
                            np.ascontiguousarray(lp[:, 0]), np.ascontiguousarray(lp[:, 1]), float(m.x0), float(m.y0),
                            float(m.cell), 1.0 - _PATH_BIAS, lethal, cost, np.empty((h, w), np.uint8))
+        if relief is not None:
+            lethal &= ~relief
         srcs = self._sources(lethal, pose, win)
         self.stats["plans"] += 1
         self.d = None
@@ -1031,3 +1175,24 @@ def cv2_dilate(mask: np.ndarray) -> np.ndarray:
     import cv2
 
     return cv2.dilate(mask.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+
+
+def _cell_clearance(m: LocalMap, pts: np.ndarray, cy0: int, cy1: int, cx0: int, cx1: int) -> np.ndarray:
+    """Per map cell of rows cy0:cy1, columns cx0:cx1: the distance [m] to the nearest of the
+    points ``pts`` ((n, >=2), odometry frame) as :meth:`LocalMap.clearance_m` reads it (the
+    points on the same fine grid, the smallest fine distance at the cell centre, less half a
+    fine cell); points outside those cells are left out (only distances below the lethal
+    radius are read: the caller pads the cells by more). 1e3 where there is none."""
+    f = _FINE
+    fc = m.cell / f
+    out_shape = (cy1 - cy0, cx1 - cx0)
+    if not pts.shape[0]:
+        return np.full(out_shape, 1e3)
+    jx = np.floor((pts[:, 0] - m.x0) / fc).astype(np.int64) - cx0 * f
+    jy = np.floor((pts[:, 1] - m.y0) / fc).astype(np.int64) - cy0 * f
+    ok = (jx >= 0) & (jx < out_shape[1] * f) & (jy >= 0) & (jy < out_shape[0] * f)
+    if not ok.any():
+        return np.full(out_shape, 1e3)
+    focc = np.zeros((out_shape[0] * f, out_shape[1] * f), dtype=bool)
+    focc[jy[ok], jx[ok]] = True
+    return _LazyDistance(focc).block_centre(f).astype(np.float64) * fc - 0.5 * fc
