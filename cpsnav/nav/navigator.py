@@ -103,6 +103,10 @@ _NOISE_M_PER_M2 = 0.005         # a depth point seen at range r [m] lies up to t
                                 # 4.5-5 m) ...
 _NOISE_MIN_M = 0.025            # ... smaller than this (a fine cell; nearer than 2.2 m) is not modelled ...
 _NOISE_MAX_M = 0.15             # ... nor more than this
+_HEARD_R_M = 0.1                # a sonar echo the guard takes (nearer than safety.sonar_range_m): something within
+                                # this of its axis point (the 30° beam) ...
+_HEARD_COST = 10.0              # ... and never-seen cells within the lethal radius of that cost this much more per
+                                # cell in the plan (not lethal: the camera has the last word once it looks)
 _KEY_MUL = 1_000_003            # a guard cell's key, kx * _KEY_MUL + ky (the guard's memory order)
 _STOP_ACCEL_FRAC = 0.7         # turns brake at this fraction of omega_accel_radps2 ...
 _STOP_LAG_S = 0.1               # ... after this long at the current rate (the robot's lag behind ω_d)
@@ -186,6 +190,9 @@ class Navigator:
         self._t_rmin = np.zeros(0)
         self._t_shift = np.zeros((0, 2))
         self._view_m = min(float(camera.max_range_m), float(nav.free_range_m)) - 0.1
+        # map cells near a sonar echo (a surface heard, perhaps never seen: the start's blind zone)
+        self._heard: np.ndarray | None = None
+        self._heard_origin: tuple[float, float] | None = None
 
     # ------------------------------------------------------------------ inputs
     def set_goal(self, goal: tuple[float, float] | None) -> None:
@@ -205,6 +212,7 @@ class Navigator:
         camera's fan are dropped (the guard's memory holds what the camera sees there)."""
         self.map.observe(frame, pose)
         self._track_points(pose)
+        self._note_heard()
         self._drop_archived_in_view(pose)
 
     def _track_points(self, pose) -> None:
@@ -249,6 +257,52 @@ class Navigator:
             shift[keep] = self._t_shift[jc[keep]]
         self._t_src, self._t_key, self._t_xy = g, key, g[:, :2].copy()
         self._t_rmin, self._t_shift = rmin, shift
+
+    def _heard_mask(self) -> np.ndarray | None:
+        """The cells near sonar echoes (:meth:`_note_heard`), aligned with the map's window."""
+        m = self.map
+        a = self._heard
+        if a is None:
+            return None
+        if self._heard_origin != (m.x0, m.y0):
+            a = _realigned(a, self._heard_origin, (m.x0, m.y0), m.cell)
+            self._heard, self._heard_origin = a, (m.x0, m.y0)
+        return a
+
+    def _note_heard(self) -> None:
+        """Mark the map cells within the lethal radius of the guard's live sonar echo points (each
+        a surface within ``_HEARD_R_M`` of its transducer's axis point): the sonar ring hears
+        what the camera has not shown, the start's blind zone all round the robot. Sticky; the
+        plan makes only never-seen ones dear (``_HEARD_COST``). Traced in gen_maze_110: the robot
+        starts facing the open way north; the first plan led east through the start cell's
+        unseen walls, and the robot turned after it as each wall came into view (0° to -170°),
+        then back north: 5 s. The ring had heard those walls 0.5 m away from the first SIP."""
+        sp = getattr(self.guard, "sonar_points", None)
+        m = self.map
+        if sp is None or not sp.shape[0] or m.x0 is None:
+            return
+        a = self._heard_mask()
+        if a is None:
+            a = np.zeros((m.n, m.n), dtype=bool)
+            self._heard, self._heard_origin = a, (m.x0, m.y0)
+        reach = self._r_lethal + _HEARD_R_M
+        k = int(math.ceil(reach / m.cell))
+        off = np.arange(-k, k + 1)
+        for px, py in sp[:, :2]:
+            ix, iy = m.cell_of(float(px), float(py))
+            jx, jy = np.meshgrid(ix + off, iy + off)
+            ok = (jx >= 0) & (jx < m.n) & (jy >= 0) & (jy < m.n)
+            cx, cy = m.centre_of(jx, jy)
+            ok &= (cx - px) ** 2 + (cy - py) ** 2 <= reach * reach
+            a[jy[ok], jx[ok]] = True
+
+    def _heard_cost(self, cost: np.ndarray, win) -> None:
+        """``_HEARD_COST`` more on the window's never-seen cells near sonar echoes (in place)."""
+        a = self._heard_mask()
+        if a is not None:
+            dear = a[win] & ~self.map.seen()[win]
+            if dear.any():
+                cost[dear] += _HEARD_COST
 
     def _drop_archived_in_view(self, pose) -> None:
         """Archived points in the camera's fan (``_ARCHIVE_VIEW_M`` to the free-space range) are
@@ -511,6 +565,7 @@ class Navigator:
                 on[iy[ok], ix[ok]] = 1
                 on = cv2.dilate(on, np.ones((3, 3), np.uint8)) > 0
                 cost[on] *= 1.0 - _PATH_BIAS
+        self._heard_cost(cost, win)
         srcs = self._sources(lethal, pose, win)
         self.stats["plans"] += 1
         self.d = None
@@ -575,6 +630,7 @@ class Navigator:
                            float(m.cell), 1.0 - _PATH_BIAS, lethal, cost, np.empty((h, w), np.uint8))
         if relief is not None:
             lethal &= ~relief
+        self._heard_cost(cost, win)
         srcs = self._sources(lethal, pose, win)
         self.stats["plans"] += 1
         self.d = None
@@ -1196,3 +1252,16 @@ def _cell_clearance(m: LocalMap, pts: np.ndarray, cy0: int, cy1: int, cx0: int, 
     focc = np.zeros((out_shape[0] * f, out_shape[1] * f), dtype=bool)
     focc[jy[ok], jx[ok]] = True
     return _LazyDistance(focc).block_centre(f).astype(np.float64) * fc - 0.5 * fc
+
+
+def _realigned(a: np.ndarray, old: tuple[float, float], new: tuple[float, float], cell: float) -> np.ndarray:
+    """A mask of map cells made for the window origin ``old``, for the window at ``new`` (the map
+    moves by whole cells; what falls off is dropped, new cells are False)."""
+    ox, oy = old
+    sx, sy = int(round((new[0] - ox) / cell)), int(round((new[1] - oy) / cell))
+    b = np.zeros_like(a)
+    n = a.shape[0]
+    if abs(sx) < n and abs(sy) < n:
+        b[max(0, -sy):n - max(0, sy), max(0, -sx):n - max(0, sx)] = \
+            a[max(0, sy):n - max(0, -sy), max(0, sx):n - max(0, -sx)]
+    return b

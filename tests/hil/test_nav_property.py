@@ -28,9 +28,9 @@ CASES = [
 
 #: cases that do not meet the stall target yet (measured; docs/scenarios.md). Strict: when the
 #: navigator gets better and the case passes, this list must shrink.
-STALL_KNOWN_FAIL = {("maze", 100): "6.7 s without progress at the start (the plan leads east through the unseen start "
-                                    "cell's walls; the robot turns to face it, sees the east and south walls and "
-                                    "turns back north); no goal in 40 s; docs/scenarios.md"}
+#: (maze, 100) left it in session 8: 6.7 -> 4.3 s once the sonar's echoes keep the first plan out of
+#: the start cell's unseen walls (its goal is still not reached in 40 s)
+STALL_KNOWN_FAIL: dict = {}
 
 
 @functools.lru_cache(maxsize=None)
