@@ -44,6 +44,7 @@ Sans-I/O: pose and time come in, a :class:`NavCommand` goes out.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -242,9 +243,13 @@ class Navigator:
         keep = np.zeros(n, dtype=bool)
         pk = self._t_key
         if pk.size:
-            order = np.argsort(pk, kind="stable")
-            j = np.searchsorted(pk[order], key)
-            jc = order[np.minimum(j, pk.size - 1)]
+            if pk.size == 1 or bool((pk[1:] > pk[:-1]).all()):   # the guard keeps its points in key order
+                j = np.searchsorted(pk, key)
+                jc = np.minimum(j, pk.size - 1)
+            else:
+                order = np.argsort(pk, kind="stable")
+                j = np.searchsorted(pk[order], key)
+                jc = order[np.minimum(j, pk.size - 1)]
             found = (j < pk.size) & (pk[jc] == key)
             rmin = np.where(found, np.minimum(self._t_rmin[jc], r), r)
             keep = found & (self._t_xy[jc, 0] == g[:, 0]) & (self._t_xy[jc, 1] == g[:, 1])
@@ -503,10 +508,19 @@ class Navigator:
         cand = lethal & (c_sure[oy:oy + h, ox:ox + w] >= r)       # lethal by far-seen points only
         if not cand.any():
             return cand
-        # each far-seen point's lens (the cells within r of both ends of its ray interval), on
-        # the candidate cells within reach of it
         fp, fs = pts[far, :2], shifts[far]
-        k = int(math.ceil((r + _NOISE_MAX_M) / m.cell))
+        # a cell nearer to a far-seen point than r less the largest shift is in its lens (held): on
+        # the fine grid the nearest one is at most read + 0.5 + sqrt(2) fine cells away
+        dmax = float(np.sqrt((fs * fs).sum(axis=1)).max())
+        c_far = _cell_clearance(m, fp, cy0, cy1, cx0, cx1)[oy:oy + h, ox:ox + w]
+        sure_held = c_far + (0.5 + math.sqrt(2.0)) * (m.cell / _FINE) < r - dmax
+        cand &= ~sure_held
+        if not cand.any():
+            return cand
+        # each far-seen point's lens (the cells within r of both ends of its ray interval, so within
+        # r of the point: only the cells whose centre can be), on the candidate cells
+        off = _lens_offsets(r, m.cell)
+        k = int(np.abs(off).max())
         ix, iy = m.cell_of(fp[:, 0], fp[:, 1])
         ix, iy = ix - sx.start, iy - sy.start
         near = cv2.dilate(cand.astype(np.uint8), np.ones((2 * k + 1, 2 * k + 1), np.uint8)) > 0
@@ -515,19 +529,19 @@ class Navigator:
         held = np.zeros((h, w), dtype=bool)
         if ok.any():
             fp, fs, ix, iy = fp[ok], fs[ok], ix[ok], iy[ok]
-            off = np.arange(-k, k + 1)
-            ox_, oy_ = np.meshgrid(off, off)
-            ox_, oy_ = ox_.ravel(), oy_.ravel()
-            jx, jy = ix[:, None] + ox_[None, :], iy[:, None] + oy_[None, :]
+            jx, jy = ix[:, None] + off[None, :, 0], iy[:, None] + off[None, :, 1]
             inside = (jx >= 0) & (jx < w) & (jy >= 0) & (jy < h)
-            jxc, jyc = np.clip(jx, 0, w - 1), np.clip(jy, 0, h - 1)
-            inside &= cand[jyc, jxc]
-            cx, cy = m.centre_of(jxc + sx.start, jyc + sy.start)
-            bx, by = fp[:, 0:1] - fs[:, 0:1], fp[:, 1:2] - fs[:, 1:2]
-            ex, ey = fp[:, 0:1] + fs[:, 0:1], fp[:, 1:2] + fs[:, 1:2]
+            q, o = np.nonzero(inside)
+            jx, jy = jx[q, o], jy[q, o]
+            c = cand[jy, jx]
+            q, jx, jy = q[c], jx[c], jy[c]
+            cx = m.x0 + ((jx + sx.start) + 0.5) * m.cell       # LocalMap.centre_of
+            cy = m.y0 + ((jy + sy.start) + 0.5) * m.cell
+            bx, by = fp[q, 0] - fs[q, 0], fp[q, 1] - fs[q, 1]
+            ex, ey = fp[q, 0] + fs[q, 0], fp[q, 1] + fs[q, 1]
             r2 = r * r
-            hit = inside & ((cx - bx) ** 2 + (cy - by) ** 2 < r2) & ((cx - ex) ** 2 + (cy - ey) ** 2 < r2)
-            held[jyc[hit], jxc[hit]] = True
+            hit = ((cx - bx) ** 2 + (cy - by) ** 2 < r2) & ((cx - ex) ** 2 + (cy - ey) ** 2 < r2)
+            held[jy[hit], jx[hit]] = True
         return cand & ~held
 
     def plan(self, pose) -> None:
@@ -1252,6 +1266,20 @@ def _cell_clearance(m: LocalMap, pts: np.ndarray, cy0: int, cy1: int, cx0: int, 
     focc = np.zeros((out_shape[0] * f, out_shape[1] * f), dtype=bool)
     focc[jy[ok], jx[ok]] = True
     return _LazyDistance(focc).block_centre(f).astype(np.float64) * fc - 0.5 * fc
+
+
+@functools.lru_cache(maxsize=8)
+def _lens_offsets(r: float, cell: float) -> np.ndarray:
+    """(k, 2) cell offsets (dx, dy) whose centres can be within ``r`` of a point in the cell at
+    (0, 0) (the point anywhere in its cell: at least (|d| - 1/2) cells off along each axis)."""
+    n = int(math.ceil(r / cell + 0.5))
+    d = np.arange(-n, n + 1)
+    dx, dy = np.meshgrid(d, d)
+    ax, ay = np.maximum(np.abs(dx) - 0.5, 0.0) * cell, np.maximum(np.abs(dy) - 0.5, 0.0) * cell
+    sel = ax * ax + ay * ay < r * r
+    out = np.column_stack([dx[sel], dy[sel]]).astype(np.int64)
+    out.flags.writeable = False
+    return out
 
 
 def _realigned(a: np.ndarray, old: tuple[float, float], new: tuple[float, float], cell: float) -> np.ndarray:

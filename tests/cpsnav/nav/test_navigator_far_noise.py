@@ -126,3 +126,40 @@ def test_a_point_is_uncertain_along_the_ray_it_was_seen_on_until_its_cell_is_see
     guard.points = np.array([[5.0 + f + 0.002, 0.012, 0.5], [1.0 + f, 1.5, 0.5]])
     nav._track_points((0.0, 0.0, 0.0))
     assert not nav._guard_shifts(guard.points).any()
+
+
+def test_the_relief_is_the_lens_rule_on_every_cell():
+    # the pruned computation (only cells whose centre can be within the radius, the cells surely
+    # inside a lens skipped) gives what the rule says, cell by cell, on random points
+    from cpsnav.nav import Navigator
+    from cpsnav.nav.navigator import _cell_clearance
+
+    nav = Navigator(NavParams(), SafetyParams(), CameraParams(), SimpleNamespace(points=np.zeros((0, 3))))
+    m = nav.map
+    m._place(0.0, 0.0)
+    rng = np.random.default_rng(7)
+    r = nav._r_lethal
+    for _ in range(5):
+        pts = np.column_stack([rng.uniform(-1.5, 1.5, 160), rng.uniform(-1.5, 1.5, 160), np.full(160, 0.5)])
+        ang = rng.uniform(-math.pi, math.pi, 160)
+        d = np.where(rng.random(160) < 0.7, rng.uniform(0.025, 0.15, 160), 0.0)
+        shifts = np.column_stack([d * np.cos(ang), d * np.sin(ang)])
+        m.set_obstacles(pts)
+        clear = m.clearance_m()
+        ix0, iy0 = m.cell_of(-2.0, -2.0)
+        ix1, iy1 = m.cell_of(2.0, 2.0)
+        win = (slice(int(iy0), int(iy1)), slice(int(ix0), int(ix1)))
+        got = nav._noise_relief(pts, shifts, np.zeros((0, 3)), clear[win], win)
+        far = d > 0
+        c_sure = _cell_clearance(m, pts[~far], 0, m.n, 0, m.n)[win]
+        cand = (clear[win] < r) & (c_sure >= r)
+        jy, jx = np.nonzero(cand)
+        cx, cy = m.centre_of(jx + win[1].start, jy + win[0].start)
+        b = pts[far, :2] - shifts[far]
+        e = pts[far, :2] + shifts[far]
+        held = (((cx[:, None] - b[None, :, 0]) ** 2 + (cy[:, None] - b[None, :, 1]) ** 2 < r * r)
+                & ((cx[:, None] - e[None, :, 0]) ** 2 + (cy[:, None] - e[None, :, 1]) ** 2 < r * r)).any(axis=1)
+        want = np.zeros_like(cand)
+        want[jy[~held], jx[~held]] = True
+        assert cand.any() and want.any() and (cand & ~want).any()
+        assert np.array_equal(got, want)
