@@ -21,14 +21,14 @@ import numpy as np
 
 from cpsnav import _kernels as _core
 
-__all__ = ["ENABLED", "NEAR_TOL_M", "sweep_rounds", "column_ranges", "free_polygon", "sq_dist", "feature_cols", "col_dist", "row_dist", "block_centre_dist", "dist_at", "rasterise", "rasterise_fine", "rays", "staircase", "or_centres", "descend", "segment_ok", "centred", "path_points", "arc_lengths", "staircase_box", "plan_cost", "plan_field", "plan_fill", "warm"]
+__all__ = ["ENABLED", "NEAR_TOL_M", "sweep_rounds", "column_ranges", "free_polygon", "sq_dist", "feature_cols", "col_dist", "row_dist", "block_centre_dist", "dist_at", "rasterise", "rasterise_fine", "rays", "staircase", "or_centres", "descend", "segment_ok", "centred", "path_points", "arc_lengths", "staircase_box", "plan_cost", "plan_field", "plan_fill", "rasterise_fine_cmp", "mask_bounds", "scaled", "noise_held", "track_points", "warm"]
 
 #: within 0.5 m of the robot a drive may get this much nearer to an obstacle than the robot is
 #: (on the fine grid, which reads up to ~5 cm low next to obstacles); the guard keeps the margin
 NEAR_TOL_M = 0.03
 
 ENABLED = False
-sweep_rounds = column_ranges = free_polygon = sq_dist = feature_cols = col_dist = row_dist = block_centre_dist = dist_at = rasterise = rasterise_fine = rays = staircase = or_centres = descend = segment_ok = centred = path_points = arc_lengths = staircase_box = plan_cost = plan_field = plan_fill = None
+sweep_rounds = column_ranges = free_polygon = sq_dist = feature_cols = col_dist = row_dist = block_centre_dist = dist_at = rasterise = rasterise_fine = rays = staircase = or_centres = descend = segment_ok = centred = path_points = arc_lengths = staircase_box = plan_cost = plan_field = plan_fill = rasterise_fine_cmp = mask_bounds = scaled = noise_held = track_points = None
 _warm = False
 
 
@@ -83,6 +83,13 @@ def warm() -> None:
     b1, i1, f1 = np.zeros((1, 1)), np.zeros((1, 1), np.int64), np.zeros((1, 1), np.float32)
     plan_field(cb, lb, lb, cb, True, g, 0, 0, 2, 1, 1.0, 1.0, 1.0, 1e-6, 1.0, 1.0, b1, b1, i1, i1, f1)
     plan_fill(np.zeros((2, 2), np.float32), b1, lb, 2, 1.0, 0, 0, g)
+    rasterise_fine_cmp(np.zeros((1, 3)), 0.0, 0.0, 1.0, np.zeros((2, 2), np.bool_), np.zeros((2, 2), np.bool_), -1)
+    mask_bounds(np.zeros((2, 2), np.bool_))
+    scaled(np.zeros((2, 2), np.float32), 1.0, 0.0, g)
+    noise_held(np.zeros((1, 2)), np.zeros((1, 2)), lb, 0.0, 0.0, 1.0, 0, 0, 1, 1.0, lb.copy())
+    g3, k1 = np.zeros((1, 3)), np.zeros(1, np.int64)
+    track_points(g3, 1.0, 3, 0.0, 0.0, k1, one, np.zeros((1, 2)), np.zeros((1, 2)), 0.0, 0.0, 0.0, k1.copy(), one.copy(),
+                 np.zeros((1, 2)))
 
 
 if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
@@ -968,3 +975,146 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
                 if not np.isfinite(d[i // k, j // k]):
                     v = np.inf
                 full[y0 + i, x0 + j] = v * cell
+
+    @_jit
+    def rasterise_fine_cmp(points, x0, y0, cell, occ, old, old_n):  # noqa: F811
+        """:func:`rasterise_fine` that also compares with the previous grid ``old`` holding
+        ``old_n`` True cells (−1: there is none): returns (the number of cells set, whether one of
+        them is not set in ``old``). The grids are equal iff none is new and the counts agree."""
+        n, m = occ.shape
+        cnt = 0
+        new = False
+        for k in range(points.shape[0]):
+            ix = int(np.floor((points[k, 0] - x0) / cell))
+            iy = int(np.floor((points[k, 1] - y0) / cell))
+            if ix >= 0 and ix < m and iy >= 0 and iy < n and not occ[iy, ix]:
+                occ[iy, ix] = True
+                cnt += 1
+                if old_n >= 0 and not old[iy, ix]:
+                    new = True
+        return cnt, new
+
+    @_jit
+    def mask_bounds(mask):  # noqa: F811
+        """(first, last) column and (first, last) row of ``mask`` holding a True cell; all −1 if
+        there is none."""
+        n, m = mask.shape
+        c0, c1, r0, r1 = m, -1, -1, -1
+        for i in range(n):
+            row = mask[i]
+            lo = -1
+            for j in range(m):
+                if row[j]:
+                    lo = j
+                    break
+            if lo < 0:
+                continue
+            if r0 < 0:
+                r0 = i
+            r1 = i
+            hi = lo
+            for j in range(m - 1, lo - 1, -1):
+                if row[j]:
+                    hi = j
+                    break
+            c0 = lo if lo < c0 else c0
+            c1 = hi if hi > c1 else c1
+        if r0 < 0:
+            return -1, -1, -1, -1
+        return c0, c1, r0, r1
+
+    @_jit
+    def scaled(src, scale, sub, out):  # noqa: F811
+        """out = float64(src)·scale − sub (numpy's ``src.astype(np.float64) * scale - sub``)."""
+        n, m = src.shape
+        for i in range(n):
+            for j in range(m):
+                out[i, j] = np.float64(src[i, j]) * scale - sub
+
+    @_jit
+    def noise_held(fp, fs, cand, x0, y0, cell, sx0, sy0, k, r2, held):  # noqa: F811
+        """``Navigator._noise_relief``'s lenses: for every far-seen point (``fp`` odometry frame,
+        ``fs`` its ray shift) whose map cell (as ``LocalMap.cell_of``, less the window's origin
+        sx0, sy0) is in the window (``cand``'s shape), the candidate cells within k cells of it
+        whose centre (``LocalMap.centre_of``) is nearer than √r2 to both ends of its ray interval
+        (fp − fs, fp + fs) are set in ``held``."""
+        h, w = cand.shape
+        for q in range(fp.shape[0]):
+            px, py = fp[q, 0], fp[q, 1]
+            ix = np.int64(np.floor((px - x0) / cell)) - sx0
+            iy = np.int64(np.floor((py - y0) / cell)) - sy0
+            if not (ix >= 0 and ix < w and iy >= 0 and iy < h):
+                continue
+            bx, by = px - fs[q, 0], py - fs[q, 1]
+            ex, ey = px + fs[q, 0], py + fs[q, 1]
+            for jy in range(max(iy - k, 0), min(iy + k + 1, h)):
+                cy = y0 + (np.float64(jy + sy0) + 0.5) * cell
+                row = cand[jy]
+                for jx in range(max(ix - k, 0), min(ix + k + 1, w)):
+                    if row[jx]:
+                        cx = x0 + (np.float64(jx + sx0) + 0.5) * cell
+                        a = cx - bx
+                        b = cy - by
+                        if a * a + b * b < r2:
+                            a = cx - ex
+                            b = cy - ey
+                            if a * a + b * b < r2:
+                                held[jy, jx] = True
+
+    @_jit
+    def track_points(g, cell, key_mul, cx, cy, pk, p_rmin, p_xy, p_shift, noise, dmax, dmin, key, rmin, shift):  # noqa: F811
+        """``Navigator._track_points`` after its early returns, for the guard's points ``g``
+        (n ≥ 1) from the camera at (cx, cy): each point's cell key, its range r (``np.hypot``),
+        the nearest range rmin (the previous rmin of the first previous point with the same key,
+        in the previous keys ``pk``'s stable sort order, min r; kept if that point did not move),
+        and its shift (dx, dy)·δ/max(r, 1e-9) with δ = min(noise·rmin², dmax), 0 below dmin
+        (kept if the point did not move) into ``key``, ``rmin``, ``shift``."""
+        n = g.shape[0]
+        m = pk.shape[0]
+        srt = True
+        for i in range(1, m):
+            if pk[i] < pk[i - 1]:
+                srt = False
+                break
+        if srt:                    # a stable sort of sorted keys is the identity
+            order = np.arange(m)
+        else:
+            order = np.argsort(pk, kind="mergesort")
+        spk = np.empty(m, np.int64)
+        for i in range(m):
+            spk[i] = pk[order[i]]
+        for i in range(n):
+            kk = np.int64(np.floor(g[i, 0] / cell)) * key_mul + np.int64(np.floor(g[i, 1] / cell))
+            key[i] = kk
+            dx = g[i, 0] - cx
+            dy = g[i, 1] - cy
+            r = np.hypot(dx, dy)
+            rm = r
+            keep = False
+            jc = 0
+            if m:
+                lo, hi = 0, m            # leftmost position of kk in spk (np.searchsorted, side left)
+                while lo < hi:
+                    mid = (lo + hi) >> 1
+                    if spk[mid] < kk:
+                        lo = mid + 1
+                    else:
+                        hi = mid
+                jc = order[lo if lo < m - 1 else m - 1]
+                if lo < m and pk[jc] == kk:
+                    pr = p_rmin[jc]
+                    rm = pr if pr < r else r            # np.minimum
+                    keep = p_xy[jc, 0] == g[i, 0] and p_xy[jc, 1] == g[i, 1]
+                    if keep:
+                        rm = pr
+            rmin[i] = rm
+            if keep:
+                shift[i, 0] = p_shift[jc, 0]
+                shift[i, 1] = p_shift[jc, 1]
+            else:
+                d = noise * rm * rm
+                d = dmax if dmax < d else d
+                d = 0.0 if d < dmin else d
+                rs = r if r > 1e-9 else 1e-9
+                shift[i, 0] = dx * d / rs
+                shift[i, 1] = dy * d / rs

@@ -61,6 +61,8 @@ class LocalMap:
         self._unk: np.ndarray | None = None    # unknown_m() and the seen mask it was made from
         self._unk_seen: np.ndarray | None = None
         self._focc: np.ndarray | None = None     # the obstacle points on the fine grid (clearance)
+        self._focc_n: int | None = None          # ... its number of True cells (kernel path; None: not counted)
+        self._seen_b: tuple | None = None        # (seen mask, its bounds): seen_bounds()
         self._fine: _LazyDistance | None = None  # their distance transform [fine cells]
         self.shifts = 0                       # window moves so far (a plan older than one is stale)
         _kernels.warm()                       # compile before the loop runs, not in its first frame
@@ -86,6 +88,7 @@ class LocalMap:
         self.x0 += sx * self.cell
         self.y0 += sy * self.cell
         self._clear = self._seen = self._unk = self._focc = None
+        self._focc_n = None
         self.shifts += 1
 
     def cell_of(self, x, y):
@@ -218,8 +221,20 @@ class LocalMap:
             fc = self.cell / _FINE
             if _kernels.ENABLED and points.dtype == np.float64:
                 focc = np.zeros((nf, nf), dtype=bool)
-                if not _kernels.rasterise_fine(np.ascontiguousarray(points), float(self.x0), float(self.y0), fc, focc):
+                old = self._focc
+                old_n = -1 if old is None else (self._focc_n if self._focc_n is not None else int(np.count_nonzero(old)))
+                cnt, new = _kernels.rasterise_fine_cmp(np.ascontiguousarray(points), float(self.x0), float(self.y0), fc,
+                                                       focc, old if old is not None else _NO_DONE.reshape(1, 1), old_n)
+                if not cnt:
                     focc = None
+                # equal grids: no cell that is not in the old one, and as many (no whole-grid compare)
+                same = (focc is None and old is None) or (focc is not None and old is not None and not new
+                                                          and cnt == old_n)
+                if not same:
+                    self._clear = None
+                self.occ = occ
+                self._focc, self._focc_n = focc, (cnt if focc is not None else None)
+                return
             else:
                 jx = np.floor((points[:, 0] - self.x0) / fc).astype(np.int64)
                 jy = np.floor((points[:, 1] - self.y0) / fc).astype(np.int64)
@@ -232,7 +247,7 @@ class LocalMap:
         if not same:
             self._clear = None
         self.occ = occ
-        self._focc = focc
+        self._focc, self._focc_n = focc, None
 
     def clearance_m(self) -> np.ndarray:
         """Per cell: distance [m] from the cell centre to the nearest obstacle point, to within
@@ -249,7 +264,7 @@ class LocalMap:
                 self._fine = _LazyDistance(self._focc)     # rows computed when read (clearance_at)
                 # the smallest of the 2x2 fine cells at each cell centre
                 d4 = self._fine.block_centre(f)
-                self._clear = d4.astype(np.float64) * fc - 0.5 * fc
+                self._clear = _metres(d4, fc, 0.5 * fc)
             else:
                 self._clear = np.full(self.occ.shape, 1e3)
                 self._fine = None
@@ -294,6 +309,21 @@ class LocalMap:
             self._seen = (self.free > 0) | self.occ
         return self._seen
 
+    def seen_bounds(self) -> tuple[int, int, int, int] | None:
+        """(first, last) column and (first, last) row holding a seen cell, None if none is seen
+        (cached with :meth:`seen`)."""
+        seen = self.seen()
+        if self._seen_b is None or self._seen_b[0] is not seen:
+            if _kernels.ENABLED:
+                c0, c1, r0, r1 = _kernels.mask_bounds(seen)
+                b = None if r0 < 0 else (int(c0), int(c1), int(r0), int(r1))
+            else:
+                cols = np.flatnonzero(seen.any(axis=0))
+                rows = np.flatnonzero(seen.any(axis=1))
+                b = None if not cols.size else (int(cols[0]), int(cols[-1]), int(rows[0]), int(rows[-1]))
+            self._seen_b = (seen, b)
+        return self._seen_b[1]
+
     def unknown_m(self) -> np.ndarray:
         """Per cell: distance [m] from the cell centre to the nearest never-seen cell, minus half a
         cell (do not modify; recomputed only when the seen cells changed)."""
@@ -303,7 +333,7 @@ class LocalMap:
                 dist = cv2.distanceTransform(seen.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
             else:
                 dist = _distance(~seen)
-            self._unk = dist.astype(np.float64) * self.cell - 0.5 * self.cell
+            self._unk = _metres(dist, self.cell, 0.5 * self.cell)
             self._unk_seen = seen
         return self._unk
 
@@ -369,6 +399,15 @@ class LocalMap:
         py = np.concatenate([[y + sn * cam.forward_m], y + sn * fx + c * fy])
         pts = np.column_stack([(px - self.x0) * scale, (py - self.y0) * scale])
         return np.rint(pts).astype(np.int32).reshape(-1, 1, 2)
+
+
+def _metres(d: np.ndarray, scale: float, sub: float) -> np.ndarray:
+    """``d.astype(np.float64) * scale - sub`` (a distance transform in cells to metres)."""
+    if _kernels.ENABLED and d.ndim == 2:
+        out = np.empty(d.shape)
+        _kernels.scaled(d, float(scale), float(sub), out)
+        return out
+    return d.astype(np.float64) * scale - sub
 
 
 def _distance(features: np.ndarray) -> np.ndarray:

@@ -95,7 +95,9 @@ def test_map_caches_follow_every_change(monkeypatch, enabled):
     for i, fr in enumerate(frames):
         pose = [pose[0] + 0.35, pose[1] + 0.1 * (i % 3), pose[2] + 0.2]      # shifts the window
         m.observe(fr, tuple(pose))
-        if i % 3:
+        if i % 4 == 3:
+            pts = pts[3:]                                                   # fewer points (a subset of the cells)
+        elif i % 3:
             pts = np.vstack([pts, rng.uniform(-3.0, 6.0, (5, 3))])         # else: the same points
         m.set_obstacles(pts)
         occ = np.zeros_like(m.occ)
@@ -105,6 +107,8 @@ def test_map_caches_follow_every_change(monkeypatch, enabled):
         assert np.array_equal(m.occ, occ)
         seen = (m.free > 0) | occ
         assert np.array_equal(m.seen(), seen)
+        cols, rows = np.flatnonzero(seen.any(axis=0)), np.flatnonzero(seen.any(axis=1))
+        assert m.seen_bounds() == (None if not cols.size else (cols[0], cols[-1], rows[0], rows[-1]))
         assert np.array_equal(m.unknown_m(), _distance(~seen).astype(np.float64) * m.cell - 0.5 * m.cell)
         if occ.any():
             fresh = LocalMap(nav, cam, sp)
@@ -410,3 +414,94 @@ def test_plan_kernels_bit_identical_to_numpy(monkeypatch, goal):
                     assert np.asarray(x).tobytes() == np.asarray(y).tobytes() and np.asarray(x).dtype == np.asarray(y).dtype
                 compared += int(np.isfinite(a.d).any())
     assert compared > (3 if goal is None else 20)     # wandering: frontier sources in a few of the plans
+
+
+@pytest.mark.parametrize("enabled", [True, False], ids=["kernels", "numpy"])
+def test_seen_bounds_of_masks(monkeypatch, enabled):
+    """LocalMap.seen_bounds: None for an unseen map, else the first and last column and row with a
+    seen cell (random masks, single cells at the corners, a full map), on both paths."""
+    if enabled and not _kernels.ENABLED:
+        pytest.skip("numba not importable (or CPSNAV_NUMBA=0)")
+    monkeypatch.setattr(_kernels, "ENABLED", enabled)
+    m = LocalMap(NavParams(size_m=3.2), CameraParams(), SafetyParams())
+    assert m.seen_bounds() is None
+    rng = np.random.default_rng(5)
+    masks = [rng.random((m.n, m.n)) < p for p in (0.001, 0.01, 0.3)] + [np.ones((m.n, m.n), bool)]
+    for iy, ix in ((0, 0), (m.n - 1, m.n - 1), (0, m.n - 1), (7, 3)):
+        one = np.zeros((m.n, m.n), bool)
+        one[iy, ix] = True
+        masks.append(one)
+    for mask in masks:
+        m.free = mask.astype(np.uint8)
+        m._seen = None
+        cols, rows = np.flatnonzero(mask.any(axis=0)), np.flatnonzero(mask.any(axis=1))
+        assert m.seen_bounds() == (None if not cols.size else (cols[0], cols[-1], rows[0], rows[-1]))
+
+
+@needs_numba
+def test_point_tracking_kernel_bit_identical_to_numpy(monkeypatch):
+    """Navigator._track_points (cell keys, nearest ranges, ray shifts, kept for points that did
+    not move) on both paths from the same state, over guard memories that keep, move, drop and
+    add points, in key order and shuffled (the previous keys then unsorted), with duplicate keys."""
+    import copy
+
+    from cpsnav.nav import Navigator
+
+    rng = np.random.default_rng(41)
+    guard = SimpleNamespace(points=np.zeros((0, 3)))
+    nav = Navigator(NavParams(), SafetyParams(), CameraParams(), guard)
+    pts = rng.uniform(-5.0, 5.0, (300, 3))
+    compared = 0
+    for i in range(12):
+        keep = rng.random(pts.shape[0]) < 0.8
+        moved = rng.random(pts.shape[0]) < 0.1
+        pts = pts.copy()
+        pts[moved, :2] += rng.normal(0.0, 0.02, (int(moved.sum()), 2))
+        pts = np.vstack([pts[keep], rng.uniform(-5.0, 5.0, (40, 3)), pts[:3] if i % 4 == 1 else np.zeros((0, 3))])
+        if i % 3 == 2:
+            pts = pts[rng.permutation(pts.shape[0])]
+        else:
+            pts = pts[np.argsort(np.floor(pts[:, 0] / 0.04) * 1e6 + np.floor(pts[:, 1] / 0.04), kind="stable")]
+        guard.points = np.ascontiguousarray(pts)
+        pose = (float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1)), float(rng.uniform(-3, 3)))
+        got = []
+        for enabled in (True, False):
+            monkeypatch.setattr(_kernels, "ENABLED", enabled)
+            n = copy.deepcopy(nav)
+            n.guard = guard
+            n._track_points(pose)
+            got.append(n)
+        a, b = got
+        for f in ("_t_key", "_t_xy", "_t_rmin", "_t_shift"):
+            x, y = getattr(a, f), getattr(b, f)
+            assert x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes(), f
+        compared += int((a._t_shift != 0).any())
+        nav = a
+    assert compared > 8
+
+
+@needs_numba
+def test_noise_relief_kernel_bit_identical_to_numpy(monkeypatch):
+    """Navigator._noise_relief (the cells lethal only by far-seen points, less those any of their
+    ray intervals holds) on both paths, for random sure and far-seen points in and around the
+    window."""
+    from cpsnav.nav import Navigator
+
+    rng = np.random.default_rng(43)
+    guard = SimpleNamespace(points=np.zeros((0, 3)))
+    nav = Navigator(NavParams(), SafetyParams(), CameraParams(), guard)
+    nav.observe(_frames(2, 1)[0], (0.0, 0.0, 0.0), 0.0)
+    m = nav.map
+    compared = 0
+    for i in range(12):
+        pts = rng.uniform(-4.0, 4.0, (int(rng.integers(20, 300)), 3))
+        shifts = rng.normal(0.0, 0.06, (pts.shape[0], 2)) * (rng.random((pts.shape[0], 1)) < 0.6)
+        extent = rng.uniform(-4.0, 4.0, (int(rng.integers(0, 20)), 3))
+        m.set_obstacles(np.vstack([pts, extent]))
+        clear = m.clearance_m()
+        y0, x0 = int(rng.integers(0, 30)), int(rng.integers(0, 30))
+        win = (slice(y0, y0 + int(rng.integers(20, 90))), slice(x0, x0 + int(rng.integers(20, 90))))
+        a, b = _both(monkeypatch, lambda: nav._noise_relief(pts, shifts, extent, clear[win], win))
+        assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b)
+        compared += int(a.any())
+    assert compared > 3
