@@ -194,6 +194,7 @@ class Navigator:
         # map cells near a sonar echo (a surface heard, perhaps never seen: the start's blind zone)
         self._heard: np.ndarray | None = None
         self._heard_origin: tuple[float, float] | None = None
+        self._goal_dist: tuple | None = None    # (map origin, goal; cells to the goal over the map): _sources
 
     # ------------------------------------------------------------------ inputs
     def set_goal(self, goal: tuple[float, float] | None) -> None:
@@ -234,9 +235,16 @@ class Navigator:
             self._t_rmin, self._t_shift = np.zeros(0), np.zeros((0, 2))
             return
         cell = float(self.safety.cell_m)
-        key = np.floor(g[:, 0] / cell).astype(np.int64) * _KEY_MUL + np.floor(g[:, 1] / cell).astype(np.int64)
         x, y, th = pose
         cx, cy = x + self.camera_forward_m * math.cos(th), y + self.camera_forward_m * math.sin(th)
+        if _kernels.ENABLED and g.dtype == np.float64:     # in one compiled loop, the same values
+            key, rmin, shift = np.empty(n, np.int64), np.empty(n), np.empty((n, 2))
+            _kernels.track_points(g, cell, _KEY_MUL, float(cx), float(cy), self._t_key, self._t_rmin, self._t_xy,
+                                  self._t_shift, _NOISE_M_PER_M2, _NOISE_MAX_M, _NOISE_MIN_M, key, rmin, shift)
+            self._t_src, self._t_key, self._t_xy = g, key, g[:, :2].copy()
+            self._t_rmin, self._t_shift = rmin, shift
+            return
+        key = np.floor(g[:, 0] / cell).astype(np.int64) * _KEY_MUL + np.floor(g[:, 1] / cell).astype(np.int64)
         dx, dy = g[:, 0] - cx, g[:, 1] - cy
         r = np.hypot(dx, dy)
         rmin = r.copy()
@@ -370,10 +378,10 @@ class Navigator:
         cell = m.cell
         sy, sx = win
         h, w = lethal.shape
-        xs, ys = m.centre_of(np.arange(sx.start, sx.stop), np.arange(sy.start, sy.stop))
         if self.goal is None:
             if not self.params.wander:
                 return None
+            xs, ys = m.centre_of(np.arange(sx.start, sx.stop), np.arange(sy.start, sy.stop))
             known = m.free[win] > 0
             front = cv2_dilate(known) & ~known & ~m.occ[win] & ~lethal
             dx, dy = np.broadcast_arrays(xs[None, :] - pose[0], ys[:, None] - pose[1])
@@ -396,7 +404,12 @@ class Navigator:
                 off = np.abs(_wrap(bearing - self._wander_dir))
             return front, np.where(front, off * (_WANDER_TURN_M / (math.pi * cell)), np.inf)
         gx, gy = self.goal
-        dist = np.hypot(xs[None, :] - gx, ys[:, None] - gy) / cell
+        key = (m.x0, m.y0, cell, m.n, gx, gy)
+        if self._goal_dist is None or self._goal_dist[0] != key:
+            # over the whole map, once per origin and goal: the window's part is the same values
+            fx, fy = m.centre_of(np.arange(m.n), np.arange(m.n))
+            self._goal_dist = (key, np.hypot(fx[None, :] - gx, fy[:, None] - gy) / cell)
+        dist = self._goal_dist[1][win]
         gix, giy = m.cell_of(gx, gy)
         if sx.start <= gix < sx.stop and sy.start <= giy < sy.stop:
             r = _GOAL_CELLS_M
@@ -426,13 +439,11 @@ class Navigator:
             gx, gy = min(max(int(gx), 0), n - 1), min(max(int(gy), 0), n - 1)
             g = int(1.0 / cell)
             lo_x, hi_x, lo_y, hi_y = min(lo_x, gx - g), max(hi_x, gx + g), min(lo_y, gy - g), max(hi_y, gy + g)
-        known = m.seen()
-        cols = np.flatnonzero(known.any(axis=0))
-        rows = np.flatnonzero(known.any(axis=1))
-        if cols.size:
+        b = m.seen_bounds()
+        if b is not None:
             k = int(0.5 / cell)
-            lo_x, hi_x = min(lo_x, int(cols[0]) - k), max(hi_x, int(cols[-1]) + k)
-            lo_y, hi_y = min(lo_y, int(rows[0]) - k), max(hi_y, int(rows[-1]) + k)
+            lo_x, hi_x = min(lo_x, b[0] - k), max(hi_x, b[1] + k)
+            lo_y, hi_y = min(lo_y, b[2] - k), max(hi_y, b[3] + k)
         return (slice(max(0, lo_y), min(n, hi_y + 1)), slice(max(0, lo_x), min(n, hi_x + 1)))
 
     def _with_unseen_extent(self, points: np.ndarray, pose) -> np.ndarray:
@@ -521,6 +532,11 @@ class Navigator:
         # r of the point: only the cells whose centre can be), on the candidate cells
         off = _lens_offsets(r, m.cell)
         k = int(np.abs(off).max())
+        if _kernels.ENABLED:     # the lenses in one compiled loop over the candidate cells, the same cells
+            held = np.zeros((h, w), dtype=bool)
+            _kernels.noise_held(np.ascontiguousarray(fp), np.ascontiguousarray(fs), cand, float(m.x0), float(m.y0),
+                                float(m.cell), sx.start, sy.start, k, r * r, held)
+            return cand & ~held
         ix, iy = m.cell_of(fp[:, 0], fp[:, 1])
         ix, iy = ix - sx.start, iy - sy.start
         near = cv2.dilate(cand.astype(np.uint8), np.ones((2 * k + 1, 2 * k + 1), np.uint8)) > 0
@@ -658,7 +674,8 @@ class Navigator:
         d, dblk, dd = np.empty((nb, mb)), np.empty((nb, mb)), np.empty((nb, mb), np.float32)
         fy, fx = np.empty((nb, mb), np.int64), np.empty((nb, mb), np.int64)
         self.plan_rounds = int(_kernels.plan_field(
-            cost, lethal, src, val if val is not None else cost, val is not None, clear, sy.start, sx.start, k,
+            cost, lethal, src, np.ascontiguousarray(val) if val is not None else cost, val is not None, clear, sy.start,
+            sx.start, k,
             int(self._max_rounds), _BIG * _SQRT2, _SQRT2, _LIM, _TOL, _BIG, float(k * m.cell), d, dblk, fy, fx, dd))
         self._blocks = (dblk, fy, fx, sy.start, sx.start, k)
         up = cv2.resize(dd, (mb * k, nb * k), interpolation=cv2.INTER_LINEAR)
