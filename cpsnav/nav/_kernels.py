@@ -21,14 +21,14 @@ import numpy as np
 
 from cpsnav import _kernels as _core
 
-__all__ = ["ENABLED", "NEAR_TOL_M", "sweep_rounds", "column_ranges", "free_polygon", "sq_dist", "feature_cols", "col_dist", "row_dist", "block_centre_dist", "dist_at", "rasterise", "rasterise_fine", "rays", "staircase", "or_centres", "descend", "segment_ok", "centred", "path_points", "arc_lengths", "staircase_box", "plan_cost", "plan_field", "plan_fill", "rasterise_fine_cmp", "mask_bounds", "scaled", "noise_held", "track_points", "warm"]
+__all__ = ["ENABLED", "NEAR_TOL_M", "sweep_rounds", "column_ranges", "free_polygon", "sq_dist", "feature_cols", "col_dist", "row_dist", "block_centre_dist", "dist_at", "rasterise", "rasterise_fine", "rays", "staircase", "or_centres", "descend", "segment_ok", "centred", "path_points", "arc_lengths", "staircase_box", "plan_cost", "plan_field", "plan_fill", "rasterise_fine_cmp", "mask_bounds", "scaled", "noise_held", "track_points", "heard_mark", "warm"]
 
 #: within 0.5 m of the robot a drive may get this much nearer to an obstacle than the robot is
 #: (on the fine grid, which reads up to ~5 cm low next to obstacles); the guard keeps the margin
 NEAR_TOL_M = 0.03
 
 ENABLED = False
-sweep_rounds = column_ranges = free_polygon = sq_dist = feature_cols = col_dist = row_dist = block_centre_dist = dist_at = rasterise = rasterise_fine = rays = staircase = or_centres = descend = segment_ok = centred = path_points = arc_lengths = staircase_box = plan_cost = plan_field = plan_fill = rasterise_fine_cmp = mask_bounds = scaled = noise_held = track_points = None
+sweep_rounds = column_ranges = free_polygon = sq_dist = feature_cols = col_dist = row_dist = block_centre_dist = dist_at = rasterise = rasterise_fine = rays = staircase = or_centres = descend = segment_ok = centred = path_points = arc_lengths = staircase_box = plan_cost = plan_field = plan_fill = rasterise_fine_cmp = mask_bounds = scaled = noise_held = track_points = heard_mark = None
 _warm = False
 
 
@@ -87,6 +87,7 @@ def warm() -> None:
     mask_bounds(np.zeros((2, 2), np.bool_))
     scaled(np.zeros((2, 2), np.float32), 1.0, 0.0, g)
     noise_held(np.zeros((1, 2)), np.zeros((1, 2)), lb, 0.0, 0.0, 1.0, 0, 0, 1, 1.0, lb.copy())
+    heard_mark(np.zeros((1, 3)), 0.0, 0.0, 1.0, 1, 1.0, lb.copy())
     g3, k1 = np.zeros((1, 3)), np.zeros(1, np.int64)
     track_points(g3, 1.0, 3, 0.0, 0.0, k1, one, np.zeros((1, 2)), np.zeros((1, 2)), 0.0, 0.0, 0.0, k1.copy(), one.copy(),
                  np.zeros((1, 2)))
@@ -1118,3 +1119,22 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
                 rs = r if r > 1e-9 else 1e-9
                 shift[i, 0] = dx * d / rs
                 shift[i, 1] = dy * d / rs
+
+    @_jit
+    def heard_mark(sp, x0, y0, cell, k, reach2, a):  # noqa: F811
+        """``Navigator._note_heard``'s marks: for every sonar point (``sp`` rows x, y, ...) the
+        cells of ``a`` (n × n) within k cells of its map cell (``LocalMap.cell_of``) whose centre
+        (``LocalMap.centre_of``) is within √reach2 of it are set."""
+        n = a.shape[0]
+        for q in range(sp.shape[0]):
+            px, py = sp[q, 0], sp[q, 1]
+            ix = np.int64(np.floor((px - x0) / cell))
+            iy = np.int64(np.floor((py - y0) / cell))
+            for jy in range(max(iy - k, 0), min(iy + k + 1, n)):
+                cy = y0 + (np.float64(jy) + 0.5) * cell
+                b = cy - py
+                for jx in range(max(ix - k, 0), min(ix + k + 1, n)):
+                    cx = x0 + (np.float64(jx) + 0.5) * cell
+                    c = cx - px
+                    if c * c + b * b <= reach2:
+                        a[jy, jx] = True

@@ -505,3 +505,37 @@ def test_noise_relief_kernel_bit_identical_to_numpy(monkeypatch):
         assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b)
         compared += int(a.any())
     assert compared > 3
+
+
+@needs_numba
+def test_heard_cells_kernel_bit_identical_to_numpy(monkeypatch):
+    """Navigator._note_heard (the cells near sonar echoes, sticky, realigned when the window
+    moves; the same echoes again on the same window are not marked again) on both paths along a
+    drive that shifts the window, with echoes new, repeated and gone, some near the map's edge."""
+    from cpsnav.nav import Navigator
+
+    rng = np.random.default_rng(47)
+    navs = {}
+    for enabled in (True, False):
+        guard = SimpleNamespace(points=np.zeros((0, 3)), sonar_points=np.zeros((0, 3)))
+        navs[enabled] = Navigator(NavParams(size_m=6.4), SafetyParams(), CameraParams(), guard)
+    frames = _frames(4, 14)
+    sp = np.zeros((0, 3))
+    marked = 0
+    for i, fr in enumerate(frames):
+        pose = (0.4 * i, 0.1 * (i % 3), 0.2 * i)
+        if i % 3 != 1:       # else: the same echoes again
+            k = int(rng.integers(0, 8))
+            sp = np.column_stack([rng.uniform(-3.5, 3.5, (k, 2)) + [0.4 * i, 0.0], np.full(k, np.nan)])
+        got = []
+        for enabled, nav in navs.items():
+            monkeypatch.setattr(_kernels, "ENABLED", enabled)
+            nav.guard.sonar_points = sp.copy()
+            nav.observe(fr, pose, 0.1 * i)
+            got.append(nav._heard_mask())
+        a, b = got
+        assert (a is None) == (b is None)
+        if a is not None:
+            assert np.array_equal(a, b)
+            marked += int(a.sum())
+    assert navs[True].map.shifts > 0 and marked > 50
