@@ -194,6 +194,7 @@ class Navigator:
         # map cells near a sonar echo (a surface heard, perhaps never seen: the start's blind zone)
         self._heard: np.ndarray | None = None
         self._heard_origin: tuple[float, float] | None = None
+        self._heard_last: tuple | None = None      # (map origin, echo points) last marked
         self._goal_dist: tuple | None = None    # (map origin, goal; cells to the goal over the map): _sources
 
     # ------------------------------------------------------------------ inputs
@@ -298,8 +299,15 @@ class Navigator:
         if a is None:
             a = np.zeros((m.n, m.n), dtype=bool)
             self._heard, self._heard_origin = a, (m.x0, m.y0)
+        last = self._heard_last
+        if last is not None and last[0] == (m.x0, m.y0) and np.array_equal(last[1], sp[:, :2]):
+            return      # the same echoes on the same window: their cells are marked already
+        self._heard_last = ((m.x0, m.y0), sp[:, :2].copy())
         reach = self._r_lethal + _HEARD_R_M
         k = int(math.ceil(reach / m.cell))
+        if _kernels.ENABLED and sp.dtype == np.float64:     # in one compiled loop, the same cells
+            _kernels.heard_mark(np.ascontiguousarray(sp), float(m.x0), float(m.y0), float(m.cell), k, reach * reach, a)
+            return
         off = np.arange(-k, k + 1)
         for px, py in sp[:, :2]:
             ix, iy = m.cell_of(float(px), float(py))
