@@ -1084,9 +1084,15 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
         spk = np.empty(m, np.int64)
         for i in range(m):
             spk[i] = pk[order[i]]
+        walk = True                # the new keys in order too: one merge walk finds every position
         for i in range(n):
             kk = np.int64(np.floor(g[i, 0] / cell)) * key_mul + np.int64(np.floor(g[i, 1] / cell))
             key[i] = kk
+            if i and kk < key[i - 1]:
+                walk = False
+        pos = 0
+        for i in range(n):
+            kk = key[i]
             dx = g[i, 0] - cx
             dy = g[i, 1] - cy
             r = np.hypot(dx, dy)
@@ -1094,13 +1100,18 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
             keep = False
             jc = 0
             if m:
-                lo, hi = 0, m            # leftmost position of kk in spk (np.searchsorted, side left)
-                while lo < hi:
-                    mid = (lo + hi) >> 1
-                    if spk[mid] < kk:
-                        lo = mid + 1
-                    else:
-                        hi = mid
+                if walk:                 # leftmost position of kk in spk (np.searchsorted, side left)
+                    while pos < m and spk[pos] < kk:
+                        pos += 1
+                    lo = pos
+                else:
+                    lo, hi = 0, m
+                    while lo < hi:
+                        mid = (lo + hi) >> 1
+                        if spk[mid] < kk:
+                            lo = mid + 1
+                        else:
+                            hi = mid
                 jc = order[lo if lo < m - 1 else m - 1]
                 if lo < m and pk[jc] == kk:
                     pr = p_rmin[jc]
