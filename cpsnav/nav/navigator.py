@@ -34,6 +34,16 @@ direction is not made: no chatter), and v falls with the error. ω_d changes no 
 of the ray ahead (stopping distance) and, as the paper's near-field reflex, by the guidance's
 fuzzy speed; the guard's governor still has the last word.
 
+The heard turn (:mod:`cpsnav.nav.heard`): the guard's sonar echoes in cells the camera has not
+seen are remembered (at most ``_HEARD_KEEP_S``). A turn in place to the path is not made when
+the path's first ``_HEARD_PATH_M`` pass within the lethal radius of one the plan has had (heard
+by the last replan: its echo cost did not turn the path), or its heading meets one within
+``_HEARD_REACH_M``: the robot takes instead the heading not heard walled within
+``lookahead_m`` and clear of the obstacles the map knows, best by the rays' plan score plus a
+turn cost, and holds a turn to it to its end. At the start the camera has seen only its fan, so
+the optimistic plan may lead through the start cell's walls; turning after it showed one wall
+after another (issue 10: 6-9 s before the robot drove).
+
 Stall and escape: if for ``stall_s`` the robot neither moved nor got closer along the plan by
 ``stall_progress_m``, it escapes: it turns (held direction) to the heading with the longest run
 of known free, clear cells — usually back along the way it came, which the map knows is free —
@@ -53,7 +63,7 @@ import cv2
 import numpy as np
 
 from cpsnav.config import CameraParams, NavParams, SafetyParams
-from cpsnav.nav import _kernels
+from cpsnav.nav import _kernels, heard
 from cpsnav.nav.grid import _FINE, LocalMap, _LazyDistance
 from cpsnav.nav.planner import _BIG, _LIM, _SQRT2, _TOL, block_reduce, cost_to_go, descend
 
@@ -111,6 +121,12 @@ _HEARD_COST = 10.0              # ... and never-seen cells within the lethal rad
 _KEY_MUL = 1_000_003            # a guard cell's key, kx * _KEY_MUL + ky (the guard's memory order)
 _STOP_ACCEL_FRAC = 0.7         # turns brake at this fraction of omega_accel_radps2 ...
 _STOP_LAG_S = 0.1               # ... after this long at the current rate (the robot's lag behind ω_d)
+_HEARD_REACH_M = 0.5           # a heading is walled when the sonar hears something within this much driving ...
+_HEARD_PATH_M = 2.0            # ... or the path passes an echo within the lethal radius this far on; the heading
+                                # taken instead is not heard walled within lookahead_m and has this much run clear
+_HEARD_MIN_CLEAR_M = 0.5       # of the obstacles the map knows
+_HEARD_TURN_COST_M_PER_RAD = 0.4  # ... the best by plan score plus this per radian of turn (the nearest open way first)
+_HEARD_KEEP_S = 10.0           # echoes are remembered this long at most where the camera has not looked
 _NO_UNK = np.zeros((1, 1))           # the kernels' unknown-distance argument without one
 _NO_PATH = np.zeros((0, 2))          # the cost kernel's previous path without one
 _NBRS = tuple((dy, dx, math.hypot(dy, dx)) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dy or dx)
@@ -167,6 +183,8 @@ class Navigator:
         self._known = None
         self._unk: np.ndarray | None = None          # distance [m] to the nearest never-seen cell
         self._tick = 0
+        self._heard_walls = heard.HeardWalls(nav.cell_m, _HEARD_KEEP_S)  # echoes where the camera has not looked (turns)
+        self._heard_hold: float | None = None     # the heading of a turn taken instead of one into a heard wall
         self._plan_shifts = 0
         self._max_rounds = 10
         self._hv: tuple[float, float] | None = None   # low-passed heading (unit vector)
@@ -767,6 +785,7 @@ class Navigator:
             self._t_plan = now
             self._dirty = False
         score, free_len, known_len = self._rays(pose)
+        self._heard_walls.update(getattr(self.guard, "sonar_points", None), self.map, now)
         cur = None
         if self.d is not None:
             rx, ry = self.map.cell_of(x, y)
@@ -842,6 +861,20 @@ class Navigator:
                 return self._turn_only(pose, "no_plan", cur)
             return self._steer(float(_HEADINGS[k]), pose, free_len, v_cap, "no_plan", cur)
         hc = self._carrot(pose, cur)
+        if hc is not None:
+            # a turn in place to the path: not when the path leads through a wall the sonar
+            # hears where the camera has not looked (cpsnav.nav.heard); a turn to the heading
+            # taken instead is held to its end
+            ho = self._heard_turn(hc, pose, score)
+            if ho is None and self._heard_hold is not None and self._turn_dir:
+                ho = self._heard_hold
+            if ho is not None:
+                self._heading = ho
+                hs = self._lowpass(ho, _HEADING_ALPHA)
+                nc = self._steer(hs, pose, free_len, v_cap, "track", cur)
+                self._heard_hold = ho if self._turn_dir else None
+                return self._blind(nc, pose, now, cur)
+        self._heard_hold = None
         if hc is not None:
             self._heading = hc
             hs = self._lowpass(hc, _CARROT_ALPHA)
@@ -1203,6 +1236,40 @@ class Navigator:
                             hi = mid
                 tx, ty = ax + lo * (bx - ax), ay + lo * (by - ay)
         return math.atan2(ty - y, tx - x)
+
+    def _heard_turn(self, h: float, pose, score) -> float | None:
+        """The heading to take instead of a turn in place to the path's heading ``h`` when the
+        path leads through echoes the camera has not shown (:mod:`cpsnav.nav.heard`; ``score``:
+        the rays' plan scores); None: turn to ``h`` (or no turn in place is needed)."""
+        # only echoes the plan has had (it makes never-seen cells near them dear: _note_heard);
+        # a path through them after that is one the cost did not turn (a stale plan would)
+        pts = self._heard_walls.heard_by(self._t_plan if self._t_plan is not None else -math.inf)
+        if pts.shape[0] == 0:
+            return None
+        p = self.params
+        if abs(_wrap(h - pose[2])) <= math.radians(p.turn_in_place_deg):
+            return None
+        k = int(round(h / (2 * math.pi / _N_HEADINGS))) % _N_HEADINGS
+        walled = (bool(heard.heard_closed(pts, pose, _COS[k:k + 1], _SIN[k:k + 1], self._r_lethal, _HEARD_REACH_M)[0])
+                  or heard.path_heard(self._last_path, pts, self._r_lethal, _HEARD_PATH_M))
+        if not walled:
+            return None
+        closed = heard.heard_closed(pts, pose, _COS, _SIN, self._r_lethal, p.lookahead_m)
+        return heard.open_turn(h, pose[2], walled, closed, _HEADINGS, score, self._clear_runs(pose), p.turn_in_place_deg,
+                               _HEARD_MIN_CLEAR_M, _HEARD_TURN_COST_M_PER_RAD)
+
+    def _clear_runs(self, pose) -> np.ndarray:
+        """Per heading, the length [m] of the straight drive that keeps the planner's clearance
+        from the obstacles the map knows (:meth:`_clear_run` for all of ``_HEADINGS``)."""
+        m = self.map
+        x, y = pose[0], pose[1]
+        px, py = x + np.outer(_COS, self._s), y + np.outer(_SIN, self._s)
+        c = m.clearance_at(px, py)
+        c0 = float(m.clearance_at(x, y))
+        ix, iy = m.cell_of(px, py)
+        ok = ((c >= self._r_ray) | ((c >= c0 - _kernels.NEAR_TOL_M) & (self._s[None, :] <= 0.5))) & m.inside(ix, iy)
+        ok = np.logical_and.accumulate(ok, axis=1)
+        return ok.sum(axis=1) * float(self._s[1] - self._s[0] if self._s.size > 1 else self._s[0])
 
     def _turn_only(self, pose, state, cur) -> NavCommand:
         if not self._turn_dir:

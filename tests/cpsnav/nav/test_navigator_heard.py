@@ -24,6 +24,8 @@ def _start_cell_heading(monkeypatch=None, heard_cost=None):
 
     if heard_cost is not None:
         monkeypatch.setattr(navigator, "_HEARD_COST", heard_cost)
+        # and without the heard turn (cpsnav.nav.heard), which would keep the heading north too
+        monkeypatch.setattr(navigator.Navigator, "_heard_turn", lambda self, *a: None)
 
     def wall(x1, y1, x2, y2):
         return {"wall": {"x1_m": x1, "y1_m": y1, "x2_m": x2, "y2_m": y2, "thickness_m": 0.1, "height_m": 1.0}}
