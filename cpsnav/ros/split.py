@@ -305,16 +305,27 @@ class SonarGate:
     transducer's newest range on every cycle, with one stamp and no time per reading, while the
     guard must place each echo at the pose it was heard from (a repeated old reading taken again
     at the current pose would be misplaced by the distance driven since). A reading is passed on
-    when its range changed (a real echo changes by millimetres as the robot moves), or when the
-    robot has not moved more than ``moved_m`` / ``turned_rad`` since the transducer's reading was
-    last passed on (then the place is the same, and an obstacle next to a standing robot stays
-    in the guard). A repeated range while the robot moves is held back, and the guard lets its
+    when its range changed (a real echo changes by millimetres as the robot moves), or when an
+    unchanged range is what a new echo would say: the robot has turned no more than
+    ``turned_rad`` and moved no more than ``moved_m`` along the transducer's axis (``layout``,
+    the robot model's ``sonar_layout``; without it, in any direction) since that range was first
+    heard (so slow driving cannot carry a stale range along in steps under ``moved_m``). So an obstacle beside a standing robot, or a wall beside one driving along
+    it, stays in the guard. A repeated range otherwise is held back, and the guard lets its
     point lapse after ``safety.sonar_max_age_s``. Pure: readings and poses in, readings out."""
 
-    def __init__(self, moved_m: float = 0.01, turned_rad: float = math.radians(1.0), same_m: float = 0.0005):
+    def __init__(self, layout=(), moved_m: float = 0.01, turned_rad: float = math.radians(1.0),
+                 same_m: float = 0.0005):
         self.moved_m, self.turned_rad, self.same_m = float(moved_m), float(turned_rad), float(same_m)
+        self._heading = tuple(math.radians(h) for _, _, h in layout)          # transducer axis, robot frame
         self._last: dict[int, tuple[float, float, float, float]] = {}     # idx -> (range, x, y, theta) passed on
         self.held = 0                                                     # readings held back, in all
+
+    def _moved(self, idx: int, last, x: float, y: float) -> float:
+        dx, dy = x - last[1], y - last[2]
+        if not 0 <= idx < len(self._heading):
+            return math.hypot(dx, dy)
+        a = last[3] + self._heading[idx]
+        return abs(dx * math.cos(a) + dy * math.sin(a))
 
     def take(self, readings, pose: tuple[float, float, float]) -> list[tuple[int, float]]:
         x, y, th = (float(v) for v in pose)
@@ -322,12 +333,13 @@ class SonarGate:
         for idx, rng in readings:
             idx, rng = int(idx), float(rng)
             last = self._last.get(idx)
-            if last is not None and abs(rng - last[0]) <= self.same_m and (
-                    math.hypot(x - last[1], y - last[2]) > self.moved_m
-                    or abs((th - last[3] + math.pi) % (2.0 * math.pi) - math.pi) > self.turned_rad):
-                self.held += 1
-                continue
-            self._last[idx] = (rng, x, y, th)
+            if last is not None and abs(rng - last[0]) <= self.same_m:
+                if (self._moved(idx, last, x, y) > self.moved_m
+                        or abs((th - last[3] + math.pi) % (2.0 * math.pi) - math.pi) > self.turned_rad):
+                    self.held += 1
+                    continue
+            else:   # a new range: measured from here (a repeat is judged against the pose it was first heard at)
+                self._last[idx] = (rng, x, y, th)
             out.append((idx, rng))
         return out
 
@@ -366,7 +378,7 @@ class RosRobot:
         self._poses: list = []                     # the last few odometry samples, for the sonar's stamp
         self._pending = None                       # (stamp, readings) of a cloud that came before its pose
         self._layout = tuple(sonar_layout)
-        self.sonar_gate = SonarGate()
+        self.sonar_gate = SonarGate(self._layout)
         self.sonar_clouds = self.sonar_unmatched = 0
         self.sub = rospy.Subscriber(pose_topic, Odometry, self._on_pose, queue_size=5, tcp_nodelay=True)
         self.sub_sonar = (rospy.Subscriber(sonar_topic, PointCloud, self._on_sonar, queue_size=5, tcp_nodelay=True)

@@ -37,18 +37,21 @@ def test_sonar_ranges_leave_out_points_on_no_axis():
 
 
 def test_sonar_gate_passes_new_readings_and_holds_repeated_ones_while_moving():
-    g = SonarGate()
+    g = SonarGate()            # no layout: any move of more than 1 cm holds a repeated range
     assert g.take([(2, 0.8), (3, 0.5)], (0.0, 0.0, 0.0)) == [(2, 0.8), (3, 0.5)]
     # standing still: the same ranges again are the same places (a leg beside a standing robot stays)
     assert g.take([(2, 0.8), (3, 0.5)], (0.002, 0.0, 0.001)) == [(2, 0.8), (3, 0.5)]
     # 5 cm on: sonar 3 heard a new range, sonar 2 repeats its old one (not heard again here)
     assert g.take([(2, 0.8), (3, 0.46)], (0.05, 0.0, 0.0)) == [(3, 0.46)]
     assert g.held == 1
+    # creeping on in 4 mm steps: still the range heard 5 cm back, so still held
+    assert g.take([(2, 0.8)], (0.054, 0.0, 0.0)) == [] and g.take([(2, 0.8)], (0.058, 0.0, 0.0)) == []
+    assert g.held == 3
     # turned 5 degrees on the spot: a repeated range is held too
     assert g.take([(3, 0.46)], (0.05, 0.0, math.radians(5.0))) == []
     # a changed range passes at once, and a transducer never seen passes
     assert g.take([(2, 0.79), (9, 2.0)], (0.05, 0.0, math.radians(5.0))) == [(2, 0.79), (9, 2.0)]
-    assert g.held == 2
+    assert g.held == 4
     # headings wrap: -179.8 deg vs +179.8 deg is 0.4 deg apart
     g2 = SonarGate()
     g2.take([(0, 1.0)], (0.0, 0.0, math.radians(179.8)))
@@ -126,3 +129,17 @@ def test_ros_robot_gives_each_cloud_once_at_the_pose_with_its_stamp():
     pose(_pose(14.0, 0.20))
     sonar(_cloud(13.0, {3: 0.3}))
     assert rb.odometry.sonars == () and rb.sonar_unmatched == 1 and rb.sonar_clouds == 4
+
+
+def test_sonar_gate_keeps_a_wall_beside_a_robot_driving_along_it():
+    """Sonar 0 looks left (+90 deg), sonar 3 ahead (+10 deg): driving 0.2 m straight on, an
+    unchanged range is what sonar 0 hears from a wall alongside, but not what sonar 3 hears."""
+    g = SonarGate(LAYOUT)
+    assert g.take([(0, 0.6), (3, 1.5)], (0.0, 0.0, 0.0)) == [(0, 0.6), (3, 1.5)]
+    for k in range(1, 21):
+        got = g.take([(0, 0.6), (3, 1.5)], (0.01 * k, 0.0, 0.0))
+        assert (0, 0.6) in got
+    assert g.held >= 19                                     # sonar 3's repeats, after the first cm
+    g2 = SonarGate(LAYOUT)
+    g2.take([(0, 0.6)], (0.0, 0.0, 0.0))
+    assert g2.take([(0, 0.6)], (0.0, 0.05, 0.0)) == []     # 5 cm towards that wall: a stale range
