@@ -621,12 +621,7 @@ class Navigator:
                 on[iy[ok], ix[ok]] = 1
                 on = cv2.dilate(on, np.ones((3, 3), np.uint8)) > 0
                 cost[on] *= 1.0 - _PATH_BIAS
-        self._heard_cost(cost, win)
-        srcs = self._sources(lethal, pose, win)
-        self.stats["plans"] += 1
-        self.d = None
-        self._blocks = None
-        self.plan_rounds = 0
+        srcs = self._begin_field(cost, lethal, pose, win)
         if srcs is None:
             return
         src, val = srcs
@@ -669,6 +664,18 @@ class Navigator:
         full[win] = d * m.cell
         self.d = full
 
+    def _begin_field(self, cost, lethal, pose, win):
+        """What both paths of :meth:`plan` do between the cost map and the field: the heard cells'
+        cost, the sources (:meth:`_sources`, None: no plan), the plan count and the reset of the
+        last field."""
+        self._heard_cost(cost, win)
+        srcs = self._sources(lethal, pose, win)
+        self.stats["plans"] += 1
+        self.d = None
+        self._blocks = None
+        self.plan_rounds = 0
+        return srcs
+
     def _plan_kernels(self, pose, clear, win, span, relief=None) -> None:
         """:meth:`plan` after the window on the kernel path: the cost map, the sources, the
         blocks and their field, the read-back (the same values as the numpy code); ``relief``:
@@ -686,12 +693,7 @@ class Navigator:
                            float(m.cell), 1.0 - _PATH_BIAS, lethal, cost, np.empty((h, w), np.uint8))
         if relief is not None:
             lethal &= ~relief
-        self._heard_cost(cost, win)
-        srcs = self._sources(lethal, pose, win)
-        self.stats["plans"] += 1
-        self.d = None
-        self._blocks = None
-        self.plan_rounds = 0
+        srcs = self._begin_field(cost, lethal, pose, win)
         if srcs is None:
             return
         src, val = srcs
