@@ -1,0 +1,55 @@
+description: >-
+  Issue 10, lead (session 9), a fifth fresh judgement (run at the start and at the end of session 9) on worlds nobody has run or tuned on:
+  generated seeds 9200-9229 (kinds cycling clutter, maze, office), robust, law R, 320x240, sim
+  seed 0, no loss (30 runs); the first six of them also under two lossy command-link settings
+  (10%/b5, 30%/b20) (42 runs).
+  Run: cpsnav sweep config/sweeps/judgement_fresh5.yaml --out DIR --workers 1 (a new DIR per commit)
+expand: list
+modes: [robust]
+laws: [R]
+tuning:   # nav's tuning set: labelled "tuning" in the summary; none of them runs here
+  [close_wall_start, u_trap, low_step, thin_legs, box_row_gap, funnel, dead_end, doorway, narrow_passage,
+   two_boxes, cluttered_room, zigzag_corridor, "gen_*_1[0-9][0-9]"]
+runs:
+  - {world: {generate: {kind: clutter, seeds: [9200]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: maze, seeds: [9201]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: office, seeds: [9202]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: clutter, seeds: [9203]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: maze, seeds: [9204]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: office, seeds: [9205]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: clutter, seeds: [9206]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: maze, seeds: [9207]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: office, seeds: [9208]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: clutter, seeds: [9209]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: maze, seeds: [9210]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: office, seeds: [9211]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: clutter, seeds: [9212]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: maze, seeds: [9213]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: office, seeds: [9214]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: clutter, seeds: [9215]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: maze, seeds: [9216]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: office, seeds: [9217]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: clutter, seeds: [9218]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: maze, seeds: [9219]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: office, seeds: [9220]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: clutter, seeds: [9221]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: maze, seeds: [9222]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: office, seeds: [9223]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: clutter, seeds: [9224]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: maze, seeds: [9225]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: office, seeds: [9226]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: clutter, seeds: [9227]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: maze, seeds: [9228]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: office, seeds: [9229]}}, loss: none, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: clutter, seeds: [9200]}}, loss: 10%/b5, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: clutter, seeds: [9200]}}, loss: 30%/b20, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: maze, seeds: [9201]}}, loss: 10%/b5, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: maze, seeds: [9201]}}, loss: 30%/b20, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: office, seeds: [9202]}}, loss: 10%/b5, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: office, seeds: [9202]}}, loss: 30%/b20, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: clutter, seeds: [9203]}}, loss: 10%/b5, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: clutter, seeds: [9203]}}, loss: 30%/b20, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: maze, seeds: [9204]}}, loss: 10%/b5, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: maze, seeds: [9204]}}, loss: 30%/b20, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: office, seeds: [9205]}}, loss: 10%/b5, seed: 0, camera: [320, 240]}
+  - {world: {generate: {kind: office, seeds: [9205]}}, loss: 30%/b20, seed: 0, camera: [320, 240]}
