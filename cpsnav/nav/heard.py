@@ -23,6 +23,8 @@ import numpy as np
 
 __all__ = ["HeardWalls", "heard_closed", "path_heard", "open_turn"]
 
+_FLOOR_MAX = 2.0 ** 62   # below this, math.floor(v) is numpy's floor(v) cast to int64
+
 
 class HeardWalls:
     """The guard's live echo points, remembered (one per ``cell_m`` cell, the newest) until the
@@ -48,23 +50,39 @@ class HeardWalls:
     def update(self, live: np.ndarray | None, lmap, now: float) -> None:
         """Add the ``live`` echo points ((M, >= 2), odometry frame) heard by ``now`` and drop the
         remembered ones in cells ``lmap`` (:class:`cpsnav.nav.grid.LocalMap`) has seen, outside
-        it, or older than ``keep_s``."""
+        it, or older than ``keep_s``. Per cell the newest is kept, in newest-first order.
+
+        Plain Python over the points (a few tens: at most one per transducer per tick, kept per
+        cell), every tick: numpy's unique over rows and a whole seen mask cost ~0.15 ms here.
+        The same floats as numpy's ``floor(v / cell)`` cast to int64; a coordinate whose cell
+        index is not finite or beyond 2**62 cells can only share a cell with another such one
+        and lies outside the map, so it is dropped at once."""
         p = self._p
+        rows = p.tolist()
         if live is not None and live.shape[0]:
-            q = np.asarray(live, dtype=np.float64)
-            p = np.concatenate([p, np.column_stack([q[:, 0], q[:, 1], np.full(q.shape[0], float(now))])])
-        if p.shape[0] == 0:
+            t = float(now)
+            rows += [[x, y, t] for x, y in np.asarray(live, dtype=np.float64)[:, :2].tolist()]
+        if not rows:
             return
-        p = p[now - p[:, 2] <= self.keep_s]
-        key = np.floor(p[:, :2] / self.cell).astype(np.int64)
-        _, first = np.unique(key[::-1], axis=0, return_index=True)   # the newest per cell
-        p = p[::-1][np.sort(first)]
-        ix, iy = lmap.cell_of(p[:, 0], p[:, 1])
-        ins = lmap.inside(ix, iy)
-        keep = ins.copy()
-        if ins.any():
-            keep[ins] = ~lmap.seen()[iy[ins], ix[ins]]
-        self._p = p[keep]
+        cell, keep_s = self.cell, self.keep_s
+        x0, y0, n = lmap.x0, lmap.y0, lmap.n
+        free, occ = lmap.free, lmap.occ
+        cells, out = set(), []
+        for r in reversed(rows):                  # newest first: the first of each cell is kept
+            if not now - r[2] <= keep_s:
+                continue
+            fx, fy = r[0] / cell, r[1] / cell
+            if not (-_FLOOR_MAX < fx < _FLOOR_MAX and -_FLOOR_MAX < fy < _FLOOR_MAX):
+                continue
+            k = (math.floor(fx), math.floor(fy))
+            if k in cells:
+                continue
+            cells.add(k)
+            ix, iy = math.floor((r[0] - x0) / cell), math.floor((r[1] - y0) / cell)
+            # inside the map and not seen (LocalMap.seen: free or occupied)
+            if 0 <= ix < n and 0 <= iy < n and not (free[iy, ix] > 0 or occ[iy, ix]):
+                out.append(r)
+        self._p = np.array(out, dtype=np.float64).reshape(-1, 3)
 
 
 def heard_closed(points: np.ndarray, pose, cos: np.ndarray, sin: np.ndarray, width_m: float,

@@ -83,6 +83,52 @@ def test_heard_walls_are_remembered_until_the_camera_has_seen_their_cell():
     assert hw.points.shape[0] == 0
 
 
+def _update_reference(p, live, m, now, cell, keep_s):
+    """HeardWalls.update in numpy (its first form): the newest point per cell by np.unique."""
+    if live is not None and live.shape[0]:
+        p = np.concatenate([p, np.column_stack([live[:, 0], live[:, 1], np.full(live.shape[0], float(now))])])
+    if p.shape[0] == 0:
+        return p
+    p = p[now - p[:, 2] <= keep_s]
+    key = np.floor(p[:, :2] / cell).astype(np.int64)
+    _, first = np.unique(key[::-1], axis=0, return_index=True)
+    p = p[::-1][np.sort(first)]
+    ix, iy = m.cell_of(p[:, 0], p[:, 1])
+    ins = m.inside(ix, iy)
+    keep = ins.copy()
+    keep[ins] = ~m.seen()[iy[ins], ix[ins]]
+    return p[keep]
+
+
+def test_heard_walls_update_keeps_the_same_points_in_the_same_order_as_a_numpy_dedup():
+    """The per-tick update in plain Python: the same rows (bit for bit, newest first) as numpy's
+    unique over the cell keys, with points on cell edges, repeats, seen cells, points outside
+    the map and ones too far off for a cell index (dropped)."""
+    from cpsnav.config import CameraParams, NavParams, SafetyParams
+    from cpsnav.nav.grid import LocalMap
+
+    rng = np.random.default_rng(7)
+    m = LocalMap(NavParams(), CameraParams(), SafetyParams())
+    m._place(0.3, -0.2)
+    hw = heard.HeardWalls(0.1, 3.0)
+    ref = hw._p
+    for k in range(200):
+        now = 0.1 * k
+        n = int(rng.integers(0, 12))
+        live = np.column_stack([rng.integers(-90, 90, n) * 0.1 + rng.choice([0.0, 0.05, 1e-12], n),
+                                rng.integers(-90, 90, n) * 0.1 + rng.choice([0.0, 0.05, -1e-12], n),
+                                np.full(n, np.nan)])
+        if k % 37 == 5:
+            live = np.concatenate([live, [[1e300, 0.2, np.nan], [0.2, -np.inf, np.nan], [np.nan, 0.3, np.nan]]])
+        if k % 10 == 0:           # the camera shows some cells
+            m.free[rng.integers(0, m.n, 40), rng.integers(0, m.n, 40)] = 1
+            m._seen = None
+        ref = _update_reference(ref, live, m, now, 0.1, 3.0)
+        hw.update(live if n or k % 37 == 5 else None, m, now)
+        assert hw._p.shape == ref.shape and hw._p.tobytes() == ref.tobytes()
+    assert ref.shape[0] > 10
+
+
 def _cell_world(theta_deg: float):
     """A 1.3 m start cell (walls west, south and east, the east one 2.6 m long), open to the
     north; the goal is beyond the east wall, so the first plan leads east through it."""
