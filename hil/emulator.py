@@ -244,6 +244,9 @@ class ArcosEmulator:
         self._x = self._y = self._th = 0.0
         self._ox = self._oy = self._oth = 0.0
         self._enc_l_mm = self._enc_r_mm = 0.0
+        self._sdf_key: Any = None               # the world _may_collide last saw, and whether it is a World
+        self._sdf_ok = False
+        self._clear_ref: tuple | None = None   # (x, y, clearance) of its last computed point
         self._reset_connection_state()
         self._estop = False
         self._battery_override = None
@@ -709,7 +712,7 @@ class ArcosEmulator:
         world = self.world
         if world is not None and v != 0.0:
             r = self.model.robot_radius_m
-            if world.collides(nx, ny, r) and not world.collides(self._x, self._y, r):
+            if self._may_collide(world, nx, ny, r) and not world.collides(self._x, self._y, r):
                 self._stalled = True
                 self._stallbump = _SB_LEFT_STALL | _SB_RIGHT_STALL | self._bumper_bits(v > 0)
                 nx, ny = self._x, self._y
@@ -723,6 +726,26 @@ class ArcosEmulator:
         w_rad = math.radians(w_dps)
         self._enc_l_mm += (v_mmps - w_rad * half) * dt
         self._enc_r_mm += (v_mmps + w_rad * half) * dt
+
+    def _may_collide(self, world: Any, x: float, y: float, r: float) -> bool:
+        """``world.collides(x, y, r)`` of the pose the integration steps to. For a
+        :class:`hil.world.World` (collides: clearance < r) the clearance is computed only where
+        the last one computed cannot decide: a signed distance changes by at most the distance
+        moved, so a point within ``c - r - 1e-9`` of a point of clearance ``c`` does not collide
+        (the margin is far above the clearance's rounding, ~1e-14 m). The same answers; a step of
+        10 ms moves at most 1.2 cm, so most steps in the open need no clearance."""
+        if world is not self._sdf_key:       # first use, or another world
+            from hil.world import World
+
+            self._sdf_key, self._sdf_ok, self._clear_ref = world, type(world).collides is World.collides, None
+        if not self._sdf_ok:
+            return world.collides(x, y, r)
+        ref = self._clear_ref
+        if ref is not None and ref[2] - math.hypot(x - ref[0], y - ref[1]) - 1e-9 >= r:
+            return False
+        c = world.clearance(x, y)
+        self._clear_ref = (x, y, c)
+        return c < r
 
     def _bumper_bits(self, forward: bool) -> int:
         world = self.world

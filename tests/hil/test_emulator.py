@@ -564,6 +564,46 @@ def test_stall_and_bumpers_against_world():
     assert emu.truth.x_m < 0.7 and not emu.truth.stalled and sips(s.run(0.1))[-1].stallbump == 0
 
 
+def test_stall_against_a_world_is_the_same_with_its_clearance_bound():
+    """With a :class:`hil.world.World` the emulator computes the clearance of a step only where
+    the last one computed cannot decide the collision (``_may_collide``); a collider that only
+    has ``collides`` gets every step checked. Driving into a box, along it, into a post and
+    away: the same bytes, poses and stall flags either way, and most steps skip the clearance."""
+    from hil.world import Box, Cylinder, World
+
+    world = World("box_post", boxes=(Box(1.2, 0.1, 0.5, 0.8, yaw_rad=0.3),),
+                  cylinders=(Cylinder(0.2, 0.9, 0.1),))
+
+    class Plain:            # collides (and the sonar's cone_range), no clearance: no bound
+        def collides(self, x, y, radius):
+            return world.collides(x, y, radius)
+
+        def cone_range(self, *a):
+            return world.cone_range(*a)
+
+    clearance = world.clearance
+    runs, calls = [], []
+    for w in (world, Plain()):
+        n = []
+        object.__setattr__(world, "clearance", lambda x, y: n.append(1) or clearance(x, y))   # counted
+        emu = ArcosEmulator(world=w)
+        s = Sim(emu)
+        s.connect()
+        s.send(E(4, 1))
+        out = s.drive(3.0, E(11, 350), E(21, 12))                   # VEL, RVEL: arc into the box
+        out += s.drive(1.0, E(11, 250), E(21, -40))
+        out += s.drive(2.0, E(11, 400), E(21, 60))                  # round towards the post
+        out += s.drive(4.0, E(11, -300), E(21, 0))                  # backing off into the open
+        out += s.drive(3.0, E(11, 300), E(21, 90))                  # turning round
+        object.__delattr__(world, "clearance")
+        runs.append((out, [(t.x_m, t.y_m, t.theta_rad, t.stalled, t.stallbump) for t in emu.pop_truth_log()]))
+        calls.append(len(n))
+    assert runs[0] == runs[1]
+    stalls = [t[3] for t in runs[0][1]]
+    assert any(stalls) and not all(stalls)
+    assert calls[0] < calls[1] - 500            # 10 ms steps in the open: most need no clearance
+
+
 def test_encoder_and_io_packets():
     s = Sim()
     s.connect()
