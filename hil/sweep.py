@@ -40,8 +40,8 @@ from typing import Any, Callable, Iterable, Sequence
 
 from cpsnav.errors import ConfigError
 
-__all__ = ["SPEC_KEYS", "load_spec", "expand", "execute", "run_sweep", "map_local", "read_journal", "write_tables",
-           "summary_rows", "summary_totals", "format_summary", "preset_path", "SweepResult"]
+__all__ = ["SPEC_KEYS", "load_spec", "expand", "execute", "worker_setup", "run_sweep", "map_local", "read_journal",
+           "write_tables", "summary_rows", "summary_totals", "format_summary", "preset_path", "SweepResult"]
 
 SPEC_KEYS = ("worlds", "modes", "laws", "losses", "seeds", "seconds", "camera", "params", "expand", "runs",
              "config", "description", "tuning")
@@ -358,12 +358,58 @@ def _world(ref: dict):
     return ref["file"]
 
 
+#: glibc mallopt parameters (malloc.h)
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+#: the heap thresholds a worker gets: glibc's ceiling for its dynamic mmap threshold on 64-bit
+#: (DEFAULT_MMAP_THRESHOLD_MAX, 32 MiB) and twice it for trimming, as glibc sets them itself
+MMAP_THRESHOLD = 32 << 20
+TRIM_THRESHOLD = 2 * MMAP_THRESHOLD
+_SET_UP: dict | None = None
+
+
+def worker_setup() -> dict:
+    """Set up this process to run lockstep runs as fast as a plain ``cpsnav sim`` process; once
+    per process (:func:`execute` calls it, so every worker of any cluster does); returns what it
+    did.
+
+    malloc: Dask's nanny starts its workers with ``MALLOC_TRIM_THRESHOLD_=65536`` (the
+    ``distributed.nanny.pre-spawn-environ`` default). In glibc, fixing any malloc threshold turns
+    off the dynamic mmap threshold, so every block over 128 KiB (a lockstep tick frees and
+    allocates many numpy arrays of 0.15-1.5 MB) is mmapped and unmapped again, and the heap is
+    trimmed back to the kernel whenever 64 KiB lie free at its top: every such array costs fresh
+    zeroed pages (page faults) each time. A plain process instead raises its mmap threshold to the
+    largest block it has freed (up to 32 MiB) and trims at twice that. Here both are set to glibc's
+    ceiling (:data:`MMAP_THRESHOLD`, :data:`TRIM_THRESHOLD`): at most 64 MiB of freed heap per
+    malloc arena stay with the worker. No-op without glibc."""
+    global _SET_UP
+    if _SET_UP is None:
+        _SET_UP = {"malloc": _malloc_setup()}
+    return dict(_SET_UP)
+
+
+def _malloc_setup() -> str:
+    import ctypes
+
+    try:
+        libc = ctypes.CDLL(None)
+        libc.gnu_get_libc_version.restype = ctypes.c_char_p
+        version = libc.gnu_get_libc_version().decode()
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):
+        return "not glibc: unchanged"
+    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+    if mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD) != 1 or mallopt(_M_TRIM_THRESHOLD, TRIM_THRESHOLD) != 1:
+        return f"glibc {version}: mallopt refused"
+    return f"glibc {version}: mmap threshold {MMAP_THRESHOLD >> 20} MiB, trim threshold {TRIM_THRESHOLD >> 20} MiB"
+
+
 def execute(run: dict) -> dict:
     """One run -> its table row: the run keys, ``params.*`` columns, every field of the ``sim
     --json`` summary and ``error`` (one line, empty when the run worked)."""
     from hil.lockstep import Lockstep
     from hil.suite import suite_config
 
+    worker_setup()
     row = _row_keys(run)
     t0 = time.perf_counter()
     c0 = time.process_time()
@@ -707,12 +753,17 @@ def map_local(fn: Callable, items: Sequence, workers: int | None):
         return
     cluster, client = _local_cluster(workers)
     try:
-        futs = client.map(fn, list(items), pure=False)
+        futs = client.map(_set_up_and_call, list(items), fn=fn, pure=False)
         for f in futs:
             yield f.result()
     finally:
         client.close()
         cluster.close()
+
+
+def _set_up_and_call(item, fn: Callable):
+    worker_setup()
+    return fn(item)
 
 
 def _run_dask(todo: Sequence[dict], record: Callable[[dict], None], workers: int | None, scheduler: str | None) -> None:

@@ -221,3 +221,58 @@ def test_parquet_table_has_typed_columns(serial, tmp_path):
     assert str(t.schema.field("collided").type) == "bool" and str(t.schema.field("seed").type) == "int64"
     assert str(t.schema.field("min_clearance_m").type) == "double"
     assert t.column("key").to_pylist() == sorted(r["key"] for r in runs)
+
+
+def _heap_probe() -> dict:
+    """In the calling process: is a 16 MiB block malloc'd right after one was freed served by mmap
+    (``mallinfo2().hblks`` grows), and the environment's malloc setting. A plain glibc process
+    raises its mmap threshold when it frees the first one and serves the second from its heap;
+    with a fixed threshold (``MALLOC_TRIM_THRESHOLD_`` set) both are mmapped (the heap has no
+    free 16 MiB: a smaller block could be served by free space left between live ones)."""
+    import ctypes
+    import os
+
+    class MallInfo2(ctypes.Structure):
+        _fields_ = [(n, ctypes.c_size_t) for n in ("arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks",
+                                                    "fsmblks", "uordblks", "fordblks", "keepcost")]
+
+    libc = ctypes.CDLL(None)
+    libc.mallinfo2.restype = MallInfo2
+    libc.malloc.restype, libc.malloc.argtypes = ctypes.c_void_p, [ctypes.c_size_t]
+    libc.free.argtypes = [ctypes.c_void_p]
+    libc.free(libc.malloc(16 << 20))
+    before = libc.mallinfo2().hblks
+    block = libc.malloc(16 << 20)
+    mmapped = libc.mallinfo2().hblks > before
+    libc.free(block)
+    return {"mmapped": mmapped, "env": os.environ.get("MALLOC_TRIM_THRESHOLD_")}
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux") or __import__("platform").libc_ver()[0] != "glibc",
+                    reason="glibc's malloc settings")
+def test_sweep_worker_heap_is_that_of_a_plain_process(tmp_path):
+    """A LocalCluster worker (Dask's nanny sets MALLOC_TRIM_THRESHOLD_=65536 in its environment,
+    which fixes glibc's mmap threshold at 128 KiB) mmaps every 16 MiB block before a sweep run and,
+    after execute() ran one, serves it from its heap as a plain process does."""
+    import logging
+
+    from dask.distributed import Client, LocalCluster
+
+    from hil.sweep import execute
+
+    def probe():           # nested: cloudpickle sends it by value (the workers need not import the tests)
+        return _heap_probe()
+
+    if not os.environ.get("MALLOC_TRIM_THRESHOLD_"):
+        assert _heap_probe()["mmapped"] is False   # the probe tells a plain process (this one) apart
+    run = _runs(_spec(tmp_path, seconds=0.2))[0]
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None,
+                      silence_logs=logging.ERROR) as cluster, Client(cluster) as c:
+        before = c.submit(probe, pure=False).result()
+        if not before["env"]:
+            pytest.skip("this Dask's nanny does not fix a malloc threshold (distributed.nanny.pre-spawn-environ)")
+        assert before["mmapped"]                       # the nanny's setting is in force in the worker
+        row = c.submit(execute, run, pure=False).result()
+        assert row["error"] == ""
+        after = c.submit(probe, pure=False).result()
+    assert after == {"mmapped": False, "env": before["env"]}
