@@ -47,7 +47,9 @@ after another (issue 10: 6-9 s before the robot drove).
 Stall and escape: if for ``stall_s`` the robot neither moved nor got closer along the plan by
 ``stall_progress_m``, it escapes: it turns (held direction) to the heading with the longest run
 of known free, clear cells — usually back along the way it came, which the map knows is free —
-and drives up to ``escape_m`` along it, then plans again.
+and drives up to ``escape_m`` along it, then plans again. A tracking stop whose straight drive
+is short only of never-seen cells planned as occupied (the unseen extent), and clear of what
+the guard remembers, creeps on instead (:meth:`Navigator._squeeze`).
 
 Sans-I/O: pose and time come in, a :class:`NavCommand` goes out.
 """
@@ -197,6 +199,7 @@ class Navigator:
         self._acc_origin: tuple[float, float] | None = None  # the map origin ``_accepted`` is aligned with
         self._look: tuple[float, float, np.ndarray] | None = None  # target heading, start, the cells looked for
         self._blocked_since: float | None = None
+        self._squeeze_since: float | None = None   # stopped by never-seen cells planned as occupied since (_squeeze)
         self._wander_dir: float | None = None     # the direction the robot explores in (no goal)
         self._last_look: tuple[float, float, float] | None = None  # t, x, y of the last look
         # obstacle points the guard forgets for range (safety.memory_range_m): the map keeps them
@@ -973,14 +976,15 @@ class Navigator:
             return nc
         reach = self.safety.radius_m + 2.0 * self.params.lethal_margin_m
         if nc.v_mps > 0.03 or self._turn_dir:
-            self._blocked_since = None
+            self._blocked_since = self._squeeze_since = None
             return self._creep(nc, pose, reach)
         # the way the robot is about to drive: along the heading when aligned with it
         h = nc.heading_rad if nc.heading_rad is not None and abs(nc.heading_error_rad) <= math.radians(p.aligned_deg) else th
         way = (x, y, h)
         if self._clear_run(way) < _LOOK_AHEAD_M:
             self._blocked_since = None
-            return nc
+            return self._squeeze(nc, way, now)
+        self._squeeze_since = None
         ix, iy, _ = self._sweep_cells(way, reach)
         a = self._accepted_mask()
         unseen = ~m.seen()[iy, ix]
@@ -1012,6 +1016,45 @@ class Navigator:
         self._last_look = (now, x, y)
         out = self._look_step(pose, now, cur)
         return out if out is not None else nc
+
+    def _squeeze(self, nc: NavCommand, way, now: float) -> NavCommand:
+        """A tracking stop whose straight drive along ``way`` is short on the map only for the
+        never-seen cells it plans as occupied (``unseen_extent_m`` round a seen obstacle; the
+        camera cannot show them from within its minimum range): after ``blind_wait_s``, creep
+        (``creep_mps``) along it while ``_LOOK_AHEAD_M`` of it keeps the planner's clearance from
+        the points the guard remembers. Traced (gen_maze_119, gen_office_117): stopped aligned with
+        the path in a door or at a post's corner, an extent cell 0.1-0.2 m in front of the true
+        surface inside the ray's clearance, until the stall escape drove away and back: 19-25 s
+        without progress."""
+        if nc.state != "track" or self._look is not None:
+            self._squeeze_since = None
+            return nc
+        if self._real_run(way) < _LOOK_AHEAD_M:
+            self._squeeze_since = None
+            return nc
+        if self._squeeze_since is None:
+            self._squeeze_since = now
+        if now - self._squeeze_since < self.params.blind_wait_s:
+            return nc
+        return NavCommand(self.params.creep_mps, nc.omega_radps, nc.state, nc.heading_rad, nc.cost_to_go_m,
+                          nc.heading_error_rad)
+
+    def _real_run(self, pose) -> float:
+        """:meth:`_clear_run` against the guard's remembered points alone (exact distances, no
+        never-seen cells planned as occupied)."""
+        x, y, th = pose
+        g = self.guard.points
+        reach = float(self._s[-1]) + self._r_ray + 0.2
+        if g.shape[0]:
+            g = g[(np.abs(g[:, 0] - x) <= reach) & (np.abs(g[:, 1] - y) <= reach), :2]
+        if not g.shape[0]:
+            return float(self._s[-1])
+        px, py = x + math.cos(th) * self._s, y + math.sin(th) * self._s
+        c = np.sqrt(((px[:, None] - g[None, :, 0]) ** 2 + (py[:, None] - g[None, :, 1]) ** 2).min(axis=1))
+        c0 = float(np.sqrt(((x - g[:, 0]) ** 2 + (y - g[:, 1]) ** 2).min()))
+        ok = (c >= self._r_ray) | ((c >= c0 - 1e-9) & (self._s <= 0.5))
+        ok = np.logical_and.accumulate(ok)
+        return float(ok.sum()) * float(self._s[1] - self._s[0] if self._s.size > 1 else self._s[0])
 
     def _look_turn(self, pose, ix, iy) -> float | None:
         """The turn in place [rad] that brings the never-seen cells (ix, iy) into the camera's
