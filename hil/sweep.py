@@ -34,6 +34,7 @@ import math
 import os
 import re
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
@@ -367,10 +368,10 @@ TRIM_THRESHOLD = 2 * MMAP_THRESHOLD
 _SET_UP: dict | None = None
 
 
-def worker_setup() -> dict:
+def worker_setup(dask_worker=None) -> dict:
     """Set up this process to run lockstep runs as fast as a plain ``cpsnav sim`` process; once
-    per process (:func:`execute` calls it, so every worker of any cluster does); returns what it
-    did.
+    per process and worker (:func:`execute` calls it, so every worker of any cluster does; or
+    ``client.run(worker_setup)``); returns what it did.
 
     malloc: Dask's nanny starts its workers with ``MALLOC_TRIM_THRESHOLD_=65536`` (the
     ``distributed.nanny.pre-spawn-environ`` default). In glibc, fixing any malloc threshold turns
@@ -380,11 +381,54 @@ def worker_setup() -> dict:
     zeroed pages (page faults) each time. A plain process instead raises its mmap threshold to the
     largest block it has freed (up to 32 MiB) and trims at twice that. Here both are set to glibc's
     ceiling (:data:`MMAP_THRESHOLD`, :data:`TRIM_THRESHOLD`): at most 64 MiB of freed heap per
-    malloc arena stay with the worker. No-op without glibc."""
+    malloc arena stay with the worker. No-op without glibc.
+
+    Dask's sampling: a worker's event loop samples the running task's stack every 10 ms for the
+    dashboard's Profile page (``distributed.worker.profile``) and measures its own latency every
+    20 ms (``distributed.admin.tick``). Both run in the worker's event-loop thread, which must take
+    the GIL from the run to do so: 4.1 % of a core besides the run, 1.0 % without them (at a
+    load of 8-10 on 2 cores; memory monitor, system monitor and heartbeats are kept). In a worker (``distributed.get_worker()``)
+    they are stopped (:data:`DASK_CALLBACKS_STOPPED`): its Profile page stays empty and it does
+    not warn of an unresponsive event loop."""
     global _SET_UP
     if _SET_UP is None:
         _SET_UP = {"malloc": _malloc_setup()}
-    return dict(_SET_UP)
+    out = dict(_SET_UP)
+    out["dask"] = _dask_setup(dask_worker)
+    return out
+
+
+#: the periodic callbacks of a Dask worker that :func:`worker_setup` stops: the statistical
+#: profiler (sampling, then its cycle) and the event-loop tick (measuring, then its cycle)
+DASK_CALLBACKS_STOPPED = ("profile", "profile-cycle", "tick", "ticks")
+_WORKERS_SET_UP: dict = {}
+
+
+def _dask_setup(worker=None) -> str:
+    if worker is None:
+        if "distributed" not in sys.modules:    # not in a Dask worker (it would have imported it)
+            return "not in a Dask worker"
+        from distributed import get_worker
+
+        try:
+            worker = get_worker()
+        except ValueError:
+            return "not in a Dask worker"
+    wid = getattr(worker, "id", None) or id(worker)
+    done = _WORKERS_SET_UP.get(wid)
+    if done is None:
+        pcs = {n: worker.periodic_callbacks[n] for n in DASK_CALLBACKS_STOPPED if n in worker.periodic_callbacks}
+
+        def stop() -> None:           # on the worker's event loop (PeriodicCallback is not thread-safe)
+            for pc in pcs.values():
+                pc.stop()
+
+        if worker.thread_id == threading.get_ident():
+            stop()
+        else:
+            worker.loop.add_callback(stop)
+        done = _WORKERS_SET_UP[wid] = "stopped " + (", ".join(pcs) or "nothing")
+    return done
 
 
 def _malloc_setup() -> str:

@@ -250,10 +250,11 @@ def _heap_probe() -> dict:
 
 @pytest.mark.skipif(not sys.platform.startswith("linux") or __import__("platform").libc_ver()[0] != "glibc",
                     reason="glibc's malloc settings")
-def test_sweep_worker_heap_is_that_of_a_plain_process(tmp_path):
+def test_sweep_worker_set_up_heap_and_sampling(tmp_path):
     """A LocalCluster worker (Dask's nanny sets MALLOC_TRIM_THRESHOLD_=65536 in its environment,
     which fixes glibc's mmap threshold at 128 KiB) mmaps every 16 MiB block before a sweep run and,
-    after execute() ran one, serves it from its heap as a plain process does."""
+    after execute() ran one, serves it from its heap as a plain process does; its stack sampling
+    and tick are stopped, its heartbeat and memory monitor still run."""
     import logging
 
     from dask.distributed import Client, LocalCluster
@@ -262,6 +263,9 @@ def test_sweep_worker_heap_is_that_of_a_plain_process(tmp_path):
 
     def probe():           # nested: cloudpickle sends it by value (the workers need not import the tests)
         return _heap_probe()
+
+    def running(dask_worker):
+        return {n: pc.is_running() for n, pc in dask_worker.periodic_callbacks.items()}
 
     if not os.environ.get("MALLOC_TRIM_THRESHOLD_"):
         assert _heap_probe()["mmapped"] is False   # the probe tells a plain process (this one) apart
@@ -272,7 +276,12 @@ def test_sweep_worker_heap_is_that_of_a_plain_process(tmp_path):
         if not before["env"]:
             pytest.skip("this Dask's nanny does not fix a malloc threshold (distributed.nanny.pre-spawn-environ)")
         assert before["mmapped"]                       # the nanny's setting is in force in the worker
+        on_before = list(c.run(running).values())[0]
         row = c.submit(execute, run, pure=False).result()
         assert row["error"] == ""
         after = c.submit(probe, pure=False).result()
+        on_after = list(c.run(running).values())[0]
     assert after == {"mmapped": False, "env": before["env"]}
+    assert on_before["profile"] and on_before["tick"]
+    assert not any(on_after[n] for n in ("profile", "profile-cycle", "tick", "ticks"))
+    assert on_after["heartbeat"] and on_after["memory_monitor"]
