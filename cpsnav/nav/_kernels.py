@@ -82,7 +82,7 @@ def warm() -> None:
               np.zeros((2, 2), np.uint8))
     b1, i1, f1 = np.zeros((1, 1)), np.zeros((1, 1), np.int64), np.zeros((1, 1), np.float32)
     plan_field(cb, lb, lb, cb, True, g, 0, 0, 2, 1, 1.0, 1.0, 1.0, 1e-6, 1.0, 1.0, b1, b1, i1, i1, f1)
-    plan_fill(np.zeros((2, 2), np.float32), b1, lb, 2, 1.0, 0, 0, g)
+    plan_fill(np.zeros((2, 2), np.float32), np.ones((2, 2), np.float32), b1, lb, 2, 1.0, 0, 0, g)
     rasterise_fine_cmp(np.zeros((1, 3)), 0.0, 0.0, 1.0, np.zeros((2, 2), np.bool_), np.zeros((2, 2), np.bool_), -1)
     mask_bounds(np.zeros((2, 2), np.bool_))
     scaled(np.zeros((2, 2), np.float32), 1.0, 0.0, g)
@@ -899,8 +899,8 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
         OR, their smallest start value / k; the cost-to-go (``planner.cost_to_go``, by
         :func:`sweep_rounds`) into ``d``; ``dblk`` = d·bcell; each block's clearest passable cell
         (``argmax`` over its cells in row-major order, the first of equal ones) as map cells
-        ``fy``, ``fx``; ``dd`` = float32 of d·k where finite, else 1e6 (the bilinear read-back's
-        input). Returns the rounds run."""
+        ``fy``, ``fx``; ``dd`` = float32 of d·k where finite, else 0 (the bilinear read-back's
+        input, ``navigator._read_back``). Returns the rounds run."""
         h, w = cost.shape
         nb, mb = d.shape
         c = np.empty((nb, mb))
@@ -955,15 +955,16 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
                 fy[bi, bj] = (r if r < h - 1 else h - 1) + y0
                 q = bj * k + a % k
                 fx[bi, bj] = (q if q < w - 1 else w - 1) + x0
-                dd[bi, bj] = np.float32(v * k) if np.isfinite(v) else np.float32(1e6)
+                dd[bi, bj] = np.float32(v * k) if np.isfinite(v) else np.float32(0.0)
         return rounds
 
     @_jit
-    def plan_fill(up, d, lethal, k, cell, y0, x0, full):  # noqa: F811
+    def plan_fill(up, wt, d, lethal, k, cell, y0, x0, full):  # noqa: F811
         """``Navigator.plan``'s read-back: ``full`` (the map) inf, and over the window (lethal's
-        shape) the bilinear field ``up`` (float32, float64 here) · cell, inf where it is above 1e5,
-        lethal, or its block's field ``d`` is not finite (``cv2.INTER_NEAREST`` of the exact
-        k-times upscale reads block (i // k, j // k))."""
+        shape) the bilinear field over the finite blocks, ``up`` / ``wt`` (float32 each, float64
+        here; ``navigator._read_back``) · cell, inf where the cell is lethal or its block's field
+        ``d`` is not finite (``cv2.INTER_NEAREST`` of the exact k-times upscale reads block
+        (i // k, j // k))."""
         h, w = lethal.shape
         n, m = full.shape
         for i in range(n):
@@ -971,10 +972,10 @@ if _core.ENABLED:  # the core's switch: numba importable and CPSNAV_NUMBA not 0
                 full[i, j] = np.inf
         for i in range(h):
             for j in range(w):
-                u = np.float64(up[i, j])
-                v = np.inf if (u > 1e5 or lethal[i, j]) else u
-                if not np.isfinite(d[i // k, j // k]):
+                if lethal[i, j] or not np.isfinite(d[i // k, j // k]):
                     v = np.inf
+                else:
+                    v = np.float64(up[i, j]) / np.float64(wt[i, j])
                 full[y0 + i, x0 + j] = v * cell
 
     @_jit

@@ -656,12 +656,13 @@ class Navigator:
             self._blocks = (d * (k * m.cell), np.minimum(by * k + am // k, h - 1) + sy.start,
                             np.minimum(bx * k + am % k, w - 1) + sx.start, sy.start, sx.start, k)
             # bilinear read-back (a blocky field would make the ray scores, and so the heading, jump)
+            # over the finite blocks only (_read_back)
             fin = np.isfinite(d)
-            dd = np.where(fin, d * k, 1e6).astype(np.float32)
-            up = cv2.resize(dd, (W, H), interpolation=cv2.INTER_LINEAR)[:h, :w].astype(np.float64)
+            dd = np.where(fin, d * k, 0.0).astype(np.float32)
+            up, wt = _read_back(dd, fin, W, H)
+            up, wt = up[:h, :w].astype(np.float64), wt[:h, :w].astype(np.float64)
             near_inf = cv2.resize((~fin).astype(np.uint8), (W, H), interpolation=cv2.INTER_NEAREST)[:h, :w] > 0
-            d = np.where((up > 1e5) | lethal, np.inf, up)
-            d[near_inf] = np.inf
+            d = np.where(lethal | near_inf, np.inf, up / np.where(near_inf, 1.0, wt))
         else:
             d, self.plan_rounds = cost_to_go(cost, lethal, src, val, max_rounds=self._max_rounds)
         full[win] = d * m.cell
@@ -709,9 +710,9 @@ class Navigator:
             sx.start, k,
             int(self._max_rounds), _BIG * _SQRT2, _SQRT2, _LIM, _TOL, _BIG, float(k * m.cell), d, dblk, fy, fx, dd))
         self._blocks = (dblk, fy, fx, sy.start, sx.start, k)
-        up = cv2.resize(dd, (mb * k, nb * k), interpolation=cv2.INTER_LINEAR)
+        up, wt = _read_back(dd, np.isfinite(d), mb * k, nb * k)
         full = np.empty((m.n, m.n))
-        _kernels.plan_fill(up, d, lethal, k, float(m.cell), sy.start, sx.start, full)
+        _kernels.plan_fill(up, wt, d, lethal, k, float(m.cell), sy.start, sx.start, full)
         self.d = full
 
     # ------------------------------------------------------------------ headings
@@ -1376,6 +1377,19 @@ class Navigator:
         if v_cap is not None and v_cap > 0.0:
             v = min(v, max(v_cap, 0.1))
         return NavCommand(v, w, state, h, cur, e)
+
+
+def _read_back(dd: np.ndarray, fin: np.ndarray, W: int, H: int) -> tuple[np.ndarray, np.ndarray]:
+    """The block field's bilinear read-back onto the (W, H) cells, over its finite blocks only:
+    (the bilinear sum of ``dd``, the blocks' field where finite and 0 elsewhere, and the bilinear
+    sum of the weights of the finite blocks), float32; a cell's value is their ratio where its
+    own block is finite. Before, an infinite block entered the sum as 1e6 and a cell that
+    weighed it by 1/4 or more was infinite: the cells of a passage one or two cells wide next to
+    lethal blocks on both sides had no cost-to-go, though their blocks had (issue 10: no
+    cost-to-go at the robot in a gap its map leaves open)."""
+    up = cv2.resize(dd, (W, H), interpolation=cv2.INTER_LINEAR)
+    wt = cv2.resize(fin.astype(np.float32), (W, H), interpolation=cv2.INTER_LINEAR)
+    return up, wt
 
 
 def cv2_dilate(mask: np.ndarray) -> np.ndarray:
