@@ -2,16 +2,17 @@
 2 workers >= 1.8x one worker on this 2-core machine), and what each run costs in CPU.
 
 The runs are the spec's 12 (two_boxes and wall, both modes, three loss settings; 160x120, 8 s
-simulated each), taken in turn. One ``LocalCluster`` of 2 worker processes (1 thread each) is
-started, and a *plain* process (no Dask in it: it runs what it is sent through a pipe); each is
-warmed up first (imports, every numba kernel, each world and mode of the spec for 1 s), so no
-compile or cache load is timed. Blocks alternate, P1-2-P1-2...: a *plain block* runs
-``RUNS_PER_BLOCK`` runs in the plain process (the reference CPU time and page faults per run,
-taken beside each 1-worker block so that the load is alike), a *1-worker block* as many on one
-worker (the other idles), a *2-worker block* twice as many on both (the scheduler places them,
-as in a real sweep). Each 2-worker block's ratio is its rate over the mean rate of the 1-worker
-blocks either side of it (a drift of the machine's load shows in both), and the figure is the
-**median** of those ratios; the spread (min..max) is printed.
+simulated each), taken in turn. The LocalCluster of ``cpsnav sweep --workers 2`` is started (2
+worker processes of 1 thread each, ``hil.sweep.LOCAL_CLUSTER_CONFIG``), and a *plain* process (no
+Dask in it: it runs what it is sent through a pipe); each is warmed up first (imports, every numba
+kernel, each world and mode of the spec for 1 s), so no compile or cache load is timed. Blocks
+alternate, P1-2-P1-2...: a *plain block* runs ``RUNS_PER_BLOCK`` runs in the plain process (the
+reference CPU time and page faults per run, taken beside each 1-worker block so that the load is
+alike), a *1-worker block* as many on one worker (the other idles), a *2-worker block* twice as
+many on both (the scheduler places them, as in a real sweep). Each 2-worker block's ratio is its
+rate over the mean rate of the 1-worker blocks either side of it (a drift of the machine's load
+shows in both), and the figure is the **median** of those ratios; the spread (min..max) is
+printed.
 
 The machine may be shared, so per block the benchmark also gives what is robust to load and what
 the load was:
@@ -36,7 +37,6 @@ are measured inside the processes and still compare. About 2 minutes in all.
 
 from __future__ import annotations
 
-import logging
 import os
 import resource
 import statistics
@@ -166,12 +166,12 @@ def measure(runs: list[dict], pairs: int = PAIRS,
 
 
 def _measure(runs, pairs, per_block, plain_conn):
-    from dask.distributed import Client, LocalCluster, wait
+    from dask.distributed import wait
 
-    from hil.sweep import execute, worker_setup
+    from hil.sweep import _local_cluster, execute, worker_setup
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                      silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+    cluster, client = _local_cluster(2)      # the cluster of `cpsnav sweep --workers 2`
+    with cluster, client:
         client.wait_for_workers(2)
         addrs = sorted(client.scheduler_info()["workers"])
         client.run(_warm)

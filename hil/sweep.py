@@ -776,14 +776,28 @@ def _require_dask() -> None:
                           "(or --workers 0 to run in this process)") from None
 
 
+#: Dask settings of the sweep's own LocalCluster: its scheduler and nannies live in this process
+#: and share the machine's cores with the workers. Their event-loop tick (20 ms), the nannies'
+#: memory monitors (100 ms) and the system monitors (500 ms) cost this process 0.042-0.049 cores
+#: with 2 idle workers, 0.008 at these intervals. The workers' memory monitor (spilling, pausing)
+#: checks once a second too; the nanny still ends a worker over its memory limit.
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+}
+
+
 def _local_cluster(workers: int | None):
     import logging
 
     _require_dask()
+    import dask
     from dask.distributed import Client, LocalCluster
 
-    cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
+    with dask.config.set(LOCAL_CLUSTER_CONFIG):    # read as the scheduler, nannies and workers start
+        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR)
     return cluster, Client(cluster)
 
 

@@ -285,3 +285,22 @@ def test_sweep_worker_set_up_heap_and_sampling(tmp_path):
     assert on_before["profile"] and on_before["tick"]
     assert not any(on_after[n] for n in ("profile", "profile-cycle", "tick", "ticks"))
     assert on_after["heartbeat"] and on_after["memory_monitor"]
+
+
+def test_local_cluster_servers_tick_and_monitor_less_often():
+    """The sweep's LocalCluster: its scheduler and nannies (in this process, beside the workers on
+    the same cores) and its workers tick every 1 s, check memory every 1 s and the system every
+    2 s (Dask's defaults: 20 ms, 100 ms, 500 ms)."""
+    from hil.sweep import _local_cluster
+
+    def intervals(dask_worker):
+        return {n: pc.callback_time for n, pc in dask_worker.periodic_callbacks.items()}
+
+    cluster, client = _local_cluster(1)
+    with cluster, client:
+        sched = {n: pc.callback_time for n, pc in cluster.scheduler.periodic_callbacks.items()}
+        nanny = [{n: pc.callback_time for n, pc in w.periodic_callbacks.items()} for w in cluster.workers.values()]
+        worker = list(client.run(intervals).values())
+    assert sched["tick"] == 1000 and sched["monitor"] == 2000
+    assert len(nanny) == 1 and nanny[0]["memory_monitor"] == 1000 and nanny[0]["tick"] == 1000
+    assert len(worker) == 1 and worker[0]["memory_monitor"] == 1000 and worker[0]["monitor"] == 2000
