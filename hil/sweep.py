@@ -824,6 +824,17 @@ def _set_up_and_call(item, fn: Callable):
     return fn(item)
 
 
+def threads_warning(nthreads: dict) -> str:
+    """A warning for workers with more than one thread (``Client.nthreads()``), else ''."""
+    multi = {a: n for a, n in nthreads.items() if n > 1}
+    if not multi:
+        return ""
+    counts = ", ".join(str(n) for n in sorted(set(multi.values())))
+    return (f"{len(multi)} of {len(nthreads)} workers have {counts} threads: the Python code of the runs in one "
+            f"worker process cannot run at the same time (the GIL; a run is mostly Python code); start workers "
+            f"with one thread each, one process per core (dask worker --nthreads 1 --nworkers N; docs/sweeps.md)")
+
+
 def _run_dask(todo: Sequence[dict], record: Callable[[dict], None], workers: int | None, scheduler: str | None) -> None:
     _require_dask()
     cluster = None
@@ -836,6 +847,9 @@ def _run_dask(todo: Sequence[dict], record: Callable[[dict], None], workers: int
             client = Client(scheduler, timeout="10s")
         except (OSError, TimeoutError) as exc:
             raise ConfigError(f"--scheduler: cannot reach {scheduler}: {str(exc).splitlines()[0]}") from None
+        warning = threads_warning(client.nthreads())
+        if warning:
+            print(f"cpsnav sweep: warning: {warning}", file=sys.stderr)
     from dask.distributed import as_completed
 
     by_key: dict = {}

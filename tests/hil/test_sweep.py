@@ -304,3 +304,23 @@ def test_local_cluster_servers_tick_and_monitor_less_often():
     assert sched["tick"] == 1000 and sched["monitor"] == 2000
     assert len(nanny) == 1 and nanny[0]["memory_monitor"] == 1000 and nanny[0]["tick"] == 1000
     assert len(worker) == 1 and worker[0]["memory_monitor"] == 1000 and worker[0]["monitor"] == 2000
+
+
+def test_workers_with_several_threads_are_warned_of(serial, tmp_path, capsys):
+    """--scheduler with a worker of 2 threads: one warning line on stderr naming --nthreads 1; the
+    table is the serial one."""
+    import logging
+
+    from dask.distributed import LocalCluster
+
+    from hil.sweep import threads_warning
+
+    assert threads_warning({"tcp://a": 1, "tcp://b": 1}) == ""
+    assert threads_warning({"tcp://a": 4, "tcp://b": 1}).startswith("1 of 2 workers have 4 threads")
+    runs, csv_bytes, _ = serial
+    with LocalCluster(n_workers=1, threads_per_worker=2, processes=True, dashboard_address=None,
+                      silence_logs=logging.ERROR) as cluster:
+        run_sweep(runs, tmp_path / "o", scheduler=cluster.scheduler_address, progress=False, plot=False)
+    err = [l for l in capsys.readouterr().err.splitlines() if l.startswith("cpsnav sweep: warning:")]
+    assert len(err) == 1 and "1 of 1 workers have 2 threads" in err[0] and "--nthreads 1" in err[0]
+    assert (tmp_path / "o" / "results.csv").read_bytes() == csv_bytes
