@@ -43,7 +43,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Mapping, Protocol
 
 from cpsnav.config import ChannelSpec, CpsnavConfig, LoopParams
-from cpsnav.control import ControlOutput
+from cpsnav.control import ControlOutput, integrate_unicycle
 
 __all__ = [
     "Loop", "Decision", "Diagnostics", "GuidanceDiag", "TrackDiag", "NavDiag", "GoalDiag", "GuardDiag",
@@ -447,8 +447,6 @@ class Loop:
         if self.params.predict_odometry:
             dt = min(max(0.0, now - float(od.stamp_s)), self.params.stale_s)
             if dt > 0.0:
-                from cpsnav.control import integrate_unicycle
-
                 x, y, th = integrate_unicycle(x, y, th, float(od.v_mps), float(od.omega_radps), dt)
         return x, y, th
 
@@ -480,7 +478,7 @@ class Loop:
                                   getattr(g, "regime", None) == "invalid")
             arrived = self.channels.sensor.transmit(pkt, now)
             if arrived:
-                newest = max(arrived, key=lambda q: q.t_in)
+                newest = arrived[0] if len(arrived) == 1 else max(arrived, key=lambda q: q.t_in)
                 if self._pkt is None or newest.t_in >= self._pkt.t_in:
                     self._pkt = newest
             else:
@@ -500,6 +498,7 @@ class Loop:
                                                       float(odometry.theta_rad)), now)
 
         pkt, od = self._pkt, self._odom
+        pose = None                       # the pose at now (_pose_now of od), once per tick
         if self.guard is not None and frame is not None and od is not None:
             pose = self._pose_now(od, now)
             self.guard.observe(frame, pose, now)
@@ -536,7 +535,7 @@ class Loop:
             ramp = k
         else:
             reason = "track"
-            x, y, th = self._pose_now(od, now)
+            x, y, th = pose if pose is not None else self._pose_now(od, now)
             if not self._tracking:
                 if self._last_ctrl_t is None or p.reanchor_on_resume:
                     self.controller.reset(x, y, th)

@@ -41,7 +41,7 @@ from typing import Any, Callable, Iterable, Iterator, Protocol
 import numpy as np
 
 from cpsnav.config import CpsnavConfig
-from cpsnav.loop import Decision
+from cpsnav.loop import Decision, apply_decision
 
 __all__ = [
     "TickRecord", "TruePose", "RunInfo", "RunOutcome", "TickSink", "Runner", "Referee", "build_stack",
@@ -265,8 +265,6 @@ class ConnectionDriver:
         return cond()
 
     def apply(self, d: Any, t: float) -> None:
-        from cpsnav.loop import apply_decision
-
         apply_decision(self.conn, d, t, self.lease_s)
         self.pump.flush_driver(t)
 

@@ -330,6 +330,8 @@ class Lockstep:
 
     # ------------------------------------------------------------------ pieces
     def _on_events(self, evs) -> None:
+        if not evs:            # the common case, every tick: not even the import below
+            return
         from p2os import connection as pc
 
         for ev in evs:
