@@ -17,8 +17,8 @@ printed.
 The machine may be shared, so per block the benchmark also gives what is robust to load and what
 the load was:
 
-- ``CPU/run``: the workers' CPU seconds (``time.process_time`` of each worker process: the run's
-  thread and Dask's own threads) per run, and ``faults/run`` (minor page faults, ``ru_minflt``);
+- ``CPU/run``: the block's workers' CPU seconds (``time.process_time`` of each worker process:
+  the run's thread and Dask's own threads; not the idle worker's in a 1-worker block) per run, and ``faults/run`` (minor page faults, ``ru_minflt``);
   their ratio to the plain block beside it (median over the pairs) says what a worker adds, and
   the ratio between the two kinds of block whether a run costs more with both cores busy
   (memory bandwidth, a shared cache);
@@ -140,8 +140,8 @@ def _block(client, runs: list[dict], workers: list[str], tag: str) -> dict:
     bad = [r["error"] for r in rows if r["error"]]
     if bad:
         raise RuntimeError(f"sweep runs failed: {bad[0]}")
-    cpu = sum(u1[w][0] - u0[w][0] for w in u1)
-    flt = sum(u1[w][1] - u0[w][1] for w in u1)
+    cpu = sum(u1[w][0] - u0[w][0] for w in workers)     # the workers of the block (not an idle one)
+    flt = sum(u1[w][1] - u0[w][1] for w in workers)
     others = None if m0 is None or m1 is None else max(0.0, (m1 - m0) - (t1c - t0c)) / wall
     return {"n": len(runs), "wall": wall, "cpu": cpu, "flt": flt, "rate": 60.0 * len(runs) / wall,
             "cores": cpu / wall, "dask": (s1 - s0) / wall, "others": others,
