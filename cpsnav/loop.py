@@ -392,7 +392,7 @@ class Loop:
         if self.guard is not None and config.nav.enabled:
             from cpsnav.nav import Navigator
 
-            self.nav = Navigator(config.nav, config.safety, config.camera, self.guard)
+            self.nav = Navigator(config.nav, config.safety, config.camera, self.guard, sonar_layout=layout)
         self._goal: tuple[float, float] | None = None
         self._robust = getattr(gp, "mode", None) == "robust"
         self.guidance = guidance
@@ -494,8 +494,10 @@ class Loop:
                 # between SIPs; echoes of SIPs between two ticks are not seen: a slower refresh)
                 self._sonar_seq = seq
                 if sonars:
-                    self.guard.observe_sonar(sonars, (float(odometry.x_m), float(odometry.y_m),
-                                                      float(odometry.theta_rad)), now)
+                    spose = (float(odometry.x_m), float(odometry.y_m), float(odometry.theta_rad))
+                    self.guard.observe_sonar(sonars, spose, now)
+                    if self.nav is not None:
+                        self.nav.observe_sonar(sonars, spose, now)   # the full-range readings (the guard's are < 1 m)
 
         pkt, od = self._pkt, self._odom
         pose = None                       # the pose at now (_pose_now of od), once per tick

@@ -129,6 +129,12 @@ _HEARD_PATH_M = 2.0            # ... or the path passes an echo within the letha
 _HEARD_MIN_CLEAR_M = 0.5       # of the obstacles the map knows
 _HEARD_TURN_COST_M_PER_RAD = 0.4  # ... the best by plan score plus this per radian of turn (the nearest open way first)
 _HEARD_KEEP_S = 10.0           # echoes are remembered this long at most where the camera has not looked
+_FAR_ECHO_M = 2.5              # the navigator hears the ring's echoes (beyond the guard's) up to this range ...
+_BEAM_KEEP_S = 3.0             # ... and keeps every reading this long as a beam: a far echo point in the core ...
+_BEAM_CORE_DEG = 7.5           # ... (this near its axis) of a beam that heard nothing nearer than this beyond the
+_BEAM_CLEAR_M = 0.2            # point is not used (it came from the edge of its own beam); the cells within this
+_FAR_REACH_M = 0.2             # of a far echo are marked (not the lethal radius: a wall's echoes heard while turning
+                               # lie along it, and a thin leg's do not close the way beside it)
 _NO_UNK = np.zeros((1, 1))           # the kernels' unknown-distance argument without one
 _NO_PATH = np.zeros((0, 2))          # the cost kernel's previous path without one
 _NBRS = tuple((dy, dx, math.hypot(dy, dx)) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dy or dx)
@@ -156,7 +162,8 @@ class Navigator:
     """Map + planner + stop/escape policy (module docstring). ``guard`` is the loop's
     :class:`cpsnav.safety.Guard` (its memory is the map's occupied layer)."""
 
-    def __init__(self, nav: NavParams, safety: SafetyParams, camera: CameraParams, guard):
+    def __init__(self, nav: NavParams, safety: SafetyParams, camera: CameraParams, guard,
+                 sonar_layout: tuple[tuple[int, int, int], ...] = ()):
         self.params = nav
         self.safety = safety
         self.guard = guard
@@ -216,7 +223,16 @@ class Navigator:
         self._heard: np.ndarray | None = None
         self._heard_origin: tuple[float, float] | None = None
         self._heard_last: tuple | None = None      # (map origin, echo points) last marked
+        self._far_last: tuple | None = None        # ... and of the far echoes
         self._goal_dist: tuple | None = None    # (map origin, goal; cells to the goal over the map): _sources
+        # the sonar ring's echoes beyond the guard's range (observe_sonar): transducer (x, y, cos, sin) in the
+        # robot frame [m], and per transducer its newest far echo point (odometry x, y, NaN) and when it was heard
+        self._son_geo = tuple((sx / 1000.0, sy / 1000.0, math.cos(math.radians(sh)), math.sin(math.radians(sh)))
+                              for sx, sy, sh in sonar_layout)
+        self._far = np.full((len(self._son_geo), 3), np.nan)
+        self._far_t = np.full(len(self._son_geo), -np.inf)
+        self._beams = np.zeros((0, 6))          # every reading of the last _BEAM_KEEP_S: transducer x, y, axis, range, t
+        self._t_sonar = -np.inf
 
     # ------------------------------------------------------------------ inputs
     def set_goal(self, goal: tuple[float, float] | None) -> None:
@@ -225,6 +241,64 @@ class Navigator:
         self._hist.clear()
         self._anchor = None
         self._last_path = None
+
+    def observe_sonar(self, readings, pose: tuple[float, float, float], now: float) -> None:
+        """Take one SIP's sonar readings ``(index, range_m)``, heard at ``pose``. An echo from
+        ``safety.sonar_range_m`` (the guard takes the nearer ones) to ``_FAR_ECHO_M`` becomes that
+        transducer's far echo point, on its axis at the range; a farther echo or none clears it.
+        Every reading is kept ``_BEAM_KEEP_S`` as a beam (nothing nearer than its range in it),
+        to test the far points against (:meth:`_far_points`). The guard hears only within a
+        metre: a start room's walls 1.2-1.8 m away were not heard, and the first plan led
+        through them (gen_office_117, docs/scenarios.md session 9)."""
+        n = len(self._son_geo)
+        if not n:
+            return
+        x, y, th = pose
+        near = float(self.safety.sonar_range_m)
+        c, s = math.cos(th), math.sin(th)
+        rows = []
+        for idx, rng in readings:
+            idx = int(idx)
+            if not 0 <= idx < n:
+                continue
+            rng = float(rng)
+            if not math.isfinite(rng):
+                continue
+            sx, sy, uc, us = self._son_geo[idx]
+            tx, ty = x + c * sx - s * sy, y + s * sx + c * sy
+            ux, uy = c * uc - s * us, s * uc + c * us
+            rows.append((tx, ty, ux, uy, rng, now))
+            if not near <= rng < _FAR_ECHO_M:
+                self._far[idx] = np.nan
+                continue
+            self._far[idx, 0] = tx + rng * ux
+            self._far[idx, 1] = ty + rng * uy
+            self._far_t[idx] = now
+        b = self._beams
+        if rows:
+            b = np.concatenate([b, np.array(rows)])
+        self._beams = b[now - b[:, 5] <= _BEAM_KEEP_S]
+        self._t_sonar = now
+
+    def _far_points(self) -> np.ndarray:
+        """The far echo points (:meth:`observe_sonar`) not older than ``safety.sonar_max_age_s``
+        and not in the core of a beam (within ``_BEAM_CORE_DEG`` of its axis) that heard nothing
+        nearer than ``_BEAM_CLEAR_M`` beyond them: an echo from the edge of its beam (a door's
+        jamb) lies on its axis in the open door, and a beam through the door says it is open.
+        (M, 2) odometry frame."""
+        if not self._son_geo:
+            return np.zeros((0, 2))
+        live = (self._t_sonar - self._far_t <= self.safety.sonar_max_age_s) & ~np.isnan(self._far[:, 0])
+        p = self._far[live, :2]
+        b = self._beams
+        if not p.shape[0] or not b.shape[0]:
+            return p
+        dx = p[:, None, 0] - b[None, :, 0]
+        dy = p[:, None, 1] - b[None, :, 1]
+        d = np.hypot(dx, dy)
+        along = dx * b[None, :, 2] + dy * b[None, :, 3]
+        core = (along > math.cos(math.radians(_BEAM_CORE_DEG)) * d) & (d < b[None, :, 4] - _BEAM_CLEAR_M)
+        return p[~core.any(axis=1)]
 
     @property
     def active(self) -> bool:
@@ -311,8 +385,17 @@ class Navigator:
         plan makes only never-seen ones dear (``_HEARD_COST``). Traced in gen_maze_110: the robot
         starts facing the open way north; the first plan led east through the start cell's
         unseen walls, and the robot turned after it as each wall came into view (0° to -170°),
-        then back north: 5 s. The ring had heard those walls 0.5 m away from the first SIP."""
-        sp = getattr(self.guard, "sonar_points", None)
+        then back north: 5 s. The ring had heard those walls 0.5 m away from the first SIP. The far
+        echoes the loop hands over (:meth:`observe_sonar`, beyond the guard's range) mark the cells
+        within ``_FAR_REACH_M`` of them the same way."""
+        far = self._far_points()
+        if far.shape[0]:
+            self._mark_heard(np.column_stack([far, np.full(far.shape[0], np.nan)]), _FAR_REACH_M, "_far_last")
+        self._mark_heard(getattr(self.guard, "sonar_points", None), self._r_lethal + _HEARD_R_M, "_heard_last")
+
+    def _mark_heard(self, sp, reach: float, last_attr: str) -> None:
+        """Mark the map cells within ``reach`` of the echo points ``sp`` (:meth:`_note_heard`);
+        ``last_attr``: where the (map origin, points) last marked are kept."""
         m = self.map
         if sp is None or not sp.shape[0] or m.x0 is None:
             return
@@ -320,11 +403,10 @@ class Navigator:
         if a is None:
             a = np.zeros((m.n, m.n), dtype=bool)
             self._heard, self._heard_origin = a, (m.x0, m.y0)
-        last = self._heard_last
+        last = getattr(self, last_attr)
         if last is not None and last[0] == (m.x0, m.y0) and np.array_equal(last[1], sp[:, :2]):
             return      # the same echoes on the same window: their cells are marked already
-        self._heard_last = ((m.x0, m.y0), sp[:, :2].copy())
-        reach = self._r_lethal + _HEARD_R_M
+        setattr(self, last_attr, ((m.x0, m.y0), sp[:, :2].copy()))
         k = int(math.ceil(reach / m.cell))
         if _kernels.ENABLED and sp.dtype == np.float64:     # in one compiled loop, the same cells
             _kernels.heard_mark(np.ascontiguousarray(sp), float(m.x0), float(m.y0), float(m.cell), k, reach * reach, a)
