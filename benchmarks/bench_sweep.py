@@ -32,7 +32,9 @@ the load was:
 Read a result on a loaded machine by ``others`` and ``cores``: the wall-clock scaling means
 something only while ``others`` leaves the 2-worker blocks close to 2 cores (at a load of 8-10
 here others took 1.6 of the 2 cores and each kind of block got ~0.35); CPU and faults per run
-are measured inside the processes and still compare. About 2 minutes in all.
+are measured inside the processes and still compare. About 1.5 minutes in all (blocks of 24
+runs a worker: with 6, a 2-worker block lasted ~1 s and its workers idled at its end, 1.82 cores
+of 2 on a quiet machine).
 """
 
 from __future__ import annotations
@@ -51,7 +53,7 @@ seconds: 8
 camera: [160, 120]
 """
 PAIRS = 5              # 1-worker blocks: PAIRS + 1; 2-worker blocks: PAIRS
-RUNS_PER_BLOCK = 6     # per worker
+RUNS_PER_BLOCK = 24    # per worker (6 left 2-worker blocks of ~1 s idle at their ends: 1.82 cores)
 
 
 def _warm(_: int = 0) -> int:
