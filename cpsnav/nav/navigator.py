@@ -17,9 +17,7 @@ looked at; the straight drives and the guard keep their margins from the points 
 Per tick :meth:`Navigator.command` follows the plan by pure pursuit: the path is the steepest
 descent of the cost-to-go (on its 2x2 blocks, each block standing for its clearest passable
 cell, and each point moved across the path to the clearest place within 0.1 m, so it runs down
-the middle of a gap barely wider than the robot), with any-angle shortcuts where they cost no
-more and come no nearer to anything (:mod:`cpsnav.nav.path`: a staircase of 0° and 45° steps
-across open floor is one straight segment); the heading is towards the farthest path
+the middle of a gap barely wider than the robot); the heading is towards the farthest path
 point within ``lookahead_m`` (along the path) that the robot can drive to straight, keeping
 the planner's clearance on the fine distance transform and, near the robot, its disc in space
 seen free (*look before you go*). Cells along the previous path are a little cheaper in the next
@@ -67,7 +65,7 @@ import cv2
 import numpy as np
 
 from cpsnav.config import CameraParams, NavParams, SafetyParams
-from cpsnav.nav import _kernels, heard, path as pathmod
+from cpsnav.nav import _kernels, heard
 from cpsnav.nav.grid import _FINE, LocalMap, _LazyDistance
 from cpsnav.nav.planner import _BIG, _LIM, _SQRT2, _TOL, block_reduce, cost_to_go, descend
 
@@ -100,9 +98,6 @@ _CENTRE_M = 0.1                 # path points are moved across the path by up to
 _CENTRE_OFFSETS = np.array(sorted(np.arange(-4, 5) * (_CENTRE_M / 4), key=abs))
 _PATH_BIAS = 0.15               # cost discount along the previous path (hysteresis of path switching)
 _PATH_M = 3.0                   # the planned path is followed (descended) this far ahead
-_SMOOTH_M = 6.0                 # ... and shortcut over this much of it (path.shortcut), but not where it passes
-_SHORTCUT_TIGHT_M = 0.1         # nearer than the lethal radius + this to an obstacle (a gap barely wider than the
-                                # planner's: the centred grid path through it is kept)
 _START_SEARCH_M = 0.4           # a lethal robot cell starts the path at the best finite cell this near
 _CARROT_BISECT = 3              # bisection steps for the reachable part of the carrot's next segment
 _STILL_STALLS = 2.5             # not moved for this many stall_s, turning or not: escape
@@ -178,8 +173,6 @@ class Navigator:
         self.d: np.ndarray | None = None          # cost-to-go [m] of the last plan
         self._blocks = None                       # block cost-to-go and cells of the last plan (_path)
         self._last_path: np.ndarray | None = None # the path last followed (hysteresis of the next plan)
-        self._plan_cost = None                    # (cost, lethal, window) of the last plan (_smoothed)
-        self._smooth_memo: tuple | None = None    # (plan count, grid path bytes, unseen distances, result): _smoothed
         self.plan_rounds = 0
         self._t_plan: float | None = None
         self._dirty = True
@@ -762,7 +755,6 @@ class Navigator:
         cost, the sources (:meth:`_sources`, None: no plan), the plan count and the reset of the
         last field."""
         self._heard_cost(cost, win)
-        self._plan_cost = (cost, lethal, win)      # the path's shortcuts are judged on it (_smoothed)
         srcs = self._sources(lethal, pose, win)
         self.stats["plans"] += 1
         self.d = None
@@ -1215,10 +1207,10 @@ class Navigator:
             self._hv = ((1 - alpha) * self._hv[0] + alpha * math.cos(h), (1 - alpha) * self._hv[1] + alpha * math.sin(h))
         return math.atan2(self._hv[1], self._hv[0])
 
-    def _path(self, pose, length: float = _PATH_M) -> np.ndarray | None:
+    def _path(self, pose) -> np.ndarray | None:
         """The planned path from the robot: steepest descent of the block cost-to-go over
         8-connected blocks, from the robot's block (or, if that one is impassable, the best
-        finite block within ``_START_SEARCH_M``), ``length`` long at most; each block is its
+        finite block within ``_START_SEARCH_M``), ``_PATH_M`` long at most; each block is its
         clearest passable cell. (k, 2) cell centres [m] or None."""
         if self._blocks is None:
             return None
@@ -1241,7 +1233,7 @@ class Navigator:
             dist = np.hypot(jx - bx, jy - by) * (k * m.cell)
             j = int(np.argmin(np.where(np.isfinite(sub), sub + 2.0 * dist, np.inf)))
             cy, cx = int(jy.flat[j]), int(jx.flat[j])
-        steps = int(length / (k * m.cell))
+        steps = int(_PATH_M / (k * m.cell))
         if _kernels.ENABLED:     # the descent, the centres and _centred in one compiled call, the same values
             out = np.empty((steps + 1, 2))
             n = _kernels.path_points(dc, fy, fx, int(cx), int(cy), steps, 1e-9, _CENTRE_OFFSETS,
@@ -1325,8 +1317,6 @@ class Navigator:
         self._last_path = path
         if path is None or path.shape[0] < 2:
             return None
-        raw = path
-        path = self._smoothed(pose, path)
         x, y = pose[0], pose[1]
         if _kernels.ENABLED:     # the same lengths in one compiled call
             seg, arc = np.empty(path.shape[0] - 1), np.empty(path.shape[0])
@@ -1348,14 +1338,11 @@ class Navigator:
             # nothing on the path is straight ahead in seen, clear space (typically: the path
             # leads behind the robot, where the camera never looked): face the path's direction
             # half a metre on (a turn in place, which shows what is there); the speed rules keep
-            # the robot out of the unknown. The grid path's direction, not the shortcuts': a turn
-            # to a path through the unknown shows what is there, it need not be the shortest
-            if raw is not path:
-                arc = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(raw[:, 0]), np.diff(raw[:, 1])))])
-            k = min(int(np.searchsorted(arc, 0.5)), raw.shape[0] - 1)
-            if math.hypot(raw[k, 0] - x, raw[k, 1] - y) < 0.15:
+            # the robot out of the unknown
+            k = min(int(np.searchsorted(arc, 0.5)), path.shape[0] - 1)
+            if math.hypot(path[k, 0] - x, path[k, 1] - y) < 0.15:
                 return None
-            return math.atan2(raw[k, 1] - y, raw[k, 0] - x)
+            return math.atan2(path[k, 1] - y, path[k, 0] - x)
         # on along the next segment, as far as it is reachable and within the lookahead: the
         # carrot moves continuously as the robot moves (a vertex-to-vertex carrot jumps by a few
         # degrees at each vertex of the blocky path, and each jump is a correction of ω)
@@ -1377,55 +1364,6 @@ class Navigator:
                             hi = mid
                 tx, ty = ax + lo * (bx - ax), ay + lo * (by - ay)
         return math.atan2(ty - y, tx - x)
-
-    def _smoothed(self, pose, path: np.ndarray) -> np.ndarray:
-        """The grid path with any-angle shortcuts (:func:`cpsnav.nav.path.shortcut`: no nearer to
-        anything than the part it replaces, up to ``soft_range_m``, and no dearer on the plan's
-        cost map), again at the block spacing; descended ``_SMOOTH_M`` far (``path``, the
-        ``_PATH_M`` one, is its start), so that a staircase longer than that is still seen as one."""
-        pc = self._plan_cost
-        if pc is None or path.shape[0] < 4:
-            return path
-        longer = self._path(pose, _SMOOTH_M)
-        if longer is not None and longer.shape[0] > path.shape[0]:
-            path = longer
-        # the same grid path under the same plan: the same shortcuts (the map's clearance and the
-        # cost change only in plan, the never-seen distances there and when a look accepts cells;
-        # between plans the path changes as the robot enters a block)
-        unk = self._unk
-        key = (self.stats["plans"], path.tobytes())
-        memo = self._smooth_memo
-        if memo is not None and memo[:2] == key and memo[2] is unk:
-            return memo[3]
-        cost, lethal, (sy, sx) = pc
-        m = self.map
-
-        def cost_at(qx, qy):
-            ix, iy = m.cell_of(qx, qy)
-            ix, iy = ix - sx.start, iy - sy.start
-            ok = (ix >= 0) & (ix < cost.shape[1]) & (iy >= 0) & (iy < cost.shape[0])
-            ixc, iyc = np.clip(ix, 0, cost.shape[1] - 1), np.clip(iy, 0, cost.shape[0] - 1)
-            return np.where(ok & ~lethal[iyc, ixc], cost[iyc, ixc], np.inf)
-
-        # the path ends in whichever goal cell its descent reaches first, and that one changes as
-        # the robot comes nearer (a carrot swinging from side to side of the goal): on to the goal
-        # itself when it keeps the planner's clearance
-        g = self.goal
-        if (g is not None and math.hypot(path[-1, 0] - g[0], path[-1, 1] - g[1]) <= _GOAL_CELLS_M + _COARSE * m.cell
-                and float(m.clearance_at(float(g[0]), float(g[1]))) >= self._r_lethal):
-            path = np.concatenate([path, np.array([g])])
-
-        def unseen_at(qx, qy):
-            ix, iy = m.cell_of(qx, qy)
-            return np.where(m.inside(ix, iy), unk[np.clip(iy, 0, m.n - 1), np.clip(ix, 0, m.n - 1)], -1.0)
-
-        # from the second point on: the first is the robot's block (its clearest cell, up to a block
-        # off the robot), and a carrot next to the robot turns it whichever way that one lies
-        kept = pathmod.shortcut(path[1:], m.clearance_at, cost_at, self._r_lethal, float(self.params.soft_range_m),
-                                unseen=unseen_at if unk is not None else None, r_tight=self._r_lethal + _SHORTCUT_TIGHT_M)
-        out = np.concatenate([path[:1], pathmod.resample(kept, _COARSE * m.cell)])
-        self._smooth_memo = (*key, unk, out)
-        return out
 
     def _heard_turn(self, h: float, pose, score) -> float | None:
         """The heading to take instead of a turn in place to the path's heading ``h`` when the
