@@ -66,7 +66,7 @@ import numpy as np
 
 from cpsnav.config import CameraParams, NavParams, SafetyParams
 from cpsnav.nav import _kernels, heard
-from cpsnav.nav.grid import _FINE, LocalMap, _LazyDistance
+from cpsnav.nav.grid import _FINE, LocalMap, _LazyDistance, _shifted
 from cpsnav.nav.planner import _BIG, _LIM, _SQRT2, _TOL, block_reduce, cost_to_go, descend
 
 __all__ = ["Navigator", "NavCommand", "NAV_STATES"]
@@ -991,15 +991,8 @@ class Navigator:
         if a is None:
             return None
         if self._acc_origin != (m.x0, m.y0):
-            ox, oy = self._acc_origin
-            sx, sy = int(round((m.x0 - ox) / m.cell)), int(round((m.y0 - oy) / m.cell))
-            b = np.zeros_like(a)
-            n = a.shape[0]
-            if abs(sx) < n and abs(sy) < n:
-                b[max(0, -sy):n - max(0, sy), max(0, -sx):n - max(0, sx)] = \
-                    a[max(0, sy):n - max(0, -sy), max(0, sx):n - max(0, -sx)]
-            self._accepted, self._acc_origin = b, (m.x0, m.y0)
-            a = b
+            a = _realigned(a, self._acc_origin, (m.x0, m.y0), m.cell)
+            self._accepted, self._acc_origin = a, (m.x0, m.y0)
         return a
 
     def _unknown(self) -> np.ndarray:
@@ -1519,10 +1512,4 @@ def _realigned(a: np.ndarray, old: tuple[float, float], new: tuple[float, float]
     """A mask of map cells made for the window origin ``old``, for the window at ``new`` (the map
     moves by whole cells; what falls off is dropped, new cells are False)."""
     ox, oy = old
-    sx, sy = int(round((new[0] - ox) / cell)), int(round((new[1] - oy) / cell))
-    b = np.zeros_like(a)
-    n = a.shape[0]
-    if abs(sx) < n and abs(sy) < n:
-        b[max(0, -sy):n - max(0, sy), max(0, -sx):n - max(0, sx)] = \
-            a[max(0, sy):n - max(0, -sy), max(0, sx):n - max(0, -sx)]
-    return b
+    return _shifted(a, int(round((new[0] - ox) / cell)), int(round((new[1] - oy) / cell)))

@@ -52,22 +52,11 @@ def _has(p, q):
     return bool(p.shape[0]) and bool((np.hypot(p[:, 0] - q[0], p[:, 1] - q[1]) < 1e-9).any())
 
 
-def test_gen_office_117_leaves_its_start_room_without_a_stall():
+def test_gen_office_117_leaves_its_start_room_without_a_stall(office_117_run):
     """gen_office_117's start room (320x240, the suite's robust config, seed 0): its walls are
     1.2-1.8 m from the robot, beyond the guard's 1 m; the first plan led east through the unseen
     east wall and the robot turned after it, then back to the door: 6.4 s without progress
     (both seeds). With the far echoes: 4.7 s, and no longer stall in the run."""
-    from cpsnav.config import load_config
-    from hil.lockstep import Lockstep
-    from hil.suite import LOSS_SETTINGS, suite_config
-    from hil.worldgen import generate_world
-
-    cfg = load_config(None)
-    d = cfg.to_dict()
-    d["camera"]["width"], d["camera"]["height"] = 320, 240
-    d["control"]["law"] = "R"
-    cfg = cfg.__class__.from_mapping(d, source="test")
-    c = suite_config(cfg, "robust", [loss for loss in LOSS_SETTINGS if loss[0] == "none"][0], 0)
-    s = Lockstep(c, generate_world("office", 117), seed=0).run().summary
+    s = office_117_run[1].summary
     assert s.reached_goal and not s.collided and s.min_clearance_m >= 0.05
     assert s.max_stall_s <= 5.0, s.max_stall_s

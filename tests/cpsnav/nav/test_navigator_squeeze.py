@@ -58,26 +58,15 @@ def test_a_stop_short_of_a_remembered_point_stays_a_stop():
         assert _v(nav, t) == 0.0
 
 
-def test_gen_office_117_passes_its_goal_room_door_without_waiting_for_the_stall_escape():
+def test_gen_office_117_passes_its_goal_room_door_without_waiting_for_the_stall_escape(office_117_run):
     """The run traced (320x240, the suite's robust config, seed 0): before, the robot stopped in
     the goal room's door at 40 s, aligned with the path, its straight drive short only of the
     extent cells 0.1-0.2 m in front of the door's jamb, until the stall escape (4 s) drove it
     away; back at 49 s the same: the goal at 71.2 s, a 25.2 s stall. With the squeeze: the goal
     at 47.5 s; the longest stall is the start turn's 6.4 s (the first 10 s are not asserted)."""
-    from cpsnav.config import load_config
-    from hil.lockstep import Lockstep
     from hil.metrics import no_progress_stretches, world_goal_field
-    from hil.suite import LOSS_SETTINGS, suite_config
-    from hil.worldgen import generate_world
 
-    cfg = load_config(None)
-    d = cfg.to_dict()
-    d["camera"]["width"], d["camera"]["height"] = 320, 240
-    d["control"]["law"] = "R"
-    cfg = cfg.__class__.from_mapping(d, source="test")
-    c = suite_config(cfg, "robust", [loss for loss in LOSS_SETTINGS if loss[0] == "none"][0], 0)
-    world = generate_world("office", 117)
-    res = Lockstep(c, world, seed=0).run()
+    world, res = office_117_run
     s = res.summary
     assert s.reached_goal and not s.collided and s.min_clearance_m >= 0.05
     assert s.goal_time_s < 60.0
